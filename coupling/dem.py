@@ -1,0 +1,87 @@
+"""From a validated scene to the SI numbers the LIGGGHTS decks take, and back from
+LIGGGHTS text dumps to arrays."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import geometry as geo
+
+UM = 1e-6
+
+
+@dataclass(frozen=True)
+class DemSetup:
+    length: float
+    d50: float
+    slab: float              # slab thickness t (m): the quasi-2D convention
+    n_grains: int
+    density: float
+    dt: float
+    velocity: float
+    normal_stress: float
+    slip: float
+    nsteps: int              # shear steps
+    nsample: int             # steps between samples
+    nrestart: int
+    nthermo: int
+
+    @property
+    def normal_force(self) -> float:
+        """Total normal force on the upper wall (N) = sigma_n * L * t."""
+        return self.normal_stress * self.length * self.slab
+
+
+def setup(scene: dict) -> DemSetup:
+    g, m, lo, dem = scene["geometry"], scene["material"], scene["loading"], scene["dem"]
+    L, d50 = g["length_um"] * UM, g["d50_um"] * UM
+    dt, V = dem["timestep_s"], lo["velocity_m_per_s"]
+    step_slip = V * dt
+    nsteps = max(1, int(round(lo["slip_um"] * UM / step_slip)))
+    nsample = max(1, int(round(dem["sample_every_um"] * UM / step_slip)))
+    nrestart = max(1, int(round(dem["restart_every_um"] * UM / step_slip)))
+    nthermo = min(dem["thermo_every_steps"], nsample)
+    return DemSetup(
+        length=L, d50=d50, slab=d50,
+        n_grains=geo.grains_for_thickness(L, g["thickness_um"] * UM, d50, g["dmax_over_dmin"]),
+        density=m["density_kg_m3"], dt=dt, velocity=V,
+        normal_stress=lo["normal_stress_MPa"] * 1e6, slip=lo["slip_um"] * UM,
+        nsteps=nsteps, nsample=nsample, nrestart=nrestart, nthermo=nthermo)
+
+
+def material_vars(scene: dict, *, friction: float, rolling: float, wall_atom_mass: float) -> dict:
+    m, dem, g = scene["material"], scene["dem"], scene["geometry"]
+    tau = dem["wall_damping_time_s"]
+    return {"gamma_wall": wall_atom_mass / tau if tau > 0 else 0.0,"E": m["youngs_modulus_GPa"] * 1e9, "nu": m["poisson_ratio"], "e_n": m["restitution"],
+            "mu": friction, "mu_r": rolling, "dt": dem["timestep_s"],
+            "skin": dem["neighbor_skin_d50"] * g["d50_um"] * UM}
+
+
+def rayleigh_time(scene: dict) -> float:
+    """Rayleigh wave time of the smallest grain (s), the usual bound on the DEM step."""
+    g, m = scene["geometry"], scene["material"]
+    r_min = g["d50_um"] * UM / (1.0 + g["dmax_over_dmin"])
+    nu = m["poisson_ratio"]
+    shear_mod = m["youngs_modulus_GPa"] * 1e9 / (2.0 * (1.0 + nu))
+    return math.pi * r_min * math.sqrt(m["density_kg_m3"] / shear_mod) / (0.1631 * nu + 0.8766)
+
+
+def read_text_dump(path) -> tuple[int, list[str], np.ndarray]:
+    """Read one LIGGGHTS ``dump custom`` / ``dump local`` / ``write_dump`` file.
+
+    Returns (timestep, column names, array of shape (rows, columns)).
+    """
+    text = Path(path).read_text()
+    head, _, body = text.partition("ITEM: ATOMS" if "ITEM: ATOMS" in text else "ITEM: ENTRIES")
+    lines = head.splitlines()
+    step = int(lines[lines.index("ITEM: TIMESTEP") + 1])
+    header, _, rows = body.partition("\n")
+    cols = header.split()
+    data = np.array(rows.split(), dtype=float)
+    ncol = len(cols)
+    if data.size % ncol:
+        raise ValueError(f"{path}: {data.size} values do not fill {ncol} columns")
+    return step, cols, data.reshape(-1, ncol)

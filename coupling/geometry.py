@@ -1,0 +1,127 @@
+"""Initial geometry of a 2D gouge: polydisperse grains between two rough walls.
+
+Convention used everywhere in the project (see docs/conventions.md): the model is a
+*quasi-2D slab* - a monolayer of spheres in the x-y plane, periodic in x, of slab
+thickness ``t = d50``.  Masses and heat capacities are those of the spheres; stresses,
+works and conductivities are per slab thickness (force / (L * t)); a value "per unit
+depth" is obtained by dividing by t.
+
+Grains are type 1, lower wall atoms type 2, upper wall atoms type 3.  Each wall is a
+rigid row of overlapping spheres whose centres follow a sinusoid, giving the wall a
+roughness of amplitude and wavelength of order d50 (so that the walls do not slip).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAIN, WALL_BOTTOM, WALL_TOP = 1, 2, 3
+
+
+@dataclass
+class Layout:
+    """Grain and wall atoms of an uncompacted gouge (SI units)."""
+
+    x: np.ndarray          # (n,) centres
+    y: np.ndarray
+    radius: np.ndarray
+    kind: np.ndarray       # GRAIN / WALL_BOTTOM / WALL_TOP
+    length: float          # periodic length L
+    y_low: float           # box bounds in y
+    y_high: float
+
+    @property
+    def n_grains(self) -> int:
+        return int(np.count_nonzero(self.kind == GRAIN))
+
+
+def grain_diameters(n: int, d50: float, ratio: float, rng: np.random.Generator) -> np.ndarray:
+    """n diameters uniform on [d_min, d_max] with d_max/d_min = ratio and median d50."""
+    d_min = 2.0 * d50 / (1.0 + ratio)
+    return rng.uniform(d_min, ratio * d_min, size=n)
+
+
+def mean_disc_area(d50: float, ratio: float) -> float:
+    """Mean of pi d^2 / 4 for the uniform diameter distribution above."""
+    a = 2.0 * d50 / (1.0 + ratio)
+    b = ratio * a
+    mean_d2 = (a * a + a * b + b * b) / 3.0
+    return np.pi * mean_d2 / 4.0
+
+
+def grains_for_thickness(length: float, thickness: float, d50: float, ratio: float,
+                         solid_fraction: float = 0.86) -> int:
+    """Number of grains that fill L x H at the given solid (area) fraction."""
+    return int(round(solid_fraction * length * thickness / mean_disc_area(d50, ratio)))
+
+
+def wall_row(length: float, diameter: float, spacing: float, amplitude: float,
+             wavelength: float, y0: float, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Centres of a periodic row of wall spheres on y = y0 + A sin(2 pi x / lambda + phase)."""
+    n = int(round(length / spacing))
+    x = (np.arange(n) + 0.5) * (length / n)
+    y = y0 + amplitude * np.sin(2.0 * np.pi * x / wavelength + phase)
+    return x, y
+
+
+def initial_layout(*, n_grains: int, length: float, d50: float, ratio: float,
+                   wall_diameter: float, wall_spacing: float, amplitude: float,
+                   wavelength: float, seed: int, loose_gap: float = 0.05) -> Layout:
+    """Grains on a jittered triangular lattice (no overlaps) between two rough walls.
+
+    The lattice pitch is ``(1 + loose_gap) * d_max`` so the start is loose (area
+    fraction about 0.5) and compaction under the normal stress does the rest.
+    """
+    if n_grains < 1:
+        raise ValueError(f"n_grains must be >= 1, got {n_grains}")
+    rng = np.random.default_rng(seed)
+    diam = grain_diameters(n_grains, d50, ratio, rng)
+    d_max = 2.0 * d50 * ratio / (1.0 + ratio)
+    pitch = (1.0 + loose_gap) * d_max
+    per_row = max(1, int(np.floor(length / pitch)))
+    dx = length / per_row
+    dy = pitch * np.sqrt(3.0) / 2.0
+    rows = int(np.ceil(n_grains / per_row))
+    rw = wall_diameter / 2.0
+    y_first = amplitude + rw + d_max / 2.0 + 0.1 * d50
+    idx = np.arange(n_grains)
+    row, col = idx // per_row, idx % per_row
+    slack = max(0.0, dx - d_max) / 2.0
+    x = (col + 0.5 + 0.5 * (row % 2)) * dx + rng.uniform(-slack, slack, n_grains)
+    y = y_first + row * dy
+    x = np.mod(x, length)
+    y_top = y_first + (rows - 1) * dy + d_max / 2.0 + 0.1 * d50 + amplitude + rw
+    xb, yb = wall_row(length, wall_diameter, wall_spacing, amplitude, wavelength, 0.0)
+    xt, yt = wall_row(length, wall_diameter, wall_spacing, amplitude, wavelength, y_top, np.pi)
+    kind = np.concatenate([np.full(n_grains, GRAIN), np.full(xb.size, WALL_BOTTOM),
+                           np.full(xt.size, WALL_TOP)])
+    return Layout(
+        x=np.concatenate([x, xb, xt]), y=np.concatenate([y, yb, yt]),
+        radius=np.concatenate([diam / 2.0, np.full(xb.size + xt.size, rw)]), kind=kind,
+        length=length, y_low=-amplitude - 3.0 * wall_diameter,
+        y_high=y_top + amplitude + 3.0 * wall_diameter)
+
+
+def write_liggghts_data(path, *, x, y, radius, kind, density, length, y_low, y_high,
+                        depth, vx=None, vy=None, omegaz=None, n_types=3, title="gouge"):
+    """Write a LIGGGHTS ``read_data`` file for ``atom_style granular`` (2D, z = 0).
+
+    ``density`` (kg/m3, scalar or per atom) is the material density.  In ``dimension 2``
+    LIGGGHTS sets an atom's mass to ``pi r^2 * density`` (a disc per unit depth); the
+    slab convention of this project wants the mass of the sphere, so the value written
+    is ``density * 4 r / 3``.  Velocities are written when given.
+    """
+    n = x.size
+    dens = np.broadcast_to(np.asarray(density, dtype=float), (n,)) * (4.0 * radius / 3.0)
+    with open(path, "w") as fh:
+        fh.write(f"LIGGGHTS data file: {title}\n\n{n} atoms\n{n_types} atom types\n\n")
+        fh.write(f"0 {length:.17g} xlo xhi\n{y_low:.17g} {y_high:.17g} ylo yhi\n")
+        fh.write(f"{-depth / 2:.17g} {depth / 2:.17g} zlo zhi\n\nAtoms\n\n")
+        for i in range(n):
+            fh.write(f"{i + 1} {int(kind[i])} {2 * radius[i]:.17g} {dens[i]:.17g} "
+                     f"{x[i]:.17g} {y[i]:.17g} 0\n")
+        if vx is not None:
+            fh.write("\nVelocities\n\n")
+            for i in range(n):
+                fh.write(f"{i + 1} {vx[i]:.17g} {vy[i]:.17g} 0 0 0 {omegaz[i]:.17g}\n")

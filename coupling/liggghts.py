@@ -1,0 +1,106 @@
+"""Running LIGGGHTS decks: parameters through ``-var``, logs beside the outputs,
+progress while it runs, the log's tail when it fails."""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DECKS = ROOT / "liggghts_inputs"
+INSTALL_HINT = ("LIGGGHTS was not found on PATH. Install it with `make setup` "
+                "(or: apt-get install -y liggghts libliggghts-dev liggghts-doc).")
+
+
+class LiggghtsError(RuntimeError):
+    pass
+
+
+def liggghts_binary() -> str:
+    exe = shutil.which(os.environ.get("LIGGGHTS", "liggghts"))
+    if exe is None:
+        raise LiggghtsError(INSTALL_HINT)
+    return exe
+
+
+def tail(path, n=30) -> str:
+    try:
+        lines = Path(path).read_text(errors="replace").splitlines()
+    except FileNotFoundError:
+        return "(no log written)"
+    return "\n".join(lines[-n:])
+
+
+def command(deck: str, variables: dict, log: Path, ranks: int = 1) -> list[str]:
+    exe = liggghts_binary()
+    cmd = [exe, "-in", str(DECKS / deck), "-log", str(log), "-screen", "none",
+           "-var", "common", str(DECKS / "common.in")]
+    for k, v in variables.items():
+        cmd += ["-var", k, f"{v:.17g}" if isinstance(v, float) else str(v)]
+    if ranks > 1:
+        mpirun = shutil.which("mpirun")
+        if mpirun is None:
+            raise LiggghtsError("mpirun not found: install openmpi-bin (make setup) or set dem.ranks = 1")
+        pre = [mpirun, "-np", str(ranks)]
+        if os.geteuid() == 0:
+            pre.append("--allow-run-as-root")
+        pre += ["--oversubscribe"]
+        cmd = pre + cmd
+    return cmd
+
+
+_STEP = re.compile(r"^\s*(\d+)\s+\d+\s")
+
+
+def _last_step(log: Path) -> int | None:
+    """Step of the last thermo row in the log (rows start with: step atoms ...)."""
+    try:
+        with open(log, "rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 4096))
+            chunk = fh.read().decode(errors="replace").splitlines()
+    except FileNotFoundError:
+        return None
+    for line in reversed(chunk):
+        m = _STEP.match(line)
+        if m:
+            return int(m.group(1))
+    return None
+
+
+def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: int | None = None,
+        label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0) -> float:
+    """Run a deck; print progress (steps, rate, time left); raise with the log tail on failure.
+
+    Returns the wall-clock time in seconds.
+    """
+    log = Path(log)
+    cmd = command(deck, variables, log, ranks)
+    t0 = time.time()
+    out = log.with_suffix(".stdout")
+    with open(out, "w") as fh:
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd)
+        last_print = t0
+        while proc.poll() is None:
+            time.sleep(0.5)
+            now = time.time()
+            if total_steps and now - last_print >= every_s:
+                step = _last_step(log)
+                if step:
+                    rate = step / (now - t0)
+                    left = (total_steps - step) / rate if rate > 0 else float("inf")
+                    print(f"[{label}] step {step}/{total_steps} ({100 * step / total_steps:.1f} %), "
+                          f"{rate:.0f} steps/s, {left:.0f} s left", file=sys.stderr, flush=True)
+                last_print = now
+    wall = time.time() - t0
+    text = log.read_text(errors="replace") if log.exists() else ""
+    if proc.returncode != 0 or "ERROR" in text:
+        raise LiggghtsError(
+            f"{label}: LIGGGHTS failed (exit {proc.returncode}); command: {' '.join(cmd)}\n"
+            f"--- tail of {log} ---\n{tail(log)}\n--- tail of {out} ---\n{tail(out, 10)}")
+    return wall

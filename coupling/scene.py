@@ -1,0 +1,191 @@
+"""Scene files: TOML, checked against a schema before any stage runs.
+
+A scene names the stages it needs and the parameters of each.  ``load_scene`` returns
+the validated scene (defaults filled in) or raises :class:`SceneError` whose message
+names the file, the key, the value and what is allowed.
+"""
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+#: Stages a scene may ask for, in pipeline order.
+STAGES = ("pack", "shear", "store", "analyse", "render")
+
+
+class SceneError(ValueError):
+    """A scene file that does not satisfy the schema."""
+
+
+@dataclass(frozen=True)
+class Param:
+    kind: type                       # float, int, str, bool, list
+    default: object
+    lo: float | None = None          # inclusive bounds for numbers
+    hi: float | None = None
+    doc: str = ""
+    choices: tuple | None = None     # allowed values (str) or list items
+
+
+F, I, S, B, L = float, int, str, bool, list
+
+SCHEMA: dict[str, dict[str, Param]] = {
+    "scene": {
+        "description": Param(S, "", doc="free text"),
+        "stages": Param(L, list(STAGES), choices=STAGES, doc="stages to build, any of " + ", ".join(STAGES)),
+    },
+    "geometry": {
+        "length_um": Param(F, 100.0, 5.0, 2000.0, "periodic length L"),
+        "thickness_um": Param(F, 45.0, 2.0, 500.0, "target gouge thickness after compaction (sets the grain count)"),
+        "d50_um": Param(F, 1.0, 0.01, 1000.0, "median grain diameter"),
+        "dmax_over_dmin": Param(F, 2.0, 1.0, 10.0, "size ratio of the uniform diameter distribution"),
+        "wall_amplitude_um": Param(F, 0.5, 0.0, 10.0, "amplitude of the sinusoidal wall roughness"),
+        "wall_wavelength_um": Param(F, 2.0, 0.5, 100.0, "wavelength of the wall roughness (must divide length_um)"),
+        "wall_grain_diameter_um": Param(F, 1.0, 0.1, 10.0, "diameter of the wall spheres"),
+        "wall_spacing_um": Param(F, 0.5, 0.05, 10.0, "spacing of the wall spheres along x (< their diameter)"),
+        "seed": Param(I, 1, 0, 2**31 - 1, "random seed of the grain sizes and positions"),
+    },
+    "material": {
+        "density_kg_m3": Param(F, 2700.0, 100.0, 20000.0, "grain density"),
+        "youngs_modulus_GPa": Param(F, 70.0, 1.0, 1000.0, "Young's modulus (LIGGGHTS hard_particles)"),
+        "poisson_ratio": Param(F, 0.25, 0.0, 0.49, "Poisson ratio"),
+        "restitution": Param(F, 0.5, 0.05, 1.0, "normal coefficient of restitution (Hertz damping)"),
+        "friction": Param(F, 0.8, 0.0, 5.0, "grain-grain and grain-wall Coulomb friction while shearing"),
+        "rolling_friction": Param(F, 0.0, 0.0, 2.0, "epsd2 rolling-resistance coefficient (angularity proxy)"),
+    },
+    "loading": {
+        "normal_stress_MPa": Param(F, 200.0, 0.1, 5000.0, "normal stress on the upper wall"),
+        "velocity_m_per_s": Param(F, 10.0, 1e-4, 1000.0, "sliding velocity of the upper wall in the DEM run"),
+        "slip_um": Param(F, 500.0, 0.01, 1e5, "sliding distance of the upper wall"),
+    },
+    "dem": {
+        "timestep_s": Param(F, 5e-11, 1e-15, 1e-6, "DEM time step"),
+        "pack_damping_time_s": Param(F, 1e-8, 1e-12, 1e-3, "relaxation time of the viscous damping during compaction"),
+        "pack_chunk_steps": Param(I, 2000, 10, 10**7, "steps between two convergence checks of the compaction"),
+        "pack_max_chunks": Param(I, 200, 1, 10**5, "compaction gives up after this many chunks"),
+        "pack_velocity_tol_m_per_s": Param(F, 1e-3, 1e-9, 10.0, "compaction has converged when |v_y| of the upper wall is below this"),
+        "sample_every_um": Param(F, 5.0, 1e-4, 1e4, "slip between two samples of grains and contacts"),
+        "thermo_every_steps": Param(I, 200, 1, 10**7, "steps between two rows of the wall force series"),
+        "restart_every_um": Param(F, 100.0, 1e-3, 1e5, "slip between two restart files"),
+        "wall_mass_ratio": Param(F, 1.0, 1e-3, 1e3, "mass of each wall / mass of all grains"),
+        "wall_damping_time_s": Param(F, 1e-9, 0.0, 1.0, "relaxation time of a viscous damping of the upper wall's vertical motion (0 = none)"),
+        "neighbor_skin_d50": Param(F, 0.2, 0.01, 2.0, "neighbour-list skin in units of d50"),
+        "ranks": Param(I, 2, 1, 4096, "MPI ranks of the LIGGGHTS runs"),
+    },
+    "analysis": {
+        "slice_thickness_d50": Param(F, 1.0, 0.1, 100.0, "thickness of the horizontal slices of the profiles"),
+        "moving_average_um": Param(F, 10.0, 0.0, 1e4, "window of the moving average of friction (slip)"),
+        "plateau_from_um": Param(F, 100.0, 0.0, 1e5, "steady state is averaged from this slip to the end"),
+        "shear_band_fraction": Param(F, 0.5, 0.01, 0.99, "band = slices whose shear rate exceeds this fraction of the maximum"),
+    },
+}
+
+
+def _fail(path, key, value, allowed):
+    raise SceneError(f"{path}: key '{key}' = {value!r}: {allowed}")
+
+
+def _check_value(path, key, p: Param, value):
+    if p.kind is F:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(path, key, value, "must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            _fail(path, key, value, "must be finite")
+    elif p.kind is I:
+        if isinstance(value, bool) or not isinstance(value, int):
+            _fail(path, key, value, "must be an integer")
+    elif p.kind is S:
+        if not isinstance(value, str):
+            _fail(path, key, value, "must be a string")
+    elif p.kind is B:
+        if not isinstance(value, bool):
+            _fail(path, key, value, "must be true or false")
+    elif p.kind is L:
+        if not isinstance(value, list) or not value:
+            _fail(path, key, value, f"must be a non-empty list of {', '.join(p.choices)}")
+        bad = [v for v in value if v not in p.choices]
+        if bad:
+            _fail(path, key, value, f"unknown item(s) {bad}; allowed: {', '.join(p.choices)}")
+    if p.kind in (F, I):
+        if (p.lo is not None and value < p.lo) or (p.hi is not None and value > p.hi):
+            _fail(path, key, value, f"must be in [{p.lo:g}, {p.hi:g}] ({p.doc})")
+    return value
+
+
+def validate(raw: dict, path: str) -> dict:
+    """Return the scene with defaults, or raise SceneError."""
+    out: dict[str, dict] = {}
+    for section in raw:
+        if section not in SCHEMA:
+            _fail(path, section, "[section]", f"unknown section; allowed: {', '.join(SCHEMA)}")
+        if not isinstance(raw[section], dict):
+            _fail(path, section, raw[section], "must be a [section] table")
+    for section, params in SCHEMA.items():
+        given = raw.get(section, {})
+        for key in given:
+            if key not in params:
+                _fail(path, f"{section}.{key}", given[key],
+                      f"unknown key; allowed in [{section}]: {', '.join(params)}")
+        out[section] = {}
+        for key, p in params.items():
+            value = given.get(key, p.default)
+            out[section][key] = _check_value(path, f"{section}.{key}", p, value)
+    _cross_checks(out, path)
+    return out
+
+
+def _cross_checks(s: dict, path: str) -> None:
+    g, lo, dem, an = s["geometry"], s["loading"], s["dem"], s["analysis"]
+    waves = g["length_um"] / g["wall_wavelength_um"]
+    if abs(waves - round(waves)) > 1e-9:
+        _fail(path, "geometry.wall_wavelength_um", g["wall_wavelength_um"],
+              f"must divide geometry.length_um = {g['length_um']:g} a whole number of times")
+    if g["wall_spacing_um"] >= g["wall_grain_diameter_um"]:
+        _fail(path, "geometry.wall_spacing_um", g["wall_spacing_um"],
+              f"must be below geometry.wall_grain_diameter_um = {g['wall_grain_diameter_um']:g} so the wall is closed")
+    if g["thickness_um"] < 2 * g["d50_um"]:
+        _fail(path, "geometry.thickness_um", g["thickness_um"], "must be at least 2 d50")
+    if an["plateau_from_um"] >= lo["slip_um"] and "analyse" in s["scene"]["stages"]:
+        _fail(path, "analysis.plateau_from_um", an["plateau_from_um"],
+              f"must be below loading.slip_um = {lo['slip_um']:g}")
+    if dem["sample_every_um"] > lo["slip_um"]:
+        _fail(path, "dem.sample_every_um", dem["sample_every_um"],
+              f"must not exceed loading.slip_um = {lo['slip_um']:g}")
+    stages = s["scene"]["stages"]
+    order = [st for st in STAGES if st in stages]
+    if order != stages:
+        _fail(path, "scene.stages", stages, f"must be in pipeline order {', '.join(STAGES)}")
+    for st in stages:
+        need = STAGES[:STAGES.index(st)]
+        missing = [n for n in need if n not in stages]
+        if missing:
+            _fail(path, "scene.stages", stages, f"stage '{st}' needs {', '.join(missing)}")
+
+
+def load_scene(path) -> dict:
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    scene = validate(raw, str(path))
+    scene["name"] = path.stem
+    return scene
+
+
+def write_json(path, data) -> None:
+    """Write JSON atomically (temporary name, then rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+def read_json(path) -> dict:
+    return json.loads(Path(path).read_text())

@@ -1,0 +1,89 @@
+"""What every stage CLI shares: arguments, timing, clean failures, atomic outputs."""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from .liggghts import LiggghtsError
+from .scene import SceneError, read_json, write_json
+
+
+class StageError(RuntimeError):
+    pass
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--scene", required=True, type=Path, help="validated scene (results/<scene>/scene.json)")
+    return p
+
+
+def main(stage: str, body, argv=None, description: str = "", add_args=None) -> int:
+    """Parse args, run ``body(args) -> metrics dict``, write ``<out dir>/<stage>.json``.
+
+    ``metrics`` gets ``wall_clock_s``.  Errors of the project's kinds print one clear
+    message and return 1.
+    """
+    p = parser(description or stage)
+    if add_args:
+        add_args(p)
+    args = p.parse_args(argv)
+    t0 = time.time()
+    try:
+        metrics = body(args) or {}
+    except (SceneError, LiggghtsError, StageError, FileNotFoundError) as exc:
+        print(f"[{stage}] FAILED: {exc}", file=sys.stderr)
+        return 1
+    metrics["wall_clock_s"] = round(time.time() - t0, 3)
+    write_json(args.scene.parent / f"{stage}.json", metrics)
+    print(f"[{stage}] done in {metrics['wall_clock_s']:.1f} s", file=sys.stderr)
+    return 0
+
+
+def load(args) -> dict:
+    return read_json(args.scene)
+
+
+@contextmanager
+def atomic_file(path: Path):
+    """Yield a temporary path; rename it to ``path`` only if the block succeeds."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    if tmp.exists():
+        tmp.unlink()
+    try:
+        yield tmp
+    except BaseException:
+        if tmp.exists():
+            tmp.unlink()
+        raise
+    tmp.replace(path)
+
+
+@contextmanager
+def atomic_dir(path: Path):
+    """Yield a fresh work folder ``<path>.tmp``; on success it replaces ``path``.
+
+    On failure the folder is kept as ``<path>.failed`` (logs, restart files) so that
+    nothing computed is lost, and nothing stands under the final name.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    failed = path.with_name(path.name + ".failed")
+    for p in (tmp, failed):
+        if p.exists():
+            shutil.rmtree(p)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+    except BaseException:
+        tmp.rename(failed)
+        print(f"(work folder kept for inspection: {failed})", file=sys.stderr)
+        raise
+    if path.exists():
+        shutil.rmtree(path)
+    tmp.rename(path)

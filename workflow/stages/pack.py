@@ -1,0 +1,97 @@
+"""Stage `pack`: polydisperse grains between two rough walls, compacted without friction
+under the normal stress (SPEC 1).  scene.json -> packing.h5 (+ pack.json, logs/pack.log)."""
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from coupling import dem, geometry as geo, liggghts, stage
+
+
+def wall_densities(lay: geo.Layout, density: float, wall_mass_ratio: float) -> np.ndarray:
+    """Per-atom densities: grains of the material, each wall of total mass
+    ``wall_mass_ratio`` times the grains' mass (spheres of the slab convention)."""
+    vol = 4.0 / 3.0 * np.pi * lay.radius ** 3
+    dens = np.full(lay.x.size, density)
+    m_grains = density * vol[lay.kind == geo.GRAIN].sum()
+    for k in (geo.WALL_BOTTOM, geo.WALL_TOP):
+        sel = lay.kind == k
+        dens[sel] = wall_mass_ratio * m_grains / sel.sum() / vol[sel]
+    return dens
+
+
+def measure(kind, y, radius, length, wall_radius):
+    """Gouge thickness between the walls' mean surfaces and the solid (area) fraction."""
+    y_bot = y[kind == geo.WALL_BOTTOM].mean() + wall_radius
+    y_top = y[kind == geo.WALL_TOP].mean() - wall_radius
+    h = y_top - y_bot
+    area = np.pi * np.sum(radius[kind == geo.GRAIN] ** 2)
+    return h, area / (length * h), y_bot, y_top
+
+
+def run(args):
+    scene = stage.load(args)
+    s = dem.setup(scene)
+    g, d = scene["geometry"], scene["dem"]
+    um = dem.UM
+    lay = geo.initial_layout(
+        n_grains=s.n_grains, length=s.length, d50=s.d50, ratio=g["dmax_over_dmin"],
+        wall_diameter=g["wall_grain_diameter_um"] * um, wall_spacing=g["wall_spacing_um"] * um,
+        amplitude=g["wall_amplitude_um"] * um, wavelength=g["wall_wavelength_um"] * um, seed=g["seed"])
+    dens = wall_densities(lay, s.density, d["wall_mass_ratio"])
+    out = Path(args.out)
+    logs = out.parent / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    with stage.atomic_dir(out.parent / "pack_work") as work:
+        geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
+                                density=dens, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
+                                depth=s.slab, title=f"{scene['name']} initial")
+        n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
+        m_mean = s.density * 4 / 3 * np.pi * np.mean(lay.radius[lay.kind == geo.GRAIN] ** 3)
+        v = dem.material_vars(scene, friction=0.0, rolling=0.0,
+                              wall_atom_mass=float(np.mean(dens[lay.kind == geo.WALL_TOP] * 4 / 3 * np.pi * lay.radius[lay.kind == geo.WALL_TOP] ** 3)))
+        v.update(datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
+                 gamma=m_mean / d["pack_damping_time_s"], chunk=d["pack_chunk_steps"],
+                 maxchunks=d["pack_max_chunks"], vtol=d["pack_velocity_tol_m_per_s"],
+                 dumpfile=work / "packed.dump")
+        log = logs / "pack.log"
+        wall = liggghts.run("pack.in", v, log, ranks=d["ranks"],
+                            total_steps=d["pack_chunk_steps"] * d["pack_max_chunks"], label="pack")
+        done = re.search(r"^PACK converged after chunk (\d+)", log.read_text(), re.M)
+        if done is None:
+            raise stage.StageError(
+                f"compaction did not converge in dem.pack_max_chunks = {d['pack_max_chunks']} chunks of "
+                f"{d['pack_chunk_steps']} steps (|v_y| of the upper wall above "
+                f"dem.pack_velocity_tol_m_per_s = {d['pack_velocity_tol_m_per_s']:g}); see {log}\n"
+                + liggghts.tail(log, 12))
+        chunks = int(done.group(1))
+        step, cols, a = dem.read_text_dump(work / "packed.dump")
+        a = a[np.argsort(a[:, cols.index("id")])]
+        col = {c: a[:, i] for i, c in enumerate(cols)}
+        kind = col["type"].astype(int)
+        rw = g["wall_grain_diameter_um"] * um / 2
+        h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
+        if (kind == geo.GRAIN).sum() != s.n_grains:
+            raise stage.StageError(f"grains lost in compaction: {(kind == 1).sum()} of {s.n_grains}")
+        with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
+            for name in ("id", "type", "x", "y", "radius", "mass"):
+                f.create_dataset(name, data=col[name].astype(int) if name in ("id", "type") else col[name])
+            f.attrs.update(length_m=s.length, y_low_m=lay.y_low, slab_thickness_m=s.slab,
+                           n_grains=s.n_grains, solid_fraction=phi, thickness_m=h,
+                           y_wall_bottom_m=y_bot, y_wall_top_m=y_top, steps=step,
+                           units="SI", convention="quasi-2D slab of spheres, thickness d50")
+    return {"grains": s.n_grains, "solid_fraction_compacted": round(float(phi), 4),
+            "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks,
+            "liggghts_wall_clock_s": round(wall, 2)}
+
+
+def add_args(p):
+    p.add_argument("--out", required=True, help="packing file to write (HDF5)")
+
+
+if __name__ == "__main__":
+    sys.exit(stage.main("pack", run, description=__doc__, add_args=add_args))
