@@ -65,33 +65,60 @@ def wall_row(length: float, diameter: float, spacing: float, amplitude: float,
     return x, y
 
 
+def random_discs(diam: np.ndarray, length: float, height: float, y0: float,
+                 rng: np.random.Generator, max_tries: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Random sequential addition of non-overlapping discs in [0, L) x [y0, y0 + height],
+    periodic in x, largest first; raises if a disc finds no room."""
+    order = np.argsort(-diam)
+    cell = float(diam.max())
+    ncx = max(1, int(length // cell))
+    cw = length / ncx
+    grid: dict[tuple[int, int], list[int]] = {}
+    x = np.empty(diam.size)
+    y = np.empty(diam.size)
+    for i in order:
+        r = diam[i] / 2.0
+        for _ in range(max_tries):
+            xi = rng.uniform(0.0, length)
+            yi = rng.uniform(y0 + r, y0 + height - r)
+            cx, cy = int(xi // cw) % ncx, int((yi - y0) // cw)
+            ok = True
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    for j in grid.get(((cx + dx) % ncx, cy + dy), ()):
+                        ddx = xi - x[j]
+                        ddx -= length * np.rint(ddx / length)
+                        if ddx * ddx + (yi - y[j]) ** 2 < (r + diam[j] / 2.0) ** 2:
+                            ok = False
+                            break
+                    if not ok:
+                        break
+                if not ok:
+                    break
+            if ok:
+                x[i], y[i] = xi, yi
+                grid.setdefault((cx, cy), []).append(i)
+                break
+        else:
+            raise ValueError(f"no room for grain {i} after {max_tries} tries: loosen the start")
+    return x, y
+
+
 def initial_layout(*, n_grains: int, length: float, d50: float, ratio: float,
                    wall_diameter: float, wall_spacing: float, amplitude: float,
-                   wavelength: float, seed: int, loose_gap: float = 0.05) -> Layout:
-    """Grains on a jittered triangular lattice (no overlaps) between two rough walls.
-
-    The lattice pitch is ``(1 + loose_gap) * d_max`` so the start is loose (area
-    fraction about 0.5) and compaction under the normal stress does the rest.
-    """
+                   wavelength: float, seed: int, loose_fraction: float = 0.45) -> Layout:
+    """Grains placed at random without overlap (area fraction ``loose_fraction``) between
+    two rough walls; compaction under the normal stress does the rest.  A random start,
+    not a lattice, so that compaction gives an amorphous packing."""
     if n_grains < 1:
         raise ValueError(f"n_grains must be >= 1, got {n_grains}")
     rng = np.random.default_rng(seed)
     diam = grain_diameters(n_grains, d50, ratio, rng)
-    d_max = 2.0 * d50 * ratio / (1.0 + ratio)
-    pitch = (1.0 + loose_gap) * d_max
-    per_row = max(1, int(np.floor(length / pitch)))
-    dx = length / per_row
-    dy = pitch * np.sqrt(3.0) / 2.0
-    rows = int(np.ceil(n_grains / per_row))
     rw = wall_diameter / 2.0
-    y_first = amplitude + rw + d_max / 2.0 + 0.1 * d50
-    idx = np.arange(n_grains)
-    row, col = idx // per_row, idx % per_row
-    slack = max(0.0, dx - d_max) / 2.0
-    x = (col + 0.5 + 0.5 * (row % 2)) * dx + rng.uniform(-slack, slack, n_grains)
-    y = y_first + row * dy
-    x = np.mod(x, length)
-    y_top = y_first + (rows - 1) * dy + d_max / 2.0 + 0.1 * d50 + amplitude + rw
+    height = np.sum(np.pi * diam ** 2 / 4.0) / (loose_fraction * length)
+    y0 = amplitude + rw + 0.05 * d50
+    x, y = random_discs(diam, length, height, y0, rng)
+    y_top = y0 + height + 0.05 * d50 + amplitude + rw
     xb, yb = wall_row(length, wall_diameter, wall_spacing, amplitude, wavelength, 0.0)
     xt, yt = wall_row(length, wall_diameter, wall_spacing, amplitude, wavelength, y_top, np.pi)
     kind = np.concatenate([np.full(n_grains, GRAIN), np.full(xb.size, WALL_BOTTOM),

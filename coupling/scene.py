@@ -66,7 +66,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "pack_damping_time_s": Param(F, 1e-8, 1e-12, 1e-3, "relaxation time of the viscous damping during compaction"),
         "pack_chunk_steps": Param(I, 2000, 10, 10**7, "steps between two convergence checks of the compaction"),
         "pack_max_chunks": Param(I, 200, 1, 10**5, "compaction gives up after this many chunks"),
-        "pack_velocity_tol_m_per_s": Param(F, 1e-3, 1e-9, 10.0, "compaction has converged when |v_y| of the upper wall is below this"),
+        "pack_strain_rate_tol_per_s": Param(F, 200.0, 1e-6, 1e8, "compaction has converged when |v_y| of the upper wall / thickness is below this"),
         "sample_every_um": Param(F, 5.0, 1e-4, 1e4, "slip between two samples of grains and contacts"),
         "thermo_every_steps": Param(I, 200, 1, 10**7, "steps between two rows of the wall force series"),
         "restart_every_um": Param(F, 100.0, 1e-3, 1e5, "slip between two restart files"),

@@ -52,11 +52,13 @@ def run(args):
                                 depth=s.slab, title=f"{scene['name']} initial")
         n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
         m_mean = s.density * 4 / 3 * np.pi * np.mean(lay.radius[lay.kind == geo.GRAIN] ** 3)
+        vtol = d["pack_strain_rate_tol_per_s"] * g["thickness_um"] * um
         v = dem.material_vars(scene, friction=0.0, rolling=0.0,
                               wall_atom_mass=float(np.mean(dens[lay.kind == geo.WALL_TOP] * 4 / 3 * np.pi * lay.radius[lay.kind == geo.WALL_TOP] ** 3)))
-        v.update(datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
+        # the grains' viscous damping controls the compaction: the wall is not damped
+        v.update(gamma_wall=0.0, datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
                  gamma=m_mean / d["pack_damping_time_s"], chunk=d["pack_chunk_steps"],
-                 maxchunks=d["pack_max_chunks"], vtol=d["pack_velocity_tol_m_per_s"],
+                 maxchunks=d["pack_max_chunks"], vtol=vtol,
                  dumpfile=work / "packed.dump")
         log = logs / "pack.log"
         wall = liggghts.run("pack.in", v, log, ranks=d["ranks"],
@@ -65,8 +67,8 @@ def run(args):
         if done is None:
             raise stage.StageError(
                 f"compaction did not converge in dem.pack_max_chunks = {d['pack_max_chunks']} chunks of "
-                f"{d['pack_chunk_steps']} steps (|v_y| of the upper wall above "
-                f"dem.pack_velocity_tol_m_per_s = {d['pack_velocity_tol_m_per_s']:g}); see {log}\n"
+                f"{d['pack_chunk_steps']} steps (|v_y| / H of the upper wall above "
+                f"dem.pack_strain_rate_tol_per_s = {d['pack_strain_rate_tol_per_s']:g}); see {log}\n"
                 + liggghts.tail(log, 12))
         chunks = int(done.group(1))
         step, cols, a = dem.read_text_dump(work / "packed.dump")
@@ -85,8 +87,7 @@ def run(args):
                            y_wall_bottom_m=y_bot, y_wall_top_m=y_top, steps=step,
                            units="SI", convention="quasi-2D slab of spheres, thickness d50")
     return {"grains": s.n_grains, "solid_fraction_compacted": round(float(phi), 4),
-            "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks,
-            "liggghts_wall_clock_s": round(wall, 2)}
+            "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks}
 
 
 def add_args(p):

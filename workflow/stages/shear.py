@@ -45,11 +45,10 @@ def run(args):
             "dem_steps": s.nsteps, "sample_every_steps": s.nsample, "thermo_every_steps": s.nthermo,
             "restart_every_steps": s.nrestart, "timestep_s": s.dt, "velocity_m_per_s": s.velocity,
             "normal_force_N": s.normal_force, "n_top_wall_atoms": n_top,
-            "liggghts_vars": {k: str(val) for k, val in v.items()}, "ranks": d["ranks"],
-            "liggghts_wall_clock_s": round(wall, 2)})
+            "liggghts_vars": {k: str(val) for k, val in v.items()}, "ranks": d["ranks"]})
     rate = (atoms["id"].size * s.nsteps) / wall
     return {"dem_steps": s.nsteps, "dem_timestep_s": s.dt, "rayleigh_time_s": dem.rayleigh_time(scene),
-            "particle_steps_per_s": round(rate), "liggghts_wall_clock_s": round(wall, 2)}
+            "particle_steps_per_s": round(rate)}
 
 
 def add_args(p):

@@ -4,6 +4,7 @@ Makefile must build for this scene's stages)."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -25,10 +26,15 @@ def main(argv=None) -> int:
         print(f"scene error: {exc}", file=sys.stderr)
         return 2
     args.outdir.mkdir(parents=True, exist_ok=True)
-    write_json(args.outdir / "scene.json", scene)
-    deps = " ".join(f"$(R)/{STAGE_FILES[s]}" for s in scene["scene"]["stages"])
-    (args.outdir / "scene.mk").write_text(
-        f"# written by workflow/stages/validate.py from {args.scene_file}\nSUMMARY_DEPS := {deps}\n")
+    # rewrite only what changed, so that downstream stages do not rerun for nothing
+    target = args.outdir / "scene.json"
+    if not target.exists() or json.loads(target.read_text()) != scene:
+        write_json(target, scene)
+    deps = " ".join(f"{args.outdir}/{STAGE_FILES[s]}" for s in scene["scene"]["stages"])
+    mk = f"# written by workflow/stages/validate.py from {args.scene_file}\nSUMMARY_DEPS := {deps}\n"
+    mkfile = args.outdir / "scene.mk"
+    if not mkfile.exists() or mkfile.read_text() != mk:
+        mkfile.write_text(mk)
     print(f"scene {scene['name']}: valid; stages {', '.join(scene['scene']['stages'])}", file=sys.stderr)
     return 0
 

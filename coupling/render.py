@@ -1,0 +1,104 @@
+"""Figures as files, rendered off-screen: pyvista for grain maps, matplotlib for curves."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+UM = 1e-6
+
+
+def _pyvista():
+    import pyvista as pv
+    if not os.environ.get("DISPLAY") or os.environ.get("CI"):
+        pv.OFF_SCREEN = True
+    return pv
+
+
+def grain_map(path, x, y, radius, values, *, label: str, walls=None, cmap="viridis",
+              clim=None, title: str = "", window=(1600, 900)):
+    """Discs of the given radii at (x, y), coloured by ``values`` (NaN drawn grey);
+    ``walls`` = (x, y, radius) of wall atoms drawn dark grey.  Saves a PNG."""
+    pv = _pyvista()
+    disc = pv.Disc(inner=0.0, outer=1.0, r_res=1, c_res=24)
+    pts = pv.PolyData(np.c_[x / UM, y / UM, np.zeros_like(x)])
+    pts["radius"] = radius / UM
+    pts[label] = values
+    glyphs = pts.glyph(geom=disc, scale="radius", orient=False)
+    p = pv.Plotter(off_screen=True, window_size=list(window))
+    p.add_mesh(glyphs, scalars=label, cmap=cmap, clim=clim, nan_color="lightgrey",
+               scalar_bar_args={"title": label, "vertical": True})
+    if walls is not None:
+        wx, wy, wr = walls
+        wp = pv.PolyData(np.c_[wx / UM, wy / UM, np.zeros_like(wx)])
+        wp["radius"] = wr / UM
+        p.add_mesh(wp.glyph(geom=disc, scale="radius", orient=False), color="dimgrey")
+    if title:
+        p.add_text(title, font_size=12)
+    p.view_xy()
+    p.enable_parallel_projection()
+    p.camera.zoom(1.3)
+    p.screenshot(str(path))
+    p.close()
+    return Path(path)
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def friction_curves(path, slip, mu, mu_ma, dilation, *, mu_steady, plateau_from, title=""):
+    plt = _plt()
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    a.plot(slip / UM, mu, lw=0.4, color="0.6", label="raw")
+    a.plot(slip / UM, mu_ma, lw=1.5, color="C0", label="moving average")
+    a.axhline(mu_steady, color="C3", ls="--", lw=1, label=f"plateau mean {mu_steady:.3f}")
+    a.axvline(plateau_from / UM, color="0.3", ls=":", lw=1)
+    a.set_ylabel("friction coefficient  tau / sigma_n")
+    a.legend(loc="upper right")
+    a.set_title(title)
+    b.plot(slip / UM, dilation / UM, color="C2")
+    b.set_xlabel("slip (um)")
+    b.set_ylabel("dilation of the upper wall (um)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plateau_profiles(path, centres, vx, rate, phi, band_lo, band_hi, *, title=""):
+    plt = _plt()
+    fig, axs = plt.subplots(1, 3, figsize=(11, 5), sharey=True)
+    y = centres / UM
+    for ax, v, lab in ((axs[0], vx, "horizontal velocity (m/s)"), (axs[1], rate, "shear rate (1/s)"),
+                       (axs[2], phi, "solid fraction")):
+        ax.plot(v, y, "o-", ms=3)
+        ax.axhspan(band_lo / UM, band_hi / UM, color="C1", alpha=0.2, lw=0)
+        ax.set_xlabel(lab)
+    axs[0].set_ylabel("height (um)")
+    fig.suptitle(title + " (plateau average; shaded: shear band)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def profile_maps(path, sample_slip, centres, fields: dict, *, title=""):
+    """One colour map per field: slice height versus slip."""
+    plt = _plt()
+    fig, axs = plt.subplots(len(fields), 1, figsize=(9, 2.6 * len(fields)), sharex=True)
+    axs = np.atleast_1d(axs)
+    for ax, (lab, (arr, cmap)) in zip(axs, fields.items()):
+        m = ax.pcolormesh(sample_slip / UM, centres / UM, np.asarray(arr).T, shading="nearest", cmap=cmap)
+        fig.colorbar(m, ax=ax, label=lab)
+        ax.set_ylabel("height (um)")
+    axs[-1].set_xlabel("slip (um)")
+    axs[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,64 @@
+"""Stage `render`: PNG figures of a run (off-screen).  store.h5 + analysis.h5 ->
+figures/*.png and figures/index.json (written last)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from coupling import render, stage
+from coupling.geometry import GRAIN
+from coupling.scene import write_json
+from coupling.store import Store
+
+
+def run(args):
+    scene = stage.load(args)
+    out = Path(args.out)
+    folder = out.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    name = scene["name"]
+    files = []
+    with Store(args.store) as st, h5py.File(args.analysis) as an:
+        g = st.type == GRAIN
+        last = st.steps.size - 1
+        smp = st.sample(last, "x", "y")
+        walls = (smp["x"][~g], smp["y"][~g], st.radius[~g])
+        disp = an["grains/displacement_x_m"][()] / 1e-6
+        files.append(render.grain_map(folder / "grains_displacement.png", smp["x"][g], smp["y"][g],
+                                      st.radius[g], disp[g], label="x displacement (um)", walls=walls,
+                                      cmap="coolwarm", title=f"{name}: final horizontal displacement"))
+        phi = an["grains/local_solid_fraction"][()]
+        files.append(render.grain_map(folder / "grains_solid_fraction.png", smp["x"][g], smp["y"][g],
+                                      st.radius[g], phi[g], label="local solid fraction", walls=walls,
+                                      clim=(0.6, 1.0), title=f"{name}: local solid fraction (Voronoi)"))
+        fr, pr = an["friction"], an["profiles"]
+        mu = fr["mu"][()]
+        slip = fr["slip_m"][()]
+        plateau_from = scene["analysis"]["plateau_from_um"] * 1e-6
+        files.append(render.friction_curves(folder / "friction.png", slip, mu, fr["mu_moving_average"][()],
+                                            fr["dilation_m"][()], mu_steady=float(mu[slip >= plateau_from].mean()),
+                                            plateau_from=plateau_from, title=name))
+        c = pr["centres_m"][()]
+        locus, width = an.attrs["band_locus_m"], an.attrs["band_width_m"]
+        files.append(render.plateau_profiles(folder / "profiles.png", c, pr["vx_plateau_m_per_s"][()],
+                                             pr["shear_rate_plateau_per_s"][()], pr["solid_fraction_plateau"][()],
+                                             locus - width / 2, locus + width / 2, title=name))
+        files.append(render.profile_maps(folder / "profiles_vs_slip.png", pr["sample_slip_m"][()], c, {
+            "vx (m/s)": (pr["vx_m_per_s"][()], "viridis"),
+            "shear rate (1/s)": (np.abs(pr["shear_rate_per_s"][()]), "magma"),
+            "solid fraction": (pr["solid_fraction"][()], "cividis")}, title=name))
+    write_json(out, {"figures": [p.name for p in files]})
+    return {"figures": len(files)}
+
+
+def add_args(p):
+    p.add_argument("--store", required=True)
+    p.add_argument("--analysis", required=True)
+    p.add_argument("--out", required=True, help="figures/index.json")
+
+
+if __name__ == "__main__":
+    sys.exit(stage.main("render", run, description=__doc__, add_args=add_args))
