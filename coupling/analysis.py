@@ -20,8 +20,9 @@ def moving_average(x: np.ndarray, y: np.ndarray, window: float) -> np.ndarray:
         return y.copy()
     c = np.concatenate([[0.0], np.cumsum(y)])
     half = np.minimum(window / 2, np.minimum(x - x[0], x[-1] - x))
-    lo = np.searchsorted(x, x - half, side="left")
-    hi = np.searchsorted(x, x + half, side="right")
+    eps = 1e-9 * (x[-1] - x[0])          # rounding must not make a window lopsided
+    lo = np.searchsorted(x, x - half - eps, side="left")
+    hi = np.searchsorted(x, x + half + eps, side="right")
     return (c[hi] - c[lo]) / (hi - lo)
 
 

@@ -15,8 +15,10 @@ from .dem import read_text_dump
 from .geometry import GRAIN, WALL_BOTTOM, WALL_TOP
 
 LAYOUT_VERSION = 1
-#: relative tolerance of the sliding test |F_t| >= (1 - tol) mu |F_n|
-SLIDING_TOL = 1e-3
+#: A contact slides when LIGGGHTS clipped its tangential force to the Coulomb limit:
+#: |F_t| = mu |F_n| (to this relative tolerance; dumps carry 10 digits).  A sticking
+#: contact can exceed mu |F_n| through its tangential damping, so ">=" would be wrong.
+SLIDING_TOL = 1e-6
 
 GRAIN_COLUMNS = ("x", "y", "xu", "yu", "vx", "vy", "omegaz", "fx", "fy")
 CONTACT_COLUMNS = ("id1", "id2", "periodic", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z",
@@ -104,7 +106,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             t1, t2 = kinds[index_of[i1]], kinds[index_of[i2]]
             # contact kind: 0 grain-grain, 2 grain-bottom wall, 3 grain-top wall
             kind = np.where((t1 == GRAIN) & (t2 == GRAIN), 0, np.maximum(t1, t2))
-            sliding = ft >= (1.0 - SLIDING_TOL) * friction * fn
+            sliding = np.abs(ft - friction * fn) <= SLIDING_TOL * friction * fn
             for key, val in (("id1", i1), ("id2", i2), ("periodic", cc[:, 2].astype(np.int8)),
                              ("fn", fn), ("ft", ft), ("overlap", cc[:, 9]), ("cx", cc[:, 10]),
                              ("cy", cc[:, 11]), ("sliding", sliding), ("kind", kind.astype(np.int8))):
@@ -116,7 +118,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         for key, lst in parts.items():
             c.create_dataset(key, data=np.concatenate(lst) if lst else np.zeros(0),
                              compression="gzip", compression_opts=1)
-        c.attrs["sliding_rule"] = f"|F_t| >= (1 - {SLIDING_TOL}) * {friction} * |F_n|"
+        c.attrs["sliding_rule"] = f"| |F_t| - {friction} |F_n| | <= {SLIDING_TOL} * {friction} |F_n|"
     return {"samples": len(steps), "atoms": n, "contacts_stored": offsets[-1],
             "max_overlap_m": max_overlap}
 

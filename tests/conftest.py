@@ -1,0 +1,35 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
+
+
+def run_stage(module, *args, check=True, env=None):
+    """Run a stage CLI as the Makefile does; return the CompletedProcess."""
+    proc = subprocess.run([sys.executable, "-m", f"workflow.stages.{module}", *map(str, args)],
+                          cwd=ROOT, capture_output=True, text=True, env=env)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"stage {module} failed:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    """The tiny scene run through every stage once; returns its results folder."""
+    out = tmp_path_factory.mktemp("tiny")
+    run_stage("validate", ROOT / "tests/scenes/tiny.toml", "--outdir", out)
+    sc = out / "scene.json"
+    run_stage("pack", "--scene", sc, "--out", out / "packing.h5")
+    run_stage("shear", "--scene", sc, "--packing", out / "packing.h5", "--out", out / "shear")
+    run_stage("store", "--scene", sc, "--shear", out / "shear", "--out", out / "store.h5")
+    run_stage("analyse", "--scene", sc, "--store", out / "store.h5", "--out", out / "analysis.h5")
+    run_stage("render", "--scene", sc, "--store", out / "store.h5", "--analysis", out / "analysis.h5",
+              "--out", out / "figures/index.json")
+    run_stage("summary", "--scene", sc, "--out", out / "summary.json")
+    return out

@@ -1,0 +1,115 @@
+"""The tiny scene end to end through LIGGGHTS: stress, conservation, outputs, failures."""
+import json
+import os
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_stage
+from coupling.store import Store
+
+REQUIRED = ("grains", "length_um", "thickness_um", "slip_um", "mu_peak", "mu_steady", "mu_steady_std",
+            "shear_band_width_um", "inertial_number", "max_overlap_over_d50", "solid_fraction_compacted",
+            "normal_stress_mean_MPa", "dem_steps", "wall_clock_s")
+
+
+def test_summary_has_the_issue_keys(tiny):
+    s = json.loads((tiny / "summary.json").read_text())
+    missing = [k for k in REQUIRED if k not in s]
+    assert not missing
+    assert set(s["wall_clock_s"]) >= {"pack", "shear", "store", "analyse", "render"}
+    assert s["dem_steps"] == round(12e-6 / (10.0 * 5e-11))
+    assert abs(s["slip_um"] - 12.0) < 1e-6
+
+
+def test_measured_normal_stress_matches_imposed(tiny):
+    with Store(tiny / "store.h5") as st:
+        w = st.wall()
+        sig = w["normal_stress_Pa"][w["slip_m"] >= 4e-6].mean()
+        assert st.attrs["normal_stress_imposed_Pa"] == 200e6
+    assert abs(sig / 200e6 - 1) < 0.02
+
+
+def test_compaction_reached_a_dense_state(tiny):
+    s = json.loads((tiny / "summary.json").read_text())
+    assert 0.80 < s["solid_fraction_compacted"] < 0.95
+
+
+def test_grain_count_and_mass_conserved(tiny):
+    with h5py.File(tiny / "packing.h5") as p:
+        n_pack = int(p.attrs["n_grains"])
+        mass_pack = p["mass"][()][p["type"][()] == 1].sum()
+        ids_pack = p["id"][()]
+    with Store(tiny / "store.h5") as st:
+        g = st.grains
+        assert g.sum() == n_pack
+        assert np.array_equal(st.ids, ids_pack)
+        assert st.mass[g].sum() == pytest.approx(mass_pack, rel=1e-12)
+        # sphere masses of the slab convention: m = 4/3 pi r^3 rho
+        assert np.allclose(st.mass[g], 4 / 3 * np.pi * st.radius[g] ** 3 * 2700.0, rtol=1e-8)
+        y = st.field("y")
+        assert np.isfinite(y).all() and y.shape == (st.steps.size, st.ids.size)
+        # the lower wall did not move; the upper wall moved at V exactly
+        bottom = st.type == 2
+        assert np.ptp(y[:, bottom], axis=0).max() == 0.0
+        w = st.wall()
+        assert np.allclose(np.diff(w["x_top_m"]) / np.diff(w["step"]), 10.0 * 5e-11, rtol=1e-6)
+
+
+def test_contacts_are_stored_with_walls_and_sliding(tiny):
+    with Store(tiny / "store.h5") as st:
+        c = st.contacts(st.steps.size - 1)
+        assert set(np.unique(c["kind"])) <= {0, 2, 3}
+        assert (c["kind"] == 2).any() and (c["kind"] == 3).any()
+        assert (c["fn"] > 0).all() and (c["overlap"] > 0).all()
+        ratio = c["ft"] / (0.8 * c["fn"])
+        # sliding contacts sit on the Coulomb limit; sticking ones below it, but for
+        # tangential damping, which can push a sticking contact a little past it
+        assert np.array_equal(c["sliding"], np.abs(ratio - 1) <= 1e-6)
+        assert 0 < c["sliding"].mean() < 0.5
+        assert np.median(ratio[~c["sliding"]]) < 0.9
+
+
+def test_figures_are_written(tiny):
+    idx = json.loads((tiny / "figures/index.json").read_text())
+    assert len(idx["figures"]) == 5
+    for name in idx["figures"]:
+        data = (tiny / "figures" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_liggghts_missing_gives_install_command(tiny, tmp_path):
+    sc = tmp_path / "scene.json"
+    shutil.copy(tiny / "scene.json", sc)
+    env = dict(os.environ, LIGGGHTS="/nonexistent/liggghts")
+    proc = run_stage("pack", "--scene", sc, "--out", tmp_path / "packing.h5", check=False, env=env)
+    assert proc.returncode == 1
+    assert "apt-get install -y liggghts" in proc.stderr
+    assert not (tmp_path / "packing.h5").exists()
+
+
+def test_failing_liggghts_leaves_no_output_and_shows_log_tail(tiny, tmp_path):
+    sc = tmp_path / "scene.json"
+    shutil.copy(tiny / "scene.json", sc)
+    bad = tmp_path / "packing.h5"
+    shutil.copy(tiny / "packing.h5", bad)
+    with h5py.File(bad, "r+") as f:          # one grain far outside the box: read_data fails
+        f["y"][0] = 1.0
+    proc = run_stage("shear", "--scene", sc, "--packing", bad, "--out", tmp_path / "shear", check=False)
+    assert proc.returncode == 1
+    assert "LIGGGHTS failed" in proc.stderr and "tail of" in proc.stderr and "ERROR" in proc.stderr
+    assert not (tmp_path / "shear").exists()
+    assert (tmp_path / "shear.failed").is_dir()      # kept for inspection
+
+
+def test_compaction_that_does_not_converge_is_an_error(tiny, tmp_path):
+    scene = json.loads((tiny / "scene.json").read_text())
+    scene["dem"]["pack_max_chunks"] = 1
+    scene["dem"]["pack_chunk_steps"] = 10
+    sc = tmp_path / "scene.json"
+    sc.write_text(json.dumps(scene))
+    proc = run_stage("pack", "--scene", sc, "--out", tmp_path / "packing.h5", check=False)
+    assert proc.returncode == 1 and "did not converge" in proc.stderr and "pack_max_chunks" in proc.stderr
+    assert not (tmp_path / "packing.h5").exists()
