@@ -71,7 +71,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "thermo_every_steps": Param(I, 200, 1, 10**7, "steps between two rows of the wall force series"),
         "restart_every_um": Param(F, 100.0, 1e-3, 1e5, "slip between two restart files"),
         "wall_mass_ratio": Param(F, 1.0, 1e-3, 1e3, "mass of each wall / mass of all grains"),
-        "wall_damping_time_s": Param(F, 1e-9, 0.0, 1.0, "relaxation time of a viscous damping of the upper wall's vertical motion (0 = none)"),
+        "wall_damping_time_s": Param(F, 5e-9, 0.0, 1.0, "relaxation time of a viscous damping of the upper wall's vertical motion (0 = none)"),
         "neighbor_skin_d50": Param(F, 0.2, 0.01, 2.0, "neighbour-list skin in units of d50"),
         "ranks": Param(I, 2, 1, 4096, "MPI ranks of the LIGGGHTS runs"),
     },

@@ -1,0 +1,108 @@
+"""`make calibrate-angularity`: choose the epsd2 rolling-resistance coefficient mu_r (the
+angularity proxy) so that the reference gouge reaches the SPEC steady friction.
+
+Runs the shear stage of the reference packing for several mu_r (one LIGGGHTS run per
+core at a time, over a shorter slip than the reference run), takes the plateau mean of
+tau / sigma_n of each, and interpolates mu_r at the target.  Writes calibration.json and
+calibration.png in --out.  The value found goes into the scene files by hand (a scene
+states its parameters; nothing is rewritten behind the user's back)."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling.scene import write_json
+
+
+def plateau_mu(shear_dir: Path, normal_force: float, plateau_from_steps: int) -> tuple[float, float]:
+    w = np.loadtxt(shear_dir / "wall.txt", ndmin=2)
+    sel = w[:, 0] >= plateau_from_steps
+    mu = -w[sel, 4] / normal_force
+    return float(mu.mean()), float(mu.std())
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--scene", required=True, type=Path)
+    p.add_argument("--packing", required=True, type=Path)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--values", default="0.1,0.3,0.5,0.8", help="mu_r values to run")
+    p.add_argument("--slip-um", type=float, default=150.0)
+    p.add_argument("--plateau-from-um", type=float, default=50.0)
+    p.add_argument("--target", type=float, default=0.46)
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    args = p.parse_args(argv)
+    base = json.loads(args.scene.read_text())
+    args.out.mkdir(parents=True, exist_ok=True)
+    pending, running, done = [float(v) for v in args.values.split(",")], [], {}
+    while pending or running:
+        while pending and len(running) < args.jobs:
+            mr = pending.pop(0)
+            d = args.out / f"mu_r_{mr:g}"
+            d.mkdir(exist_ok=True)
+            sc = json.loads(json.dumps(base))
+            sc["material"]["rolling_friction"] = mr
+            sc["loading"]["slip_um"] = args.slip_um
+            sc["dem"]["ranks"] = 1
+            sc["dem"]["sample_every_um"] = args.slip_um / 3
+            sc["name"] = f"{base['name']}_mu_r_{mr:g}"
+            write_json(d / "scene.json", sc)
+            if (d / "shear" / "manifest.json").exists():
+                done[mr] = d
+                continue
+            log = open(d / "run.txt", "w")
+            proc = subprocess.Popen([sys.executable, "-m", "workflow.stages.shear", "--scene", str(d / "scene.json"),
+                                     "--packing", str(args.packing), "--out", str(d / "shear")],
+                                    stdout=log, stderr=subprocess.STDOUT)
+            running.append((mr, d, proc))
+            print(f"calibration: started mu_r = {mr:g}", flush=True)
+        time.sleep(5)
+        for item in list(running):
+            mr, d, proc = item
+            if proc.poll() is not None:
+                running.remove(item)
+                if proc.returncode != 0:
+                    print((d / "run.txt").read_text()[-3000:], file=sys.stderr)
+                    return 1
+                done[mr] = d
+                print(f"calibration: finished mu_r = {mr:g}", flush=True)
+    v = base["loading"]["velocity_m_per_s"] * base["dem"]["timestep_s"]
+    nf = base["loading"]["normal_stress_MPa"] * 1e6 * base["geometry"]["length_um"] * 1e-6 * base["geometry"]["d50_um"] * 1e-6
+    rows = []
+    for mr in sorted(done):
+        m, sd = plateau_mu(done[mr] / "shear", nf, int(args.plateau_from_um * 1e-6 / v))
+        rows.append({"rolling_friction": mr, "mu_steady": round(m, 4), "mu_std": round(sd, 4)})
+        print(f"mu_r = {mr:5.3f}: plateau mu = {m:.4f} +- {sd:.4f}")
+    x = np.array([r["rolling_friction"] for r in rows])
+    y = np.array([r["mu_steady"] for r in rows])
+    best = None
+    if y.min() <= args.target <= y.max() and np.all(np.diff(y) > 0):
+        best = float(np.interp(args.target, y, x))
+        print(f"mu_r for plateau mu = {args.target}: {best:.3f} (linear interpolation)")
+    else:
+        print(f"target {args.target} not bracketed monotonically by {y}; add values", file=sys.stderr)
+    write_json(args.out / "calibration.json", {"target_mu": args.target, "slip_um": args.slip_um,
+                                               "plateau_from_um": args.plateau_from_um, "runs": rows,
+                                               "rolling_friction_at_target": best})
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.errorbar(x, y, yerr=[r["mu_std"] for r in rows], fmt="o-")
+    ax.axhline(args.target, color="C3", ls="--")
+    ax.set_xlabel("epsd2 rolling friction mu_r")
+    ax.set_ylabel("steady friction tau / sigma_n")
+    fig.tight_layout()
+    fig.savefig(args.out / "calibration.png", dpi=120)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
