@@ -18,10 +18,14 @@ help:
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 
-setup: .venv/.setup-done
+setup: .venv/.setup-done build/gouge-liggghts
 .venv/.setup-done: workflow/setup.sh requirements.txt
 	bash workflow/setup.sh
 	touch $@
+
+# LIGGGHTS with the project's fix styles (liggghts_ext/), linked to Debian's libliggghts
+build/gouge-liggghts: $(wildcard liggghts_ext/*.cpp liggghts_ext/*.h) liggghts_ext/Makefile | .venv/.setup-done
+	$(MAKE) -C liggghts_ext
 
 demo: setup
 	$(MAKE) scene SCENE=demo
@@ -49,7 +53,7 @@ results/%/packing.h5: results/%/scene.json liggghts_inputs/pack.in liggghts_inpu
 	@mkdir -p results/$*/logs
 	$(PY) -m workflow.stages.pack --scene $< --out $@ 2>&1 | tee results/$*/logs/pack.txt
 
-results/%/shear/manifest.json: results/%/scene.json results/%/packing.h5 liggghts_inputs/shear.in liggghts_inputs/common.in
+results/%/shear/manifest.json: results/%/scene.json results/%/packing.h5 liggghts_inputs/shear.in liggghts_inputs/common.in build/gouge-liggghts
 	$(PY) -m workflow.stages.shear --scene $< --packing results/$*/packing.h5 --out results/$*/shear 2>&1 | tee results/$*/logs/shear.txt
 
 results/%/store.h5: results/%/scene.json results/%/shear/manifest.json

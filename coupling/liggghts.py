@@ -20,10 +20,18 @@ class LiggghtsError(RuntimeError):
     pass
 
 
-def liggghts_binary() -> str:
+def liggghts_binary(project: bool = False) -> str:
+    """The plain Debian `liggghts`, or (project=True) build/gouge-liggghts: LIGGGHTS with the
+    project's own fix styles (liggghts_ext/, built by `make setup`)."""
     exe = shutil.which(os.environ.get("LIGGGHTS", "liggghts"))
     if exe is None:
         raise LiggghtsError(INSTALL_HINT)
+    if project:
+        own = Path(os.environ.get("GOUGE_LIGGGHTS", ROOT / "build" / "gouge-liggghts"))
+        if not own.exists():
+            raise LiggghtsError(f"{own} is missing: build it with `make setup` "
+                                "(needs libliggghts-dev and mpicxx)")
+        return str(own)
     return exe
 
 
@@ -35,8 +43,8 @@ def tail(path, n=30) -> str:
     return "\n".join(lines[-n:])
 
 
-def command(deck: str, variables: dict, log: Path, ranks: int = 1) -> list[str]:
-    exe = liggghts_binary()
+def command(deck: str, variables: dict, log: Path, ranks: int = 1, project: bool = False) -> list[str]:
+    exe = liggghts_binary(project)
     cmd = [exe, "-in", str(DECKS / deck), "-log", str(log), "-screen", "none",
            "-var", "common", str(DECKS / "common.in")]
     for k, v in variables.items():
@@ -74,13 +82,14 @@ def _last_step(log: Path) -> int | None:
 
 
 def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: int | None = None,
-        label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0) -> float:
+        label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0,
+        project: bool = False) -> float:
     """Run a deck; print progress (steps, rate, time left); raise with the log tail on failure.
 
     Returns the wall-clock time in seconds.
     """
     log = Path(log)
-    cmd = command(deck, variables, log, ranks)
+    cmd = command(deck, variables, log, ranks, project)
     t0 = time.time()
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:

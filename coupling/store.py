@@ -20,7 +20,12 @@ LAYOUT_VERSION = 1
 #: contact can exceed mu |F_n| through its tangential damping, so ">=" would be wrong.
 SLIDING_TOL = 1e-6
 
-GRAIN_COLUMNS = ("x", "y", "xu", "yu", "vx", "vy", "omegaz", "fx", "fy")
+GRAIN_COLUMNS = ("x", "y", "xu", "yu", "vx", "vy", "omegaz", "fx", "fy", "heat_J")
+#: dump column of each stored grain field, where it differs from the field's name
+DUMP_NAME = {"heat_J": "f_frictionHeat"}
+WALL_COLUMNS = ("step", "x_top_m", "y_top_m", "vy_top_m_per_s", "fx_on_top_N", "fy_on_top_N",
+                "ke_grains_J", "erot_grains_J", "W_slide_J", "W_roll_J", "W_contacts_J",
+                "P_wall_mean_W", "fx_on_top_mean_N", "fy_on_top_mean_N")
 CONTACT_COLUMNS = ("id1", "id2", "periodic", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z",
                    "overlap", "cx", "cy", "cz")
 
@@ -61,9 +66,9 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         w = f.create_group("wall")
         x_top0 = wall[0, 1]
         area = length * slab
-        for name, col in (("step", 0), ("x_top_m", 1), ("y_top_m", 2), ("vy_top_m_per_s", 3),
-                          ("fx_on_top_N", 4), ("fy_on_top_N", 5), ("ke_grains_J", 6),
-                          ("erot_grains_J", 7)):
+        if wall.shape[1] != len(WALL_COLUMNS):
+            raise ValueError(f"{shear_dir / 'wall.txt'}: {wall.shape[1]} columns, expected {len(WALL_COLUMNS)}")
+        for col, name in enumerate(WALL_COLUMNS):
             w.create_dataset(name, data=wall[:, col].astype(np.int64) if col == 0 else wall[:, col])
         # the upper wall moves at exactly V: slip = x_top(step) - x_top(0), and the first
         # row (fix print writes no row at step 0) is at V dt step after the start
@@ -94,7 +99,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             if g.shape[0] != n or not np.array_equal(g[:, gcols.index("id")].astype(np.int64), ids):
                 raise ValueError(f"{gpath}: atom count or ids changed (expected {n} atoms)")
             for col in GRAIN_COLUMNS:
-                ds[col][k] = g[:, gcols.index(col)]
+                ds[col][k] = g[:, gcols.index(DUMP_NAME.get(col, col))]
             _, _, cc = read_text_dump(cpath)
             cc = cc.reshape(-1, len(CONTACT_COLUMNS))
             i1 = cc[:, 0].astype(np.int64)

@@ -9,7 +9,7 @@ HEAD = "ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF {what}\n{n}\nITEM: BOX BOUNDS pp
 
 
 def write_grains(path, step, rows):
-    cols = "id type x y xu yu vx vy omegaz radius mass fx fy"
+    cols = "id type x y xu yu vx vy omegaz radius mass fx fy f_frictionHeat"
     text = HEAD.format(step=step, what="ATOMS", n=len(rows)) + f"ITEM: ATOMS {cols} \n"
     text += "".join(" ".join(repr(v) for v in r) + "\n" for r in rows)
     path.write_text(text)
@@ -27,14 +27,14 @@ def shear_dir(tmp_path):
     d = tmp_path / "shear"
     d.mkdir()
     # step x_top y_top vy fx fy ke erot ; dt = 1e-10, V = 2 -> x advances 2e-10 per step
-    wall = np.array([[10, 1e-6 + 2e-9, 5e-6, 0.0, -3e-4, 1e-3, 1e-15, 2e-16],
-                     [20, 1e-6 + 4e-9, 5.1e-6, 0.1, -5e-4, 1e-3, 1e-15, 2e-16]])
-    np.savetxt(d / "wall.txt", wall, header="step x_top y_top vy fx fy ke erot")
+    wall = np.array([[10, 1e-6 + 2e-9, 5e-6, 0.0, -3e-4, 1e-3, 1e-15, 2e-16, 1e-14, 1e-15, 2e-14, 6e-4, -3e-4, 1e-3],
+                     [20, 1e-6 + 4e-9, 5.1e-6, 0.1, -5e-4, 1e-3, 1e-15, 2e-16, 2e-14, 2e-15, 4e-14, 1e-3, -5e-4, 1e-3]])
+    np.savetxt(d / "wall.txt", wall, header="step x_top y_top vy fx fy ke erot W_slide W_roll W_contacts P fxm fym")
     for k, step in enumerate((10, 20)):
-        rows = [[1, 1, 1e-6, 2e-6 + k * 1e-8, 1e-6, 2e-6, 0.5, 0.0, 1e3, 5e-7, 1.4e-15, 0.0, 0.0],
-                [2, 1, 3e-6, 2e-6, 3e-6 + k * 1e-6, 2e-6, 1.0, 0.1, -1e3, 4e-7, 7e-16, 0.0, 0.0],
-                [3, 2, 2e-6, 1e-6, 2e-6, 1e-6, 0.0, 0.0, 0.0, 5e-7, 1.4e-15, 0.0, 0.0],
-                [4, 3, 2e-6, 3e-6, 2e-6, 3e-6, 2.0, 0.0, 0.0, 5e-7, 1.4e-15, 0.0, 0.0]]
+        rows = [[1, 1, 1e-6, 2e-6 + k * 1e-8, 1e-6, 2e-6, 0.5, 0.0, 1e3, 5e-7, 1.4e-15, 0.0, 0.0, k * 1e-15],
+                [2, 1, 3e-6, 2e-6, 3e-6 + k * 1e-6, 2e-6, 1.0, 0.1, -1e3, 4e-7, 7e-16, 0.0, 0.0, k * 3e-15],
+                [3, 2, 2e-6, 1e-6, 2e-6, 1e-6, 0.0, 0.0, 0.0, 5e-7, 1.4e-15, 0.0, 0.0, 0.0],
+                [4, 3, 2e-6, 3e-6, 2e-6, 3e-6, 2.0, 0.0, 0.0, 5e-7, 1.4e-15, 0.0, 0.0, k * 2e-15]]
         write_grains(d / f"grains.{step}.dump", step, rows)
         # ids, periodic, Fn (3), Ft (3), overlap, contact point (3)
         con = [[1, 2, 0, 1e-4, 0, 0, 0, 0.8e-4, 0, 1e-8, 2e-6, 2e-6, 0],      # sliding: |Ft| = 0.8 |Fn|
@@ -56,11 +56,14 @@ def test_round_trip(shear_dir, tmp_path):
         assert st.mass[1] == 7e-16 and st.radius[1] == 4e-7
         assert st.field("yu")[1, 1] == 2e-6 and st.field("xu")[1, 1] == 4e-6
         assert st.sample(1, "omegaz")["omegaz"][1] == -1e3
+        assert list(st.field("heat_J")[1]) == [1e-15, 3e-15, 0.0, 2e-15]
         w = st.wall()
         # slip counts from step 0: first row at V dt * 10 = 2e-9
         assert np.allclose(w["slip_m"], [2e-9, 4e-9], rtol=1e-12, atol=0)
         assert np.allclose(w["shear_stress_Pa"], [3e-4 / 1e-11, 5e-4 / 1e-11])
         assert np.allclose(w["normal_stress_Pa"], 1e8)
+        assert list(w["W_slide_J"]) == [1e-14, 2e-14] and list(w["W_roll_J"]) == [1e-15, 2e-15]
+        assert list(w["P_wall_mean_W"]) == [6e-4, 1e-3]
         c0, c1 = st.contacts(0), st.contacts(1)
         assert list(c0["id1"]) == [1, 1, 2] and list(c0["id2"]) == [2, 3, 4]
         assert list(c0["kind"]) == [0, 2, 3] and list(c0["periodic"]) == [0, 0, 1]

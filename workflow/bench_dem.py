@@ -54,7 +54,7 @@ def main(argv=None) -> int:
                 deck = "shear.in"
                 v.update(nthermo=s.nthermo, nsample=s.nsample, nrestart=nsteps, outdir=out)
             wall = liggghts.run(deck, v, out / "log.lammps", ranks=ranks, total_steps=nsteps,
-                                label=f"bench {kind} np{ranks}")
+                                label=f"bench {kind} np{ranks}", project=True)
             res[kind] = n * nsteps / wall
             print(f"np={ranks} {kind:12s}: {n} particles x {nsteps} steps in {wall:7.2f} s = "
                   f"{res[kind]:.3e} particle-steps/s", flush=True)

@@ -40,7 +40,7 @@ def run(args):
                  nsteps=s.nsteps, nthermo=s.nthermo, nsample=s.nsample, nrestart=s.nrestart,
                  outdir=work)
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
-                            total_steps=s.nsteps, label="shear")
+                            total_steps=s.nsteps, label="shear", project=True)
         write_json(work / "manifest.json", {
             "dem_steps": s.nsteps, "sample_every_steps": s.nsample, "thermo_every_steps": s.nthermo,
             "restart_every_steps": s.nrestart, "timestep_s": s.dt, "velocity_m_per_s": s.velocity,

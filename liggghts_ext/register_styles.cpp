@@ -1,0 +1,25 @@
+/* The one place that reaches into a private member of LIGGGHTS: Modify::fix_map, the
+   table of fix styles, has no public way to add a style in LIGGGHTS 3.8.  This narrow
+   shim opens it for this translation unit only. */
+#include <map>
+#include <string>
+#include <vector>
+#include <cstdio>
+#include <mpi.h>
+#define private public
+#include "modify.h"
+#undef private
+#include "lammps.h"
+#include "fix_heat_friction.h"
+#include "register_styles.h"
+
+using namespace LAMMPS_NS;
+
+namespace {
+template <class T>
+Fix *create_fix(LAMMPS *lmp, int narg, char **arg) { return new T(lmp, narg, arg); }
+}
+
+void gouge::register_styles(LAMMPS *lmp) {
+  (*lmp->modify->fix_map)["heat/friction"] = &create_fix<FixHeatFriction>;
+}
