@@ -109,10 +109,11 @@ void FixHeatFriction::post_force(int) {
     const int np = cf->n_partner(i);
     for (int ip = 0; ip < np; ip++) {
       const double *h = cf->contacthistory(i, ip);   // force (3) and torque (3) on i
-      int j = atom->map(cf->partner(i, ip));
+      const int j = atom->map(cf->partner(i, ip));
       if (j < 0) error->one(FLERR, "fix heat/friction: contact partner not found on this rank");
-      j = domain->closest_image(i, j);
+      // any image of j has the right velocity; the geometry uses the minimum image
       double d[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
+      domain->minimum_image(d);
       const double r = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
       if (r <= 0.0) continue;
       const double en[3] = {d[0] / r, d[1] / r, d[2] / r};   // from j to i
