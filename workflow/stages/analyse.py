@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import analysis as an, stage
+from coupling import analysis as an, energy as en, stage
 from coupling.geometry import GRAIN, WALL_BOTTOM, WALL_TOP
 from coupling.store import Store
 
@@ -66,6 +66,22 @@ def run(args):
         x_last = st.sample(ns - 1, "x")["x"]
         phi_local = an.local_solid_fraction(x_last, y[-1], r, L, mask=g)
         thickness = y_top - y_bot
+        # -- heat created in the DEM run: energy audit and adiabatic temperatures ------------
+        mat = scene["material"]
+        cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
+        k_a, k_b = int(np.argmax(plateau)), ns - 1
+        e_el = [en.hertz_elastic_energy(st.contacts(k)["fn"], st.contacts(k)["overlap"]) for k in (k_a, k_b)]
+        rows = w["step"] >= st.steps[k_a]
+        aud = en.audit(w, st.attrs["timestep_s"], rows, e_el[0], e_el[1])
+        whole = en.audit(w, st.attrs["timestep_s"], np.ones_like(rows))
+        heat = st.field("heat_J")
+        t_ad = en.adiabatic_temperature(heat[:, g], st.mass[g], cp, mat["initial_temperature_K"])
+        t_prof = np.array([an.slice_mean(y[k, g], t_ad[k], st.mass[g], edges) for k in range(ns)])
+        print(f"[analyse] energy audit over the plateau: heat created Q = {aud['Q_J']:.4e} J "
+              f"(sliding {aud['W_slide_J']:.4e}, rolling {aud['W_roll_J']:.4e}); wall work "
+              f"{aud['W_wall_J']:.4e} J, dKE {aud['dKE_J']:.3e}, dE_el {aud['dE_elastic_J']:.3e}; "
+              f"relative error {aud['rel_error']:+.4f} (damping share {aud['damping_share']:.4f}); "
+              f"mechanical closure {aud['mechanical_closure']:+.2e}", file=sys.stderr)
         with stage.atomic_file(Path(args.out)) as tmp, h5py.File(tmp, "w") as f:
             f.attrs.update(units="SI", mu_definition="shear stress / imposed normal stress on the upper wall")
             fg = f.create_group("friction")
@@ -83,6 +99,15 @@ def run(args):
             gg.create_dataset("displacement_x_m", data=disp)
             gg.create_dataset("local_solid_fraction", data=phi_local)
             gg.create_dataset("is_grain", data=g)
+            gg.create_dataset("T_adiabatic_K", data=t_ad, compression="gzip")
+            pg.create_dataset("T_adiabatic_K", data=t_prof)
+            eg = f.create_group("energy")
+            for k_, v_ in aud.items():
+                eg.attrs[k_] = v_
+            eg.create_dataset("W_wall_J", data=en.cumulative_wall_work(w["step"], w["P_wall_mean_W"], st.attrs["timestep_s"]))
+            eg.create_dataset("Q_J", data=w["W_slide_J"] + w["W_roll_J"])
+            eg.create_dataset("slip_m", data=slip)
+            f.attrs["c_p_J_per_kgK"] = cp
             f.attrs.update(band_locus_m=band["locus_m"], band_width_m=band["width_m"])
     return {
         "mu_peak": round(fr["mu_peak"], 4), "slip_at_peak_um": round(fr["slip_at_peak_m"] / UM, 2),
@@ -98,6 +123,15 @@ def run(args):
         "thickness_plateau_um": round(float(thickness[plateau].mean()) / UM, 3),
         "wall_velocity_check": round(float(np.nanmax(vxp[plateau][:, inside].mean(axis=0)) / v_top), 3),
         "grains": int(g.sum()), "length_um": round(L / UM, 3), "slip_um": round(float(slip[-1]) / UM, 3),
+        "energy_audit_rel_error": round(aud["rel_error"], 5),
+        "energy_audit": {k_: float(f"{v_:.6g}") for k_, v_ in aud.items()},
+        "energy_audit_whole_run": {k_: float(f"{v_:.6g}") for k_, v_ in whole.items()},
+        "W_c_J_per_m": float(f"{(w['W_slide_J'][-1] + w['W_roll_J'][-1]) / t:.6g}"),
+        "W_c_sliding_J_per_m": float(f"{w['W_slide_J'][-1] / t:.6g}"),
+        "W_c_rolling_J_per_m": float(f"{w['W_roll_J'][-1] / t:.6g}"),
+        "T_adiabatic_max_K": round(float(t_ad[-1].max()), 2),
+        "T_adiabatic_mean_K": round(float(t_ad[-1].mean()), 2),
+        "c_p_J_per_kgK": round(cp, 2),
     }
 
 
