@@ -113,3 +113,21 @@ def test_compaction_that_does_not_converge_is_an_error(tiny, tmp_path):
     proc = run_stage("pack", "--scene", sc, "--out", tmp_path / "packing.h5", check=False)
     assert proc.returncode == 1 and "did not converge" in proc.stderr and "pack_max_chunks" in proc.stderr
     assert not (tmp_path / "packing.h5").exists()
+
+
+def test_heat_totals_serial_and_two_ranks_agree(tiny, tmp_path):
+    """Same packing and steps on 1 and 2 MPI ranks: the heat totals agree to round-off
+    (over a short run, before the two trajectories part by chaos)."""
+    totals = []
+    for ranks in (1, 2):
+        scene = json.loads((tiny / "scene.json").read_text())
+        scene["dem"]["ranks"] = ranks
+        scene["loading"]["slip_um"] = 0.5             # 1000 steps
+        scene["dem"]["sample_every_um"] = 0.5
+        sc = tmp_path / f"scene{ranks}.json"
+        sc.write_text(json.dumps(scene))
+        run_stage("shear", "--scene", sc, "--packing", tiny / "packing.h5", "--out", tmp_path / f"shear{ranks}")
+        w = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt")
+        totals.append(w[-1, [8, 9, 10]])            # W_slide, W_roll, W_contacts
+    assert totals[0][0] > 0 and totals[0][1] > 0
+    assert np.allclose(totals[0], totals[1], rtol=1e-10, atol=0)
