@@ -65,6 +65,13 @@ results/%/analysis.h5: results/%/scene.json results/%/store.h5
 results/%/figures/index.json: results/%/scene.json results/%/store.h5 results/%/analysis.h5
 	$(PY) -m workflow.stages.render --scene $< --store results/$*/store.h5 --analysis results/$*/analysis.h5 --out $@ 2>&1 | tee results/$*/logs/render.txt
 
+# network stages read the store of another scene (SOURCE_<scene>, from scene.mk)
+results/%/kc_calibration.json: results/%/scene.json
+	$(PY) -m workflow.stages.kc_calibration --scene $< --store results/$(SOURCE_$*)/store.h5 --out $@ 2>&1 | tee results/$*/logs/kc_calibration.txt
+
+results/%/thermal.h5: results/%/scene.json
+	$(PY) -m workflow.stages.thermal --scene $< --store results/$(SOURCE_$*)/store.h5 --kc $(or $(KC_$*),results/kc_calibration/kc_calibration.json) --out $@ 2>&1 | tee results/$*/logs/thermal.txt
+
 results/$(SCENE)/summary.json: results/$(SCENE)/scene.json $(SUMMARY_DEPS)
 	$(PY) -m workflow.stages.summary --scene $< --out $@
 

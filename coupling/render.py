@@ -102,3 +102,34 @@ def profile_maps(path, sample_slip, centres, fields: dict, *, title=""):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def network_map(path, x, y, radius, mass, i, j, length, *, title="", window=(1600, 900)):
+    """The contact network on the grains: links as lines between centres (links across the
+    periodic boundary are drawn to the nearest image), grains drawn as discs whose area
+    is proportional to their mass, coloured by mass."""
+    pv = _pyvista()
+    dx = x[j] - x[i]
+    shift = -length * np.rint(dx / length)
+    a = np.c_[x[i], y[i], np.zeros(i.size)] / UM
+    b = np.c_[x[i] + dx + shift, y[j], np.zeros(i.size)] / UM
+    pts = np.empty((2 * i.size, 3))
+    pts[0::2], pts[1::2] = a, b
+    lines = np.c_[np.full(i.size, 2), np.arange(0, 2 * i.size, 2), np.arange(1, 2 * i.size, 2)].ravel()
+    segs = pv.PolyData(pts, lines=lines)
+    disc = pv.Disc(inner=0.0, outer=1.0, r_res=1, c_res=20)
+    gp = pv.PolyData(np.c_[x / UM, y / UM, np.zeros_like(x)])
+    gp["radius"] = 0.6 * (radius.mean() / UM) * np.sqrt(mass / mass.mean())   # drawn area ~ mass
+    gp["mass (kg)"] = mass
+    p = pv.Plotter(off_screen=True, window_size=list(window))
+    p.add_mesh(gp.glyph(geom=disc, scale="radius", orient=False), scalars="mass (kg)", cmap="Greys",
+               opacity=0.6, scalar_bar_args={"title": "grain mass (kg)"})
+    p.add_mesh(segs, color="crimson", line_width=1.5)
+    if title:
+        p.add_text(title, font_size=12)
+    p.view_xy()
+    p.enable_parallel_projection()
+    p.camera.zoom(1.3)
+    p.screenshot(str(path))
+    p.close()
+    return Path(path)

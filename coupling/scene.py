@@ -12,8 +12,12 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-#: Stages a scene may ask for, in pipeline order.
-STAGES = ("pack", "shear", "store", "analyse", "render")
+#: Stages a scene may ask for, in pipeline order.  The mechanical chain (pack to render)
+#: works on the scene's own run; the network stages read the store of another scene
+#: (``network.source_scene``), so that one DEM run serves many thermal passes.
+MECHANICS = ("pack", "shear", "store", "analyse", "render")
+NETWORK = ("kc_calibration", "thermal")
+STAGES = MECHANICS + NETWORK
 
 
 class SceneError(ValueError):
@@ -35,7 +39,7 @@ F, I, S, B, L = float, int, str, bool, list
 SCHEMA: dict[str, dict[str, Param]] = {
     "scene": {
         "description": Param(S, "", doc="free text"),
-        "stages": Param(L, list(STAGES), choices=STAGES, doc="stages to build, any of " + ", ".join(STAGES)),
+        "stages": Param(L, list(MECHANICS), choices=STAGES, doc="stages to build, any of " + ", ".join(STAGES)),
     },
     "geometry": {
         "length_um": Param(F, 100.0, 5.0, 2000.0, "periodic length L"),
@@ -79,6 +83,19 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "neighbor_skin_d50": Param(F, 0.2, 0.01, 2.0, "neighbour-list skin in units of d50"),
         "ranks": Param(I, 2, 1, 4096, "MPI ranks of the LIGGGHTS runs"),
     },
+    "network": {
+        "source_scene": Param(S, "", doc="scene whose store the network stages read (e.g. dry_H45)"),
+        "k_c_W_per_K": Param(F, 0.0, 0.0, 1e6, "contact conductance; 0 = take it from results/kc_calibration"),
+        "calibration_gap_um": Param(F, 30.0, 1.0, 1000.0, "distance between the hot and cold fixed grains (SPEC 4)"),
+        "calibration_t_hot_K": Param(F, 1300.0, 0.0, 1e5, "temperature of the hot fixed grains"),
+        "calibration_t_cold_K": Param(F, 300.0, 0.0, 1e5, "temperature of the cold fixed grains"),
+        "diffusivity_factor": Param(F, 0.7, 0.01, 10.0, "gouge conductivity / bulk conductivity aimed at (SPEC 4 step 3)"),
+    },
+    "thermal": {
+        "velocities_m_per_s": Param(L, [0.1, 0.3, 1.0, 3.0, 10.0], doc="physical sliding velocities of the second pass", choices=None),
+        "substeps_per_sample": Param(I, 4, 1, 10000, "implicit thermal steps between two network samples"),
+        "report_slips_um": Param(L, [100.0, 250.0, 500.0], doc="slips at which profiles and distributions are reported", choices=None),
+    },
     "analysis": {
         "slice_thickness_d50": Param(F, 1.0, 0.1, 100.0, "thickness of the horizontal slices of the profiles"),
         "moving_average_um": Param(F, 10.0, 0.0, 1e4, "window of the moving average of friction (slip)"),
@@ -108,6 +125,11 @@ def _check_value(path, key, p: Param, value):
     elif p.kind is B:
         if not isinstance(value, bool):
             _fail(path, key, value, "must be true or false")
+    elif p.kind is L and p.choices is None:
+        if (not isinstance(value, list) or not value
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in value)):
+            _fail(path, key, value, "must be a non-empty list of positive numbers")
+        value = [float(v) for v in value]
     elif p.kind is L:
         if not isinstance(value, list) or not value:
             _fail(path, key, value, f"must be a non-empty list of {', '.join(p.choices)}")
@@ -164,10 +186,17 @@ def _cross_checks(s: dict, path: str) -> None:
     if order != stages:
         _fail(path, "scene.stages", stages, f"must be in pipeline order {', '.join(STAGES)}")
     for st in stages:
-        need = STAGES[:STAGES.index(st)]
-        missing = [n for n in need if n not in stages]
-        if missing:
-            _fail(path, "scene.stages", stages, f"stage '{st}' needs {', '.join(missing)}")
+        if st in MECHANICS:
+            need = MECHANICS[:MECHANICS.index(st)]
+            missing = [n for n in need if n not in stages]
+            if missing:
+                _fail(path, "scene.stages", stages, f"stage '{st}' needs {', '.join(missing)}")
+    if any(st in NETWORK for st in stages):
+        src = s["network"]["source_scene"]
+        if not src:
+            _fail(path, "network.source_scene", src, "a scene with network stages must name the scene whose store it reads")
+        if not (Path(path).parent / f"{src}.toml").exists():
+            _fail(path, "network.source_scene", src, f"no scene file {Path(path).parent / (src + '.toml')}")
 
 
 def load_scene(path) -> dict:

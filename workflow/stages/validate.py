@@ -12,7 +12,34 @@ from coupling.scene import SceneError, load_scene, write_json
 
 #: File each stage leaves, relative to results/<scene>/.
 STAGE_FILES = {"pack": "packing.h5", "shear": "shear/manifest.json", "store": "store.h5",
-               "analyse": "analysis.h5", "render": "figures/index.json"}
+               "analyse": "analysis.h5", "render": "figures/index.json",
+               "kc_calibration": "kc_calibration.json", "thermal": "thermal.h5"}
+KC_SCENE = "kc_calibration"      # the scene whose k_c the thermal passes use by default
+
+
+def network_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
+    """Make lines tying the network stages to the store they read (another scene's)."""
+    stages = scene["scene"]["stages"]
+    if not any(st in ("kc_calibration", "thermal") for st in stages):
+        return ""
+    src = scene["network"]["source_scene"]
+    res = outdir.parent
+    lines = [f"SOURCE_{scene['name']} := {src}"]
+    if "kc_calibration" in stages:
+        lines.append(f"{outdir}/kc_calibration.json: {res}/{src}/store.h5")
+    if "thermal" in stages:
+        deps = [f"{res}/{src}/store.h5"]
+        if "kc_calibration" in stages:           # calibrated in this very scene
+            deps.append(f"{outdir}/kc_calibration.json")
+            lines.append(f"KC_{scene['name']} := {outdir}/kc_calibration.json")
+        elif scene["network"]["k_c_W_per_K"] == 0.0:
+            kc = load_scene(scene_file.parent / f"{KC_SCENE}.toml")
+            kc_src = kc["network"]["source_scene"]
+            deps.append(f"{res}/{KC_SCENE}/kc_calibration.json")
+            lines += [f"SOURCE_{KC_SCENE} := {kc_src}", f"KC_{scene['name']} := {res}/{KC_SCENE}/kc_calibration.json",
+                      f"{res}/{KC_SCENE}/kc_calibration.json: {res}/{kc_src}/store.h5"]
+        lines.append(f"{outdir}/thermal.h5: {' '.join(deps)}")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
@@ -32,6 +59,7 @@ def main(argv=None) -> int:
         write_json(target, scene)
     deps = " ".join(f"{args.outdir}/{STAGE_FILES[s]}" for s in scene["scene"]["stages"])
     mk = f"# written by workflow/stages/validate.py from {args.scene_file}\nSUMMARY_DEPS := {deps}\n"
+    mk += network_rules(scene, args.scene_file, args.outdir)
     mkfile = args.outdir / "scene.mk"
     if not mkfile.exists() or mkfile.read_text() != mk:
         mkfile.write_text(mk)

@@ -1,0 +1,124 @@
+"""The second thermal pass over a stored DEM run (SPEC 4): heat conduction through the
+contact network of each instant, with the frictional heat of the DEM run as source.
+
+Because the flow is quasi-static, slip is the evolution parameter: one DEM run at 10 m/s
+serves every physical velocity V, with t_phys = slip / V; the heat per unit slip is the
+same, only the time allowed for diffusion changes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .network import ImplicitNetwork, Links, grain_links
+from .store import Store
+
+
+@dataclass
+class NetworkSamples:
+    """What the thermal pass needs from a store, per sample: slip, grain-grain links, the
+    number of wall contacts of each grain, and the cumulative heat of each grain."""
+
+    slip: np.ndarray            # (ns,) m
+    links: list                 # ns x (i, j) node indices of grain-grain contacts
+    wall_contacts: np.ndarray   # (ns, n) contacts of each grain with either wall
+    heat: np.ndarray            # (ns, n) J, cumulative frictional heat of each grain
+    heat_walls: np.ndarray      # (ns,) J, cumulative heat of the wall atoms (goes to the rock)
+    y: np.ndarray               # (ns, n) heights of the grains
+    mass: np.ndarray            # (n,)
+
+
+def index_of_grains(store: Store) -> np.ndarray:
+    g = store.grains
+    idx = np.full(store.ids.max() + 1, -1, dtype=np.int64)
+    idx[store.ids[g]] = np.arange(int(g.sum()))
+    return idx
+
+
+def load_samples(store: Store) -> NetworkSamples:
+    g = store.grains
+    idx = index_of_grains(store)
+    n = int(g.sum())
+    ns = store.steps.size
+    links, walls = [], np.zeros((ns, n))
+    for k in range(ns):
+        c = store.contacts(k)
+        lk, wk = grain_links(c["id1"], c["id2"], c["kind"], idx, 1.0)
+        links.append((lk.i, lk.j))
+        for w in (2, 3):
+            walls[k] += np.bincount(wk[w], minlength=n)
+    heat = store.field("heat_J")
+    w = store.wall()
+    slip = np.interp(store.steps, w["step"], w["slip_m"], left=0.0)
+    return NetworkSamples(slip=slip, links=links, wall_contacts=walls, heat=heat[:, g],
+                          heat_walls=heat[:, ~g].sum(axis=1), y=store.field("y")[:, g], mass=store.mass[g])
+
+
+def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float) -> Links:
+    """Links between samples k and k+1: each link of sample k weighs (1 - w) k_c and each of
+    sample k+1 weighs w k_c (a link present in both keeps k_c): linear interpolation of
+    the conductance matrix, which keeps it an M-matrix."""
+    (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, len(ns.links) - 1)]
+    return Links(np.concatenate([i0, i1]), np.concatenate([j0, j1]),
+                 np.concatenate([np.full(i0.size, (1 - w) * k_c), np.full(i1.size, w * k_c)]))
+
+
+def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
+                t0: float = 300.0, t_wall: float = 300.0, report_slips=()) -> dict:
+    """Integrate the network temperatures over the whole run for one physical velocity.
+
+    Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
+    Returns the final temperatures, those at the report slips, and the energy balance:
+    heat created in the grains = stored + lost to the walls (``energy_rel_error``).
+    """
+    n = ns.mass.size
+    C = ns.mass * cp
+    net = ImplicitNetwork(C)
+    T = np.full(n, t0)
+    to_walls = 0.0
+    reports = {}
+    want = sorted(report_slips)
+    created = 0.0
+    for k in range(len(ns.slip) - 1):
+        ds = ns.slip[k + 1] - ns.slip[k]
+        if ds <= 0:
+            continue
+        dt = ds / velocity / substeps
+        power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)   # W, uniform between samples
+        for m in range(substeps):
+            w = (m + 1.0) / substeps                               # implicit: end of the sub-step
+            links = interpolated_links(ns, k, w, k_c)
+            D = k_c * ((1 - w) * ns.wall_contacts[k] + w * ns.wall_contacts[k + 1])
+            T, qb = net.step(T, dt, links, source=power, to_boundary=D, t_boundary=t_wall)
+            to_walls += qb
+            created += power.sum() * dt
+        while want and ns.slip[k + 1] >= want[0] - 1e-12:
+            reports[want.pop(0)] = T.copy()
+    stored = float(np.sum(C * (T - t0)))
+    return {"T": T, "reports": reports, "heat_created_J": created, "stored_J": stored,
+            "to_walls_J": to_walls,
+            "energy_rel_error": (stored + to_walls - created) / created if created else 0.0}
+
+
+def slice_corrected(T: np.ndarray, y: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Temperatures minus the mean of their horizontal slice (SPEC 4 outputs)."""
+    idx = np.clip(np.searchsorted(edges, y, side="right") - 1, 0, edges.size - 2)
+    sums = np.bincount(idx, weights=T, minlength=edges.size - 1)
+    counts = np.bincount(idx, minlength=edges.size - 1)
+    means = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
+    return T - means[idx]
+
+
+def slice_stats(T: np.ndarray, y: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard deviation of T in each slice (NaN where empty)."""
+    idx = np.searchsorted(edges, y, side="right") - 1
+    nsl = edges.size - 1
+    ok = (idx >= 0) & (idx < nsl)
+    cnt = np.bincount(idx[ok], minlength=nsl)
+    s1 = np.bincount(idx[ok], weights=T[ok], minlength=nsl)
+    s2 = np.bincount(idx[ok], weights=T[ok] ** 2, minlength=nsl)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(cnt > 0, s1 / cnt, np.nan)
+        var = np.where(cnt > 0, s2 / cnt - mean ** 2, np.nan)
+    return mean, np.sqrt(np.maximum(var, 0.0))
