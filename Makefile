@@ -6,7 +6,7 @@ SCENE       ?= demo
 R            = results/$(SCENE)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 
-.PHONY: help setup demo test scene dry bench-dem calibrate-angularity clean-scene
+.PHONY: help setup demo test scene dry bench-dem bench-thermal calibrate-angularity clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -17,6 +17,8 @@ help:
 	@echo "make dry                   the four reference dry scenes ($(DRY_SCENES))"
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
+	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
+	@echo "make scene SCENE=kc_calibration / thermal_H45   network calibration and second pass (need dry_H45)"
 
 setup: .venv/.setup-done build/gouge-liggghts
 .venv/.setup-done: workflow/setup.sh requirements.txt
@@ -83,6 +85,10 @@ calibrate-angularity: setup
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem
+
+bench-thermal: setup
+	$(MAKE) scene SCENE=thermal_H45
+	$(PY) -m workflow.bench_thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/bench_thermal
 
 clean-scene:
 	rm -rf results/$(SCENE)

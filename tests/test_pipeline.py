@@ -74,7 +74,7 @@ def test_contacts_are_stored_with_walls_and_sliding(tiny):
 
 def test_figures_are_written(tiny):
     idx = json.loads((tiny / "figures/index.json").read_text())
-    assert len(idx["figures"]) == 5
+    assert len(idx["figures"]) == 7
     for name in idx["figures"]:
         data = (tiny / "figures" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000

@@ -34,6 +34,11 @@ def run(args):
         files.append(render.grain_map(folder / "grains_solid_fraction.png", smp["x"][g], smp["y"][g],
                                       st.radius[g], phi[g], label="local solid fraction", walls=walls,
                                       clim=(0.6, 1.0), title=f"{name}: local solid fraction (Voronoi)"))
+        if "T_adiabatic_K" in an["grains"]:
+            t_ad = an["grains/T_adiabatic_K"][()]
+            files.append(render.grain_map(folder / "grains_T_adiabatic.png", smp["x"][g], smp["y"][g],
+                                          st.radius[g], t_ad[-1], label="adiabatic T (K)", walls=walls,
+                                          cmap="inferno", title=f"{name}: adiabatic temperature at the final slip"))
         fr, pr = an["friction"], an["profiles"]
         mu = fr["mu"][()]
         slip = fr["slip_m"][()]
@@ -50,6 +55,9 @@ def run(args):
             "vx (m/s)": (pr["vx_m_per_s"][()], "viridis"),
             "shear rate (1/s)": (np.abs(pr["shear_rate_per_s"][()]), "magma"),
             "solid fraction": (pr["solid_fraction"][()], "cividis")}, title=name))
+        if "T_adiabatic_K" in pr:
+            files.append(render.profile_maps(folder / "T_adiabatic_vs_slip.png", pr["sample_slip_m"][()], c, {
+                "adiabatic T, slice mean (K)": (pr["T_adiabatic_K"][()], "inferno")}, title=name))
     write_json(out, {"figures": [p.name for p in files]})
     return {"figures": len(files)}
 
