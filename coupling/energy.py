@@ -2,10 +2,10 @@
 
 The upper wall gives the grains the power P = -(F_x V + F_y v_y) (F: contact force of the
 grains on the wall), integrated exactly in the DEM run (block means of every step).  All
-of it goes into kinetic energy and into the contacts: W_wall = dKE + W_contacts, where the
-heat fix measures W_contacts (elastic storage + every dissipation).  The frictional heat
-created, Q = W_slide + W_roll, must equal W_wall - dKE - dE_elastic up to the other
-(damping) dissipations: their share is the audit error.
+of it goes into kinetic energy, elastic energy and dissipation.  The frictional heat
+created, Q = W_slide + W_roll, must equal W_wall - dKE - dE_elastic up to the dissipation
+of the contact model that is not friction (normal damping, tangential and rolling spring
+energy dropped when a contact opens or its limit falls): that share is the audit error.
 """
 from __future__ import annotations
 
@@ -30,8 +30,9 @@ def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el
     """Audit over the rows selected by ``rows`` (a boolean mask: an interval of the run).
 
     Returns the terms (J, per slab) and ``rel_error = (Q - (W_wall - dKE - dE_el)) /
-    (W_wall - dKE - dE_el)``, plus the closure of the mechanical balance
-    ``(W_wall - dKE - W_contacts) / W_wall`` which must be ~0 whatever the dissipation.
+    (W_wall - dKE - dE_el)``.  ``W_contacts_J`` (the heat fix's sum of F.v dt over contact
+    sides, at half-step velocities) is a diagnostic only: its time centring is first order,
+    so it is not used in the balance.
     """
     idx = np.nonzero(rows)[0]
     a, b = idx[0], idx[-1]
@@ -48,9 +49,7 @@ def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el
             "W_contacts_J": float(w_c), "Q_J": float(heat),
             "W_slide_J": float(wall["W_slide_J"][b] - wall["W_slide_J"][a]),
             "W_roll_J": float(wall["W_roll_J"][b] - wall["W_roll_J"][a]),
-            "rel_error": float((heat - available) / available),
-            "mechanical_closure": float((w_wall - d_ke - w_c) / w_wall),
-            "damping_share": float((w_c - d_el - heat) / available)}
+            "rel_error": float((heat - available) / available)}
 
 
 def adiabatic_temperature(heat: np.ndarray, mass: np.ndarray, cp: float, t0: float = 300.0) -> np.ndarray:

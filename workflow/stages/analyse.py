@@ -80,8 +80,7 @@ def run(args):
         print(f"[analyse] energy audit over the plateau: heat created Q = {aud['Q_J']:.4e} J "
               f"(sliding {aud['W_slide_J']:.4e}, rolling {aud['W_roll_J']:.4e}); wall work "
               f"{aud['W_wall_J']:.4e} J, dKE {aud['dKE_J']:.3e}, dE_el {aud['dE_elastic_J']:.3e}; "
-              f"relative error {aud['rel_error']:+.4f} (damping share {aud['damping_share']:.4f}); "
-              f"mechanical closure {aud['mechanical_closure']:+.2e}", file=sys.stderr)
+              f"relative error {aud['rel_error']:+.4f}", file=sys.stderr)
         with stage.atomic_file(Path(args.out)) as tmp, h5py.File(tmp, "w") as f:
             f.attrs.update(units="SI", mu_definition="shear stress / imposed normal stress on the upper wall")
             fg = f.create_group("friction")
