@@ -1,0 +1,173 @@
+"""Monolithic coupling of the grain network with the meshed wall rock (SPEC 5).
+
+One backward-Euler step solves grains and rock together:
+
+    [ C/dt + L_g + D        -B^T        ] [T_g]   [C/dt T_g^n + S          ]
+    [ -B          M/dt + K + B_r        ] [T_r] = [M/dt T_r^n + far terms   ]
+
+- grains: heat capacities C, network Laplacian L_g, sources S (frictional heat);
+- rock: P1 stiffness K and *lumped* mass M (so that the rock block is an M-matrix on the
+  Delaunay meshes gmsh makes), periodic in x by merging the right-edge dofs into the
+  left-edge ones, far boundary held at T_far (eliminated);
+- each grain-wall contact c joins grain i to the rock surface point x_c through k_c: with
+  phi_c the P1 basis values at x_c (they sum to 1), the flux k_c (T_i - phi_c . T_r) leaves
+  the grain and enters the rock distributed by phi_c. D_ii = sum_c k_c, B = sum_c k_c
+  phi_c e_i^T, B_r = sum_c k_c phi_c phi_c^T.
+
+Why monolithic: the grain block is extremely stiff (tiny C, large k_c); a partitioned
+scheme would need sub-iterations whose convergence degrades with exactly that stiffness,
+while one sparse LU of the block system is stable at any dt and conserves energy to
+round-off: the coupling terms cancel in the sum of all equations because sum(phi_c) = 1.
+The upper rock moves with the upper wall: contact x maps to x - slip (mod L) in its frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from coupling.network import Links, laplacian, solve_refined
+from .mesh import FAR, RockMesh
+
+
+@dataclass
+class RockOperators:
+    """The rock's P1 operators on its periodic, reduced dof set (serial)."""
+
+    K: sp.csr_matrix          # stiffness on free dofs
+    M: np.ndarray             # lumped mass (rho c_p * area) on free dofs
+    K_far: sp.csr_matrix      # coupling of free dofs to the far (Dirichlet) dofs
+    n_far: int
+    coords: np.ndarray        # (n_free, 2) coordinates of the free dofs
+    full_to_free: np.ndarray  # (n_full,) index of each dolfinx dof in the free set (-1: far)
+    cells: np.ndarray         # (n_cells, 3) free indices of each triangle's vertices (-1: far)
+    cell_xy: np.ndarray       # (n_cells, 3, 2) vertex coordinates
+    t_far: float
+    length: float
+    depth: float
+
+
+def rock_operators(rock: RockMesh, *, conductivity: float, rho_cp: float, t_far: float) -> RockOperators:
+    """Assemble K and lumped M with dolfinx (serial), make them periodic and drop the far dofs."""
+    import dolfinx
+    import dolfinx.fem.petsc
+    import ufl
+
+    mesh = rock.mesh
+    if mesh.comm.size != 1:
+        raise NotImplementedError("the monolithic coupled step assembles on one rank")
+    V = dolfinx.fem.FunctionSpace(mesh, ("CG", 1))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    Kp = dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(conductivity * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
+    Kp.assemble()
+    ip, jp, vals = Kp.getValuesCSR()
+    n = V.dofmap.index_map.size_local
+    K = sp.csr_matrix((vals, jp, ip), shape=(n, n))
+    lump = dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(rho_cp * v * ufl.dx)).array.copy()
+    xy = V.tabulate_dof_coordinates()[:, :2]
+    # periodic merge: each right-edge dof -> the left-edge dof at the same height
+    L = rock.length
+    tol = 1e-9 * max(L, rock.depth)
+    rep = np.arange(n)
+    right = np.nonzero(np.abs(xy[:, 0] - L) < tol)[0]
+    left = np.nonzero(np.abs(xy[:, 0]) < tol)[0]
+    order_l = left[np.argsort(xy[left, 1])]
+    order_r = right[np.argsort(xy[right, 1])]
+    if order_l.size != order_r.size or not np.allclose(xy[order_l, 1], xy[order_r, 1], atol=tol):
+        raise ValueError("left and right edges of the rock mesh do not match: not a periodic mesh")
+    rep[order_r] = order_l
+    keep = np.unique(rep)
+    merged = np.searchsorted(keep, rep)                    # full dof -> merged dof
+    P = sp.csr_matrix((np.ones(n), (np.arange(n), merged)), shape=(n, keep.size))
+    Km = (P.T @ K @ P).tocsr()
+    Mm = P.T @ lump
+    cm = xy[keep]
+    fdim = mesh.topology.dim - 1
+    far_full = dolfinx.fem.locate_dofs_topological(V, fdim, rock.facet_tags.find(FAR))
+    far = np.zeros(keep.size, bool)
+    far[merged[far_full]] = True
+    free = np.nonzero(~far)[0]
+    free_index = np.full(keep.size, -1)
+    free_index[free] = np.arange(free.size)
+    full_to_free = free_index[merged]
+    dm = V.dofmap.list.array.reshape(-1, 3)
+    cells = full_to_free[dm]
+    cell_xy = xy[dm]
+    return RockOperators(K=Km[free][:, free].tocsr(), M=Mm[free], K_far=Km[free][:, far].tocsr(),
+                         n_far=int(far.sum()), coords=cm[free], full_to_free=full_to_free, cells=cells,
+                         cell_xy=cell_xy, t_far=t_far, length=L, depth=rock.depth)
+
+
+def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
+    """Rows of P1 basis values at the interface points (x mod L, 0): an (n_points, n_free)
+    matrix whose rows sum to 1 (far dofs are never on the interface)."""
+    x = np.mod(np.asarray(x, float), ops.length)
+    # triangles that touch the interface: two vertices with y = 0
+    on = np.abs(ops.cell_xy[:, :, 1]) < 1e-12 * ops.depth
+    edge_cells = np.nonzero(on.sum(axis=1) == 2)[0]
+    a_idx = np.array([np.nonzero(on[c])[0][:2] for c in edge_cells])
+    xa = ops.cell_xy[edge_cells, a_idx[:, 0], 0]
+    xb = ops.cell_xy[edge_cells, a_idx[:, 1], 0]
+    lo, hi = np.minimum(xa, xb), np.maximum(xa, xb)
+    order = np.argsort(lo)
+    lo, hi = lo[order], hi[order]
+    k = np.clip(np.searchsorted(lo, x, side="right") - 1, 0, lo.size - 1)
+    c = edge_cells[order][k]
+    ia = a_idx[order][k, 0]
+    ib = a_idx[order][k, 1]
+    xa = ops.cell_xy[c, ia, 0]
+    xb = ops.cell_xy[c, ib, 0]
+    w = np.clip((x - xa) / (xb - xa), 0.0, 1.0)          # linear along the edge
+    da, db = ops.cells[c, ia], ops.cells[c, ib]
+    rows = np.arange(x.size)
+    return sp.csr_matrix((np.concatenate([1 - w, w]), (np.concatenate([rows, rows]), np.concatenate([da, db]))),
+                         shape=(x.size, ops.K.shape[0]))
+
+
+class CoupledStep:
+    """Backward-Euler steps of grains + the two rocks (lower, upper) in one sparse system."""
+
+    def __init__(self, capacity: np.ndarray, lower: RockOperators, upper: RockOperators | None = None):
+        self.C = np.asarray(capacity, float)
+        self.rocks = [r for r in (lower, upper) if r is not None]
+        self.ng = self.C.size
+        self.sizes = [self.ng] + [r.K.shape[0] for r in self.rocks]
+        self.offsets = np.cumsum([0] + self.sizes)
+
+    def step(self, T_g, T_rocks, dt, links: Links, k_c: float, contacts, source=None):
+        """One step.  ``contacts[r] = (grain_index, x_in_rock_frame)`` for each rock r;
+        returns (T_g, [T_r...], energy terms dict)."""
+        n = self.offsets[-1]
+        blocks_diag = [self.C / dt] + [r.M / dt for r in self.rocks]
+        A = sp.diags(np.concatenate(blocks_diag)).tocsr()
+        A = A + sp.block_diag([laplacian(links, self.ng)] + [r.K for r in self.rocks], format="csr")
+        rhs = np.concatenate([self.C / dt * T_g] + [r.M / dt * T for r, T in zip(self.rocks, T_rocks)])
+        if source is not None:
+            rhs[: self.ng] += source
+        for r_i, (r, (gi, xc)) in enumerate(zip(self.rocks, contacts)):
+            off = self.offsets[r_i + 1]
+            rhs[off: off + r.K.shape[0]] -= r.K_far @ np.full(r.n_far, r.t_far)
+            if len(gi) == 0:
+                continue
+            phi = surface_interpolation(r, xc)                      # (m, n_r)
+            G = sp.csr_matrix((np.full(len(gi), k_c), (np.arange(len(gi)), gi)), shape=(len(gi), self.ng))
+            # k_c (T_g[gi] - phi T_r) for each contact
+            Bg = (G.T @ G) / k_c                                   # diag: k_c per contact
+            Bgr = -(G.T @ phi)                                      # -k_c e_i phi^T
+            Br = k_c * (phi.T @ phi)
+            Z = [[Bg, Bgr], [Bgr.T, Br]]
+            idx = np.r_[np.arange(self.ng), off + np.arange(r.K.shape[0])]
+            blk = sp.bmat(Z, format="coo")
+            A = A + sp.csr_matrix((blk.data, (idx[blk.row], idx[blk.col])), shape=(n, n))
+        X = solve_refined(A.tocsc(), rhs)
+        T_g_new = X[: self.ng]
+        T_r_new = [X[self.offsets[i + 1]: self.offsets[i + 2]] for i in range(len(self.rocks))]
+        # heat leaving each rock through its far boundary: the net conduction of the free
+        # rows into the far dofs (K has zero row sums, so this is what the far rows receive)
+        far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]
+        energy = {"grains_J": float(np.sum(self.C * T_g_new)),
+                  "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
+                  "far_out_J": [dt * f for f in far]}
+        return T_g_new, T_r_new, energy
