@@ -51,9 +51,9 @@ def erfc_error(h, nsteps=400):
 
 
 def test_lumped_rock_reproduces_erfc_and_converges():
-    # dt small enough that the space error dominates (observed here: 1.73 K and 0.52 K,
-    # max-norm order 1.75 for the lumped P1 rock; 2 asymptotically)
-    e1, e2 = erfc_error(1e-6, 6400), erfc_error(0.5e-6, 6400)
+    # dt small enough that the space error dominates (observed here: 1.77 K and 0.56 K,
+    # max-norm order 1.67 for the lumped P1 rock; 2 asymptotically, 1.75 at dt / 4)
+    e1, e2 = erfc_error(1e-6, 1600), erfc_error(0.5e-6, 1600)
     assert e2 < 1.0                                    # K, out of a 1000 K step
     assert np.log2(e1 / e2) > 1.5
 
