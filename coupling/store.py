@@ -6,6 +6,8 @@ Everything is SI.  The model is a quasi-2D slab of spheres of thickness ``t`` (a
 from __future__ import annotations
 
 import re
+import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -37,7 +39,7 @@ def _numbered(folder: Path, prefix: str) -> list[tuple[int, Path]]:
 
 
 def build(shear_dir, out, *, friction: float, length: float, slab: float, normal_stress: float,
-          attrs: dict | None = None) -> dict:
+          attrs: dict | None = None, progress: bool = True) -> dict:
     """Gather a shear folder (wall.txt, grains.*.dump, contacts.*.dump) into one HDF5 file."""
     shear_dir = Path(shear_dir)
     wall = np.loadtxt(shear_dir / "wall.txt", ndmin=2)
@@ -94,7 +96,12 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         index_of = np.full(ids.max() + 1, -1, dtype=np.int64)
         index_of[ids] = np.arange(n)
         max_overlap = 0.0
+        t_start = time.time()
         for k, ((step, gpath), (_, cpath)) in enumerate(zip(gfiles, cfiles)):
+            if progress and k and k % 20 == 0:
+                rate = k / (time.time() - t_start)
+                print(f"[store] sample {k}/{len(steps)}, {rate:.1f} samples/s, "
+                      f"{(len(steps) - k) / rate:.0f} s left", file=sys.stderr, flush=True)
             _, gcols, g = read_text_dump(gpath)
             if g.shape[0] != n or not np.array_equal(g[:, gcols.index("id")].astype(np.int64), ids):
                 raise ValueError(f"{gpath}: atom count or ids changed (expected {n} atoms)")
