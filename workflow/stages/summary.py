@@ -21,9 +21,6 @@ def collect(folder: Path, stages) -> dict:
         for k, v in m.items():
             out.setdefault(k, v)
     out["wall_clock_s"]["total"] = round(sum(out["wall_clock_s"].values()), 2)
-    if "thickness_plateau_um" not in out and "thickness_um" in out:
-        out["thickness_plateau_um"] = out["thickness_um"]
-    out["thickness_um"] = out.get("thickness_um")
     return out
 
 

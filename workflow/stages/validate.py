@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     except SceneError as exc:
         print(f"scene error: {exc}", file=sys.stderr)
         return 2
-    args.outdir.mkdir(parents=True, exist_ok=True)
+    (args.outdir / "logs").mkdir(parents=True, exist_ok=True)
     # rewrite only what changed, so that downstream stages do not rerun for nothing
     target = args.outdir / "scene.json"
     if not target.exists() or json.loads(target.read_text()) != scene:
