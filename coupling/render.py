@@ -34,6 +34,11 @@ def grain_map(path, x, y, radius, values, *, label: str, walls=None, cmap="virid
         wp = pv.PolyData(np.c_[wx / UM, wy / UM, np.zeros_like(wx)])
         wp["radius"] = wr / UM
         p.add_mesh(wp.glyph(geom=disc, scale="radius", orient=False), color="dimgrey")
+    return _finish(p, path, title)
+
+
+def _finish(p, path, title: str) -> Path:
+    """Title, a flat x-y view, the screenshot as a PNG file."""
     if title:
         p.add_text(title, font_size=12)
     p.view_xy()
@@ -125,11 +130,4 @@ def network_map(path, x, y, radius, mass, i, j, length, *, title="", window=(160
     p.add_mesh(gp.glyph(geom=disc, scale="radius", orient=False), scalars="mass (kg)", cmap="Greys",
                opacity=0.6, scalar_bar_args={"title": "grain mass (kg)"})
     p.add_mesh(segs, color="crimson", line_width=1.5)
-    if title:
-        p.add_text(title, font_size=12)
-    p.view_xy()
-    p.enable_parallel_projection()
-    p.camera.zoom(1.3)
-    p.screenshot(str(path))
-    p.close()
-    return Path(path)
+    return _finish(p, path, title)
