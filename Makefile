@@ -84,7 +84,7 @@ calibrate-angularity: setup
 
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem
+	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem --samples $(or $(BENCH_SAMPLES),1)
 
 bench-thermal: setup
 	$(MAKE) scene SCENE=thermal_H45
