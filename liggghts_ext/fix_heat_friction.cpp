@@ -8,8 +8,9 @@
    parts along the line of centres, and when the tangential force sits on the Coulomb limit
    |F_t| = mu |F_n| (LIGGGHTS clips a sliding contact to exactly that value) adds
    0.5 mu |F_n| |v_t| dt to the atom, v_t being the tangential relative velocity of the two
-   surfaces at the contact point (rotation included).  Each atom handles its own side of a
-   contact, so no communication is needed and serial and parallel runs add the same terms.
+   surfaces at the contact point (rotation included).  A contact between two atoms of the
+   same rank is handled once for both; with a ghost partner each rank handles its own atom's
+   side, so no communication is needed and serial and parallel runs add the same terms.
 
    Outputs: per-atom scalar frictionHeat (fix property/atom, J, cumulative; dump it with
    f_frictionHeat); global scalar = total frictional heat created so far (J, sliding +
@@ -101,6 +102,7 @@ void FixHeatFriction::post_force(int) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
   double *radius = atom->radius;
   int *mask = atom->mask;
+  int *tag = atom->tag;
   const int nlocal = atom->nlocal;
   const double dt = update->dt;
   double *q = fix_q_->vector_atom;
@@ -108,9 +110,13 @@ void FixHeatFriction::post_force(int) {
   for (int i = 0; i < nlocal; i++) {
     const int np = cf->n_partner(i);
     for (int ip = 0; ip < np; ip++) {
-      const double *h = cf->contacthistory(i, ip);   // force (3) and torque (3) on i
       const int j = atom->map(cf->partner(i, ip));
       if (j < 0) error->one(FLERR, "fix heat/friction: contact partner not found on this rank");
+      // a contact between two local atoms is done once, from the side of the smaller tag,
+      // for both; with a ghost partner each rank does its own atom's side
+      const bool both = j < nlocal;
+      if (both && tag[i] > tag[j]) continue;
+      const double *h = cf->contacthistory(i, ip);   // force (3) and torque (3) on i
       // any image of j has the right velocity; the geometry uses the minimum image
       double d[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
       domain->minimum_image(d);
@@ -120,16 +126,23 @@ void FixHeatFriction::post_force(int) {
       const double fn = h[0] * en[0] + h[1] * en[1] + h[2] * en[2];
       const double ft[3] = {h[0] - fn * en[0], h[1] - fn * en[1], h[2] - fn * en[2]};
       const double ftm = sqrt(ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2]);
-      // work of this contact's force and torque on atom i over the step (all of it)
-      w_contact_local_ -= (h[0] * v[i][0] + h[1] * v[i][1] + h[2] * v[i][2] +
-                           h[3] * omega[i][0] + h[4] * omega[i][1] + h[5] * omega[i][2]) * dt;
       const double delta = radius[i] + radius[j] - r;
       const double ai = radius[i] - 0.5 * delta, aj = radius[j] - 0.5 * delta;
+      // en x F_t: the tangential torque on each atom is -(its arm) (en x F_t)
+      const double ext[3] = {en[1] * ft[2] - en[2] * ft[1], en[2] * ft[0] - en[0] * ft[2],
+                             en[0] * ft[1] - en[1] * ft[0]};
+      // rolling torque on i (what remains of its torque); on j it is the opposite
+      const double mr[3] = {h[3] + ai * ext[0], h[4] + ai * ext[1], h[5] + ai * ext[2]};
+      // work of this contact's force and torque on atom i (and j) over the step
+      w_contact_local_ -= (h[0] * v[i][0] + h[1] * v[i][1] + h[2] * v[i][2] +
+                           h[3] * omega[i][0] + h[4] * omega[i][1] + h[5] * omega[i][2]) * dt;
+      if (both) {
+        double wj = -(h[0] * v[j][0] + h[1] * v[j][1] + h[2] * v[j][2]);
+        for (int k = 0; k < 3; k++) wj += (-aj * ext[k] - mr[k]) * omega[j][k];
+        w_contact_local_ -= wj * dt;
+      }
+      const double share = both ? 1.0 : 0.5;           // of the contact's heat, done here
       if (mu_r_ > 0.0) {
-        // rolling torque on i, and its plastic work when at the limit
-        const double mr[3] = {h[3] + ai * (en[1] * ft[2] - en[2] * ft[1]),
-                              h[4] + ai * (en[2] * ft[0] - en[0] * ft[2]),
-                              h[5] + ai * (en[0] * ft[1] - en[1] * ft[0])};
         const double mrm = sqrt(mr[0] * mr[0] + mr[1] * mr[1] + mr[2] * mr[2]);
         const double reff = radius[i] * radius[j] / (radius[i] + radius[j]);
         const double rlimit = mu_r_ * reff * fabs(fn);
@@ -137,9 +150,10 @@ void FixHeatFriction::post_force(int) {
           double wr[3] = {omega[i][0] - omega[j][0], omega[i][1] - omega[j][1], omega[i][2] - omega[j][2]};
           const double wn = wr[0] * en[0] + wr[1] * en[1] + wr[2] * en[2];
           for (int k = 0; k < 3; k++) wr[k] -= wn * en[k];
-          const double dqr = 0.5 * rlimit * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
-          if (mask[i] & groupbit) q[i] += dqr;
-          w_roll_local_ += dqr;
+          const double half = 0.5 * rlimit * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
+          if (mask[i] & groupbit) q[i] += half;
+          if (both && (mask[j] & groupbit)) q[j] += half;
+          w_roll_local_ += 2.0 * share * half;
         }
       }
       const double limit = mu_ * fabs(fn);
@@ -151,17 +165,18 @@ void FixHeatFriction::post_force(int) {
       const double wi[3] = {omega[i][1] * en[2] - omega[i][2] * en[1],
                             omega[i][2] * en[0] - omega[i][0] * en[2],
                             omega[i][0] * en[1] - omega[i][1] * en[0]};
-      const double wj[3] = {omega[j][1] * en[2] - omega[j][2] * en[1],
-                            omega[j][2] * en[0] - omega[j][0] * en[2],
-                            omega[j][0] * en[1] - omega[j][1] * en[0]};
-      for (int k = 0; k < 3; k++) vr[k] += -ai * wi[k] - aj * wj[k];
+      const double wjx[3] = {omega[j][1] * en[2] - omega[j][2] * en[1],
+                             omega[j][2] * en[0] - omega[j][0] * en[2],
+                             omega[j][0] * en[1] - omega[j][1] * en[0]};
+      for (int k = 0; k < 3; k++) vr[k] += -ai * wi[k] - aj * wjx[k];
       const double vn = vr[0] * en[0] + vr[1] * en[1] + vr[2] * en[2];
       const double vt[3] = {vr[0] - vn * en[0], vr[1] - vn * en[1], vr[2] - vn * en[2]};
       const double vtm = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
-      const double dq = 0.5 * limit * vtm * dt;
-      if (mask[i] & groupbit) q[i] += dq;
-      w_slide_local_ += dq;
-      nslide += 0.5;
+      const double half = 0.5 * limit * vtm * dt;
+      if (mask[i] & groupbit) q[i] += half;
+      if (both && (mask[j] & groupbit)) q[j] += half;
+      w_slide_local_ += 2.0 * share * half;
+      nslide += share;
     }
   }
   n_sliding_local_ = nslide;

@@ -1,6 +1,8 @@
 """fix heat/friction (liggghts_ext/) against exact answers: two grains held in place, one
 spinning, so that the contact slides (and rolls) at a known normal force and slip rate."""
 import math
+import os
+from pathlib import Path
 import subprocess
 
 import numpy as np
@@ -8,7 +10,7 @@ import pytest
 
 from conftest import ROOT
 
-EXE = ROOT / "build" / "gouge-liggghts"
+EXE = Path(os.environ.get("GOUGE_LIGGGHTS", ROOT / "build" / "gouge-liggghts"))
 DECK = ROOT / "tests" / "decks" / "two_grains_sliding.in"
 E, NU, R, GAP, DT = 7e10, 0.25, 0.5e-6, 0.96e-6, 5e-11
 
