@@ -61,6 +61,14 @@ def command(deck: str, variables: dict, log: Path, ranks: int = 1, project: bool
     return cmd
 
 
+def clean_env() -> dict:
+    """The environment without the MPI runtime's variables: a Python that has initialised
+    MPI itself (mpi4py, through dolfinx) would otherwise make mpirun's ranks start as
+    separate singletons."""
+    return {k: v for k, v in os.environ.items()
+            if not k.startswith(("OMPI_", "PMIX_", "PMI_", "OPAL_", "HYDRA_", "MPI_LOCALRANKID"))}
+
+
 _STEP = re.compile(r"^\s*(\d+)\s+\d+\s")
 
 
@@ -93,7 +101,7 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
     t0 = time.time()
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:
-        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd)
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd, env=clean_env())
         last_print = t0
         while proc.poll() is None:
             time.sleep(0.5)

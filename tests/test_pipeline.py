@@ -127,6 +127,7 @@ def test_heat_totals_serial_and_two_ranks_agree(tiny, tmp_path):
         sc = tmp_path / f"scene{ranks}.json"
         sc.write_text(json.dumps(scene))
         run_stage("shear", "--scene", sc, "--packing", tiny / "packing.h5", "--out", tmp_path / f"shear{ranks}")
+        assert f"on {ranks} procs" in (tmp_path / "logs" / "shear.log").read_text()
         w = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt")
         totals.append(w[-1, [8, 9, 10]])            # W_slide, W_roll, W_contacts
     assert totals[0][0] > 0 and totals[0][1] > 0
