@@ -65,19 +65,25 @@ def atomic_file(path: Path):
 
 
 @contextmanager
-def atomic_dir(path: Path):
-    """Yield a fresh work folder ``<path>.tmp``; on success it replaces ``path``.
+def atomic_dir(path: Path, resume_from: Path | None = None):
+    """Yield a work folder ``<path>.tmp``; on success it replaces ``path``.
 
-    On failure the folder is kept as ``<path>.failed`` (logs, restart files) so that
-    nothing computed is lost, and nothing stands under the final name.
+    The folder is fresh, or (``resume_from``) the folder of an interrupted run, moved there
+    so that the stage can continue it.  On failure the folder is kept as ``<path>.failed``
+    (logs, restart files) so that nothing computed is lost, and nothing stands under the
+    final name.
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     failed = path.with_name(path.name + ".failed")
+    if resume_from is not None and Path(resume_from) != tmp:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        Path(resume_from).rename(tmp)
     for p in (tmp, failed):
-        if p.exists():
+        if p.exists() and not (resume_from is not None and p == tmp):
             shutil.rmtree(p)
-    tmp.mkdir(parents=True)
+    tmp.mkdir(parents=True, exist_ok=True)
     try:
         yield tmp
     except BaseException:

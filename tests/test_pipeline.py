@@ -132,3 +132,27 @@ def test_heat_totals_serial_and_two_ranks_agree(tiny, tmp_path):
         totals.append(w[-1, [8, 9, 10]])            # W_slide, W_roll, W_contacts
     assert totals[0][0] > 0 and totals[0][1] > 0
     assert np.allclose(totals[0], totals[1], rtol=1e-10, atol=0)
+
+
+def test_interrupted_shear_resumes_from_its_last_restart(tiny, tmp_path):
+    """A shear run that stopped after its first restart file continues from it: nothing
+    before the restart is recomputed, the heat totals carry on, the outputs are complete."""
+    shutil.copytree(tiny / "shear", tmp_path / "shear.failed")
+    steps = sorted(int(p.name.split(".")[1]) for p in (tmp_path / "shear.failed/restart").glob("*.restart"))
+    assert steps == [12000, 24000]
+    (tmp_path / "shear.failed/restart/shear.24000.restart").unlink()      # stopped before the end
+    (tmp_path / "shear.failed/manifest.json").unlink()
+    before = np.loadtxt(tiny / "shear/wall.txt")
+    proc = run_stage("shear", "--scene", tiny / "scene.json", "--packing", tiny / "packing.h5",
+                     "--out", tmp_path / "shear")
+    assert "resuming the interrupted run at step 12000" in proc.stderr
+    assert (tmp_path / "shear/manifest.json").exists() and not (tmp_path / "shear.failed").exists()
+    after = np.loadtxt(tmp_path / "shear/wall.txt")
+    assert np.array_equal(after[:, 0], before[:, 0])                     # every row once, in order
+    k = int(np.nonzero(after[:, 0] == 12000)[0][0])
+    assert np.array_equal(after[: k + 1], before[: k + 1])                 # kept as computed
+    # heat totals continue across the restart (no drop to zero), and end near the
+    # uninterrupted run's (a granular restart is not bit-exact)
+    assert np.all(np.diff(after[:, 8]) >= 0) and np.all(np.diff(after[:, 9]) >= 0)
+    assert after[-1, 8] + after[-1, 9] == pytest.approx(before[-1, 8] + before[-1, 9], rel=0.2)
+    run_stage("store", "--scene", tiny / "scene.json", "--shear", tmp_path / "shear", "--out", tmp_path / "store.h5")

@@ -10,7 +10,42 @@ import h5py
 import numpy as np
 
 from coupling import dem, geometry as geo, liggghts, stage
-from coupling.scene import write_json
+from coupling.scene import read_json, write_json
+
+
+RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder holds
+PATH_VARS = ("datafile", "outdir")
+
+
+def interrupted_run(out: Path, variables: dict):
+    """An interrupted run of the same parameters (``<out>.failed`` or ``<out>.tmp`` with
+    restart files and the same LIGGGHTS variables): (folder, restart file, its step)."""
+    want = {k: str(v) for k, v in variables.items() if k not in PATH_VARS}
+    for cand in (out.with_name(out.name + ".failed"), out.with_name(out.name + ".tmp")):
+        if not (cand / RUN_FILE).exists() or not (cand / "wall.txt").exists():
+            continue
+        if read_json(cand / RUN_FILE) != want:
+            continue
+        restarts = sorted(cand.glob("restart/shear.*.restart"), key=lambda p: int(p.name.split(".")[1]))
+        if restarts:
+            return cand, restarts[-1], int(restarts[-1].name.split(".")[1])
+    return None
+
+
+def truncate_after(folder: Path, step: int) -> np.ndarray:
+    """Drop every output of the interrupted run after ``step``; return the wall row at it."""
+    wall = np.loadtxt(folder / "wall.txt", ndmin=2)
+    keep = wall[:, 0] <= step
+    if not np.any(wall[keep, 0] == step):
+        raise stage.StageError(f"{folder}: no wall row at the restart step {step}")
+    with open(folder / "wall.txt") as fh:
+        header = [ln for ln in fh if ln.startswith("#")][:1]
+    np.savetxt(folder / "wall.txt", wall[keep], fmt="%.15g", header=header[0][2:].strip() if header else "")
+    for pattern in ("grains.*.dump", "contacts.*.dump", "restart/shear.*.restart"):
+        for p in folder.glob(pattern):
+            if int(p.name.split(".")[1]) > step:
+                p.unlink()
+    return wall[keep][-1]
 
 
 def run(args):
@@ -27,18 +62,27 @@ def run(args):
     density = atoms["mass"] / vol
     thickness = attrs["thickness_m"]
     y_high = attrs["y_wall_top_m"] + 0.5 * thickness + 10 * s.d50
-    with stage.atomic_dir(out) as work:
-        (work / "restart").mkdir()
+    n_top = int(np.count_nonzero(atoms["type"] == geo.WALL_TOP))
+    v = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
+                          wall_atom_mass=float(atoms["mass"][atoms["type"] == geo.WALL_TOP].mean()))
+    v.update(fy_atom=-s.normal_force / n_top, V=s.velocity, nsteps=s.nsteps, nthermo=s.nthermo,
+             nsample=s.nsample, nrestart=s.nrestart)
+    previous = interrupted_run(out, v) if args.resume else None
+    with stage.atomic_dir(out, resume_from=previous[0] if previous else None) as work:
+        (work / "restart").mkdir(exist_ok=True)
+        v.update(datafile=work / "start.data", outdir=work)
+        if previous:
+            row = truncate_after(work, previous[2])
+            v.update(resume=1, restartfile=work / "restart" / previous[1].name, wallmode="append",
+                     wc0=float(row[8]), wr0=float(row[9]), wk0=float(row[10]))
+            print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
+                  file=sys.stderr, flush=True)
+        else:
+            write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in PATH_VARS})
         geo.write_liggghts_data(work / "start.data", x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
                                 kind=atoms["type"], density=density, length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
                                 title=f"{scene['name']} compacted")
-        n_top = int(np.count_nonzero(atoms["type"] == geo.WALL_TOP))
-        v = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
-                              wall_atom_mass=float(atoms["mass"][atoms["type"] == geo.WALL_TOP].mean()))
-        v.update(datafile=work / "start.data", fy_atom=-s.normal_force / n_top, V=s.velocity,
-                 nsteps=s.nsteps, nthermo=s.nthermo, nsample=s.nsample, nrestart=s.nrestart,
-                 outdir=work)
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
                             total_steps=s.nsteps, label="shear", project=True)
         write_json(work / "manifest.json", {
@@ -53,6 +97,8 @@ def run(args):
 
 def add_args(p):
     p.add_argument("--packing", required=True, help="packing.h5 from the pack stage")
+    p.add_argument("--no-resume", dest="resume", action="store_false",
+                   help="start afresh even if an interrupted run of the same parameters has restart files")
     p.add_argument("--out", required=True, help="folder of the raw LIGGGHTS output")
 
 
