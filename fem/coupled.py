@@ -47,6 +47,7 @@ class RockOperators:
     t_far: float
     length: float
     depth: float
+    edges: tuple = ()          # interface edges sorted by x: (x_lo, x_hi, dof_lo, dof_hi)
 
 
 def rock_operators(rock: RockMesh, *, conductivity: float, rho_cp: float, t_far: float) -> RockOperators:
@@ -95,34 +96,37 @@ def rock_operators(rock: RockMesh, *, conductivity: float, rho_cp: float, t_far:
     dm = V.dofmap.list.array.reshape(-1, 3)
     cells = full_to_free[dm]
     cell_xy = xy[dm]
-    return RockOperators(K=Km[free][:, free].tocsr(), M=Mm[free], K_far=Km[free][:, far].tocsr(),
-                         n_far=int(far.sum()), coords=cm[free], full_to_free=full_to_free, cells=cells,
-                         cell_xy=cell_xy, t_far=t_far, length=L, depth=rock.depth)
+    ops = RockOperators(K=Km[free][:, free].tocsr(), M=Mm[free], K_far=Km[free][:, far].tocsr(),
+                        n_far=int(far.sum()), coords=cm[free], full_to_free=full_to_free, cells=cells,
+                        cell_xy=cell_xy, t_far=t_far, length=L, depth=rock.depth)
+    ops.edges = interface_edges(ops)
+    return ops
+
+
+def interface_edges(ops: RockOperators) -> tuple:
+    """The mesh edges on the interface y = 0, sorted by x: (x_lo, x_hi, dof_lo, dof_hi)."""
+    on = np.abs(ops.cell_xy[:, :, 1]) < 1e-12 * ops.depth
+    cells = np.nonzero(on.sum(axis=1) == 2)[0]
+    ab = np.array([np.nonzero(on[c])[0][:2] for c in cells])
+    xa, xb = ops.cell_xy[cells, ab[:, 0], 0], ops.cell_xy[cells, ab[:, 1], 0]
+    da, db = ops.cells[cells, ab[:, 0]], ops.cells[cells, ab[:, 1]]
+    swap = xa > xb
+    x_lo, x_hi = np.where(swap, xb, xa), np.where(swap, xa, xb)
+    d_lo, d_hi = np.where(swap, db, da), np.where(swap, da, db)
+    order = np.argsort(x_lo)
+    return x_lo[order], x_hi[order], d_lo[order], d_hi[order]
 
 
 def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
     """Rows of P1 basis values at the interface points (x mod L, 0): an (n_points, n_free)
     matrix whose rows sum to 1 (far dofs are never on the interface)."""
     x = np.mod(np.asarray(x, float), ops.length)
-    # triangles that touch the interface: two vertices with y = 0
-    on = np.abs(ops.cell_xy[:, :, 1]) < 1e-12 * ops.depth
-    edge_cells = np.nonzero(on.sum(axis=1) == 2)[0]
-    a_idx = np.array([np.nonzero(on[c])[0][:2] for c in edge_cells])
-    xa = ops.cell_xy[edge_cells, a_idx[:, 0], 0]
-    xb = ops.cell_xy[edge_cells, a_idx[:, 1], 0]
-    lo, hi = np.minimum(xa, xb), np.maximum(xa, xb)
-    order = np.argsort(lo)
-    lo, hi = lo[order], hi[order]
-    k = np.clip(np.searchsorted(lo, x, side="right") - 1, 0, lo.size - 1)
-    c = edge_cells[order][k]
-    ia = a_idx[order][k, 0]
-    ib = a_idx[order][k, 1]
-    xa = ops.cell_xy[c, ia, 0]
-    xb = ops.cell_xy[c, ib, 0]
-    w = np.clip((x - xa) / (xb - xa), 0.0, 1.0)          # linear along the edge
-    da, db = ops.cells[c, ia], ops.cells[c, ib]
+    x_lo, x_hi, d_lo, d_hi = ops.edges
+    k = np.clip(np.searchsorted(x_lo, x, side="right") - 1, 0, x_lo.size - 1)
+    w = np.clip((x - x_lo[k]) / (x_hi[k] - x_lo[k]), 0.0, 1.0)     # linear along the edge
     rows = np.arange(x.size)
-    return sp.csr_matrix((np.concatenate([1 - w, w]), (np.concatenate([rows, rows]), np.concatenate([da, db]))),
+    return sp.csr_matrix((np.concatenate([1 - w, w]), (np.concatenate([rows, rows]),
+                                                         np.concatenate([d_lo[k], d_hi[k]]))),
                          shape=(x.size, ops.K.shape[0]))
 
 
