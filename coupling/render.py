@@ -109,19 +109,24 @@ def profile_maps(path, sample_slip, centres, fields: dict, *, title=""):
     return Path(path)
 
 
-def network_map(path, x, y, radius, mass, i, j, length, *, title="", window=(1600, 900)):
-    """The contact network on the grains: links as lines between centres (links across the
-    periodic boundary are drawn to the nearest image), grains drawn as discs whose area
-    is proportional to their mass, coloured by mass."""
+def _segments(pv, x0, y0, x1, y1, length):
+    """Line segments (drawn to the nearest periodic image of their end)."""
+    dx = x1 - x0
+    dx = dx - length * np.rint(dx / length)
+    n = x0.size
+    pts = np.empty((2 * n, 3))
+    pts[0::2] = np.c_[x0, y0, np.zeros(n)] / UM
+    pts[1::2] = np.c_[x0 + dx, y1, np.zeros(n)] / UM
+    lines = np.c_[np.full(n, 2), np.arange(0, 2 * n, 2), np.arange(1, 2 * n, 2)].ravel()
+    return pv.PolyData(pts, lines=lines)
+
+
+def network_map(path, x, y, radius, mass, i, j, length, *, wall_links=None, title="", window=(1600, 900)):
+    """The contact network on the grains: grain-grain links as red lines between centres,
+    grain-wall links (``wall_links`` = x0, y0, x1, y1) as blue lines to the wall sphere,
+    grains drawn as discs whose area is proportional to their mass, coloured by mass."""
     pv = _pyvista()
-    dx = x[j] - x[i]
-    shift = -length * np.rint(dx / length)
-    a = np.c_[x[i], y[i], np.zeros(i.size)] / UM
-    b = np.c_[x[i] + dx + shift, y[j], np.zeros(i.size)] / UM
-    pts = np.empty((2 * i.size, 3))
-    pts[0::2], pts[1::2] = a, b
-    lines = np.c_[np.full(i.size, 2), np.arange(0, 2 * i.size, 2), np.arange(1, 2 * i.size, 2)].ravel()
-    segs = pv.PolyData(pts, lines=lines)
+    segs = _segments(pv, x[i], y[i], x[j], y[j], length)
     disc = pv.Disc(inner=0.0, outer=1.0, r_res=1, c_res=20)
     gp = pv.PolyData(np.c_[x / UM, y / UM, np.zeros_like(x)])
     gp["radius"] = 0.6 * (radius.mean() / UM) * np.sqrt(mass / mass.mean())   # drawn area ~ mass
@@ -130,4 +135,6 @@ def network_map(path, x, y, radius, mass, i, j, length, *, title="", window=(160
     p.add_mesh(gp.glyph(geom=disc, scale="radius", orient=False), scalars="mass (kg)", cmap="Greys",
                opacity=0.6, scalar_bar_args={"title": "grain mass (kg)"})
     p.add_mesh(segs, color="crimson", line_width=1.5)
+    if wall_links is not None and len(wall_links[0]):
+        p.add_mesh(_segments(pv, *wall_links, length), color="royalblue", line_width=1.5)
     return _finish(p, path, title)

@@ -62,9 +62,19 @@ def run(args):
                                           res["T"], label="T (K)", cmap="inferno",
                                           walls=(smp["x"][~g], smp["y"][~g], st.radius[~g]),
                                           title=f"{scene['name']}: steady conduction, {name} network (k_c = 1)"))
+            c = st.contacts(k)
+            pos = {int(a): n for n, a in enumerate(st.ids)}
+            walls = c["kind"] > 0
+            a = np.array([pos[int(v)] for v in c["id1"][walls]], dtype=int)
+            b = np.array([pos[int(v)] for v in c["id2"][walls]], dtype=int)
+            grain_end = np.where(st.grains[a], a, b)
+            wall_end = np.where(st.grains[a], b, a)
             files.append(render.network_map(figs / f"network_{name}.png", smp["x"][g], smp["y"][g], st.radius[g],
                                             st.mass[g], res["links"].i, res["links"].j, st.attrs["length_m"],
-                                            title=f"{scene['name']}: contact network, {name}"))
+                                            wall_links=(smp["x"][grain_end], smp["y"][grain_end],
+                                                        smp["x"][wall_end], smp["y"][wall_end]),
+                                            title=f"{scene['name']}: contact network, {name} "
+                                                  "(red: grain-grain, blue: grain-wall)"))
     write_json(figs / "index.json", {"figures": [p.name for p in files]})
     out_data = {
         "source_scene": net["source_scene"],
