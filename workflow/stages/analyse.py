@@ -70,7 +70,7 @@ def run(args):
         mat = scene["material"]
         cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
         k_a, k_b = int(np.argmax(plateau)), ns - 1
-        e_el = [en.hertz_elastic_energy(st.contacts(k)["fn"], st.contacts(k)["overlap"]) for k in (k_a, k_b)]
+        e_el = [en.hertz_elastic_energy(c["fn"], c["overlap"]) for c in (st.contacts(k_a), st.contacts(k_b))]
         rows = w["step"] >= st.steps[k_a]
         aud = en.audit(w, st.attrs["timestep_s"], rows, e_el[0], e_el[1])
         whole = en.audit(w, st.attrs["timestep_s"], np.ones_like(rows))
