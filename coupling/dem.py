@@ -56,7 +56,8 @@ def material_vars(scene: dict, *, friction: float, rolling: float, wall_atom_mas
     m, dem, g = scene["material"], scene["dem"], scene["geometry"]
     tau = dem["wall_damping_time_s"]
     return {"gamma_wall": wall_atom_mass / tau if tau > 0 else 0.0,
-            "damp_t": "on" if m["tangential_damping"] else "off","E": m["youngs_modulus_GPa"] * 1e9, "nu": m["poisson_ratio"], "e_n": m["restitution"],
+            "damp_t": "on" if m["tangential_damping"] else "off", "heat": m["heat_sources"],
+            "E": m["youngs_modulus_GPa"] * 1e9, "nu": m["poisson_ratio"], "e_n": m["restitution"],
             "mu": friction, "mu_r": rolling, "dt": dem["timestep_s"],
             "skin": dem["neighbor_skin_d50"] * g["d50_um"] * UM}
 

@@ -2,10 +2,13 @@
 
 The upper wall gives the grains the power P = -(F_x V + F_y v_y) (F: contact force of the
 grains on the wall), integrated exactly in the DEM run (block means of every step).  All
-of it goes into kinetic energy, elastic energy and dissipation.  The frictional heat
-created, Q = W_slide + W_roll, must equal W_wall - dKE - dE_elastic up to the dissipation
-of the contact model that is not friction (normal damping, tangential and rolling spring
-energy dropped when a contact opens or its limit falls): that share is the audit error.
+of it goes into kinetic energy, elastic energy and dissipation.  The heat created, Q, must
+equal W_wall - dKE - dE_elastic.  With the heat sources "all" (the default), Q is every
+dissipation of the contact model, counted by the heat fix (W_dissipated), and the audit
+checks that nothing is lost or double counted.  With "coulomb", Q = W_slide + W_roll (SPEC
+Eq. 1 and the rolling resistance at its limit) and the audit error is the share of the
+dissipation that is not that: normal damping, and the tangential and rolling spring energy
+the model drops when a contact opens or its limit falls.  Both errors are reported.
 """
 from __future__ import annotations
 
@@ -26,30 +29,47 @@ def hertz_elastic_energy(fn: np.ndarray, overlap: np.ndarray) -> float:
     return float(0.4 * np.sum(fn * overlap))
 
 
-def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el_end: float = 0.0) -> dict:
+def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el_end: float = 0.0,
+          heat: str = "coulomb") -> dict:
     """Audit over the rows selected by ``rows`` (a boolean mask: an interval of the run).
 
     Returns the terms (J, per slab) and ``rel_error = (Q - (W_wall - dKE - dE_el)) /
     (W_wall - dKE - dE_el)``.  ``W_contacts_J`` (the heat fix's sum of F.v dt over contact
     sides, at half-step velocities) is a diagnostic only: its time centring is first order,
-    so it is not used in the balance.
+    so it is not used in the balance.  ``heat`` ("all" or "coulomb") says which heat the run
+    gave the grains; "all" needs the W_dissipated_J column (runs of the first version lack it).
     """
+    if heat not in ("all", "coulomb"):
+        raise ValueError(f"heat sources {heat!r}: expected 'all' or 'coulomb'")
     idx = np.nonzero(rows)[0]
     a, b = idx[0], idx[-1]
     ww = cumulative_wall_work(wall["step"], wall["P_wall_mean_W"], dt)
     ke = wall["ke_grains_J"] + wall["erot_grains_J"]
-    q = wall["W_slide_J"] + wall["W_roll_J"]
+    coulomb = wall["W_slide_J"] + wall["W_roll_J"]
+    nan = np.full(len(coulomb), np.nan)
+    dissipated = np.asarray(wall.get("W_dissipated_J", nan), dtype=float)
+    damp = np.asarray(wall.get("W_damp_J", nan), dtype=float)
+    if heat == "all" and not np.isfinite(dissipated[[a, b]]).all():
+        raise ValueError("heat sources 'all' but the wall series has no W_dissipated_J")
+    q = dissipated if heat == "all" else coulomb
     w_wall = ww[b] - ww[a]
     d_ke = ke[b] - ke[a]
     d_el = e_el_end - e_el_start
     w_c = wall["W_contacts_J"][b] - wall["W_contacts_J"][a]
-    heat = q[b] - q[a]
+    q_ab = q[b] - q[a]
+    q_coulomb = coulomb[b] - coulomb[a]
     available = w_wall - d_ke - d_el
+    w_all = dissipated[b] - dissipated[a]
+    w_damp = damp[b] - damp[a]
     return {"W_wall_J": float(w_wall), "dKE_J": float(d_ke), "dE_elastic_J": float(d_el),
-            "W_contacts_J": float(w_c), "Q_J": float(heat),
+            "W_contacts_J": float(w_c), "Q_J": float(q_ab),
             "W_slide_J": float(wall["W_slide_J"][b] - wall["W_slide_J"][a]),
             "W_roll_J": float(wall["W_roll_J"][b] - wall["W_roll_J"][a]),
-            "rel_error": float((heat - available) / available)}
+            "W_damp_J": float(w_damp), "W_dissipated_J": float(w_all),
+            "W_other_J": float(w_all - q_coulomb - w_damp),
+            "coulomb_share": float(q_coulomb / available),
+            "rel_error": float((q_ab - available) / available),
+            "rel_error_coulomb": float((q_coulomb - available) / available)}
 
 
 def adiabatic_temperature(heat: np.ndarray, mass: np.ndarray, cp: float, t0: float = 300.0) -> np.ndarray:

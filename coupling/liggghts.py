@@ -103,13 +103,16 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
     with open(out, "w") as fh:
         proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd, env=clean_env())
         last_print = t0
+        first = None             # (time, step) of the first step seen: a resumed run starts late
         while proc.poll() is None:
             time.sleep(0.5)
             now = time.time()
             if total_steps and now - last_print >= every_s:
                 step = _last_step(log)
-                if step:
-                    rate = step / (now - t0)
+                if step and first is None:
+                    first = (now, step)
+                elif step and step > first[1]:
+                    rate = (step - first[1]) / (now - first[0])
                     left = (total_steps - step) / rate if rate > 0 else float("inf")
                     print(f"[{label}] step {step}/{total_steps} ({100 * step / total_steps:.1f} %), "
                           f"{rate:.0f} steps/s, {left:.0f} s left", file=sys.stderr, flush=True)

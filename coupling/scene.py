@@ -58,6 +58,9 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "poisson_ratio": Param(F, 0.25, 0.0, 0.49, "Poisson ratio"),
         "restitution": Param(F, 0.9, 0.05, 1.0, "normal coefficient of restitution (Hertz damping)"),
         "tangential_damping": Param(B, False, doc="viscous damping of sticking contacts (LIGGGHTS tangential_damping)"),
+        "heat_sources": Param(S, "all", doc="heat given to the grains: 'coulomb' = SPEC Eq. 1 at sliding contacts "
+                              "(+ rolling resistance at its limit) only; 'all' = every dissipation of the contact "
+                              "model (Eq. 1, rolling, normal damping, dropped spring energy)", choices=("all", "coulomb")),
         "friction": Param(F, 0.8, 0.0, 5.0, "grain-grain and grain-wall Coulomb friction while shearing"),
         "rolling_friction": Param(F, 0.0, 0.0, 2.0, "epsd2 rolling-resistance coefficient (angularity proxy)"),
         "conductivity_W_per_mK": Param(F, 2.9, 0.01, 1000.0, "bulk thermal conductivity of the grain material"),

@@ -27,7 +27,11 @@ GRAIN_COLUMNS = ("x", "y", "xu", "yu", "vx", "vy", "omegaz", "fx", "fy", "heat_J
 DUMP_NAME = {"heat_J": "f_frictionHeat"}
 WALL_COLUMNS = ("step", "x_top_m", "y_top_m", "vy_top_m_per_s", "fx_on_top_N", "fy_on_top_N",
                 "ke_grains_J", "erot_grains_J", "W_slide_J", "W_roll_J", "W_contacts_J",
-                "P_wall_mean_W", "fx_on_top_mean_N", "fy_on_top_mean_N")
+                "P_wall_mean_W", "fx_on_top_mean_N", "fy_on_top_mean_N", "W_damp_J", "W_dissipated_J")
+# wall.txt of the first version (before W_damp / W_dissipated, and with the rotational energy
+# as compute erotate/sphere reports it, 2/5 m r^2 w^2 / 2, where LIGGGHTS integrates 2D
+# grains as discs): read with NaN for the missing columns and erot x 1.25
+LEGACY_WALL_COLUMNS = 14
 CONTACT_COLUMNS = ("id1", "id2", "periodic", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z",
                    "overlap", "cx", "cy", "cz")
 
@@ -68,6 +72,10 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         w = f.create_group("wall")
         x_top0 = wall[0, 1]
         area = length * slab
+        if wall.shape[1] == LEGACY_WALL_COLUMNS:
+            wall = np.hstack([wall, np.full((wall.shape[0], len(WALL_COLUMNS) - wall.shape[1]), np.nan)])
+            wall[:, WALL_COLUMNS.index("erot_grains_J")] *= 1.25
+            w.attrs["legacy_columns"] = "W_damp_J and W_dissipated_J not recorded; erot_grains_J rescaled x 1.25"
         if wall.shape[1] != len(WALL_COLUMNS):
             raise ValueError(f"{shear_dir / 'wall.txt'}: {wall.shape[1]} columns, expected {len(WALL_COLUMNS)}")
         for col, name in enumerate(WALL_COLUMNS):

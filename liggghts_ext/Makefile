@@ -7,4 +7,4 @@ SRC      := main.cpp register_styles.cpp fix_heat_friction.cpp
 
 $(OUT): $(SRC) fix_heat_friction.h register_styles.h
 	@mkdir -p ../build
-	mpicxx $(CXXFLAGS) $(INC) $(SRC) -o $@ -lliggghts
+	mpicxx $(CXXFLAGS) $(INC) $(SRC) -o $@.tmp -lliggghts && mv -f $@.tmp $@

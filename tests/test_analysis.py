@@ -13,7 +13,7 @@ def test_disc_area_below_exact():
     assert np.allclose(an.disc_area_below(yc, r, yc), np.pi * r ** 2 / 2)
     # segment of height r/2 below the chord: r^2 (theta - sin theta)/2 with cos(theta/2) = 1/2
     theta = 2 * np.arccos(0.5)
-    assert an.disc_area_below(np.array([0.0]), np.array([1.0]), -0.5)[0] == pytest.approx((theta - np.sin(theta)) / 2)
+    assert an.disc_area_below(np.array([0.0]), np.array([1.0]), -0.5)[0] == pytest.approx((theta - np.sin(theta)) / 2, rel=1e-6, abs=0)
 
 
 def test_solid_fraction_profile_square_lattice():
@@ -44,7 +44,7 @@ def test_slice_mean_weighting_and_empty_slices():
     v = np.array([1.0, 4.0, 7.0])
     w = np.array([3.0, 1.0, 1.0])
     m = an.slice_mean(y, v, w, np.array([0.0, 1.0, 2.0, 3.0]))
-    assert m[0] == pytest.approx((3 * 1 + 4) / 4)
+    assert m[0] == pytest.approx((3 * 1 + 4) / 4, rel=1e-6, abs=0)
     assert np.isnan(m[1]) and m[2] == 7.0
 
 
@@ -61,7 +61,7 @@ def test_friction_stats_synthetic_curve():
     mu = mu + 0.01 * np.sin(2 * np.pi * slip / 7e-6)
     st = an.friction_stats(slip, mu, window=1e-6, plateau_from=100e-6)
     assert st["mu_steady"] == pytest.approx(0.46, abs=5e-4)
-    assert st["mu_steady_std"] == pytest.approx(0.01 / np.sqrt(2), rel=0.02)
+    assert st["mu_steady_std"] == pytest.approx(0.01 / np.sqrt(2), rel=0.02, abs=0)
     assert st["slip_at_peak_m"] == pytest.approx(20e-6, abs=1e-6)
     assert st["mu_peak"] == pytest.approx(0.76, abs=0.01)
     assert 5e-6 < st["weakening_distance_m"] < 20e-6
@@ -71,9 +71,9 @@ def test_shear_band_top_hat():
     centres = np.arange(30) + 0.5
     rate = np.where((centres > 10) & (centres < 16), 5.0, 0.1)
     b = an.shear_band(centres, rate, 0.5)
-    assert b["width_m"] == pytest.approx(6.0)
-    assert b["locus_m"] == pytest.approx(13.0)
-    assert b["rate_mean_per_s"] == pytest.approx(5.0)
+    assert b["width_m"] == pytest.approx(6.0, rel=1e-6, abs=0)
+    assert b["locus_m"] == pytest.approx(13.0, rel=1e-6, abs=0)
+    assert b["rate_mean_per_s"] == pytest.approx(5.0, rel=1e-6, abs=0)
 
 
 def test_local_solid_fraction_square_lattice():
@@ -86,4 +86,4 @@ def test_local_solid_fraction_square_lattice():
 
 
 def test_inertial_number():
-    assert an.inertial_number(1e6, 1e-6, 2700.0, 2e8) == pytest.approx(np.sqrt(2700 / 2e8))
+    assert an.inertial_number(1e6, 1e-6, 2700.0, 2e8) == pytest.approx(np.sqrt(2700 / 2e8), rel=1e-6, abs=0)

@@ -30,7 +30,7 @@ def test_interpolation_rows_sum_to_one_and_are_periodic(ops):
     assert abs(phi[1] - phi[4]).max() < 1e-12 and abs(phi[1] - phi[5]).max() < 1e-12
     # linear interpolation of a linear function of x along the interface (away from the seam)
     f = ops.coords[:, 0]
-    assert (phi[1] @ f)[0] == pytest.approx(1.234e-6, rel=1e-9)
+    assert (phi[1] @ f)[0] == pytest.approx(1.234e-6, rel=1e-9, abs=0)
 
 
 def erfc_error(h, nsteps=400):

@@ -94,4 +94,4 @@ def test_flux_energy_balance():
     s0 = RockHeat(rock0, conductivity=K, rho_cp=RHO_CP, dt=1.0, t_far=300.0, t_init=300.0)
     s0.T.interpolate(lambda x: 300.0 + 2 * Q / K * np.sqrt(ALPHA * T0) * ierfc_np(x[1] / (2 * np.sqrt(ALPHA * T0))))
     gained = s.energy() - s0.energy()
-    assert gained == pytest.approx(Q * WIDTH * (T1 - T0), rel=1e-3)
+    assert gained == pytest.approx(Q * WIDTH * (T1 - T0), rel=1e-3, abs=0)

@@ -30,12 +30,13 @@ Atoms
 """
 
 
-def run_pair(tmp_path, mu, mu_r, w, nsteps):
+def run_pair(tmp_path, mu, mu_r, w, nsteps, heat="coulomb"):
     (tmp_path / "two.data").write_text(DATA.format(gap=GAP))
     out = tmp_path / "out.txt"
     subprocess.run([str(EXE), "-in", str(DECK), "-log", str(tmp_path / "log"), "-screen", "none",
                     "-var", "datafile", str(tmp_path / "two.data"), "-var", "mu", str(mu), "-var", "mu_r",
-                    str(mu_r), "-var", "w", str(w), "-var", "nsteps", str(nsteps), "-var", "outfile", str(out)],
+                    str(mu_r), "-var", "w", str(w), "-var", "nsteps", str(nsteps), "-var", "outfile", str(out),
+                    "-var", "heatmode", heat],
                    check=True, cwd=tmp_path)
     series = np.loadtxt(out)
     atoms = np.loadtxt(str(out) + ".atoms", skiprows=9)
@@ -65,11 +66,11 @@ def test_sliding_heat_is_mu_fn_v_t(tmp_path, mu, w):
     assert series[sliding, 0][0] == onset
     assert sliding[series[:, 0] >= onset].all()
     expected = mu * fn * v * DT * (nsteps - onset + 1)
-    assert series[-1, 1] == pytest.approx(expected, rel=1e-9)
+    assert series[-1, 1] == pytest.approx(expected, rel=1e-9, abs=0)
     assert series[-1, 4] == 0.0                    # no rolling resistance, no rolling heat
     # half to each grain
-    assert atoms[0, 2] == pytest.approx(expected / 2, rel=1e-9)
-    assert atoms[1, 2] == pytest.approx(expected / 2, rel=1e-9)
+    assert atoms[0, 2] == pytest.approx(expected / 2, rel=1e-9, abs=0)
+    assert atoms[1, 2] == pytest.approx(expected / 2, rel=1e-9, abs=0)
 
 
 def test_rolling_resistance_heat_at_its_limit(tmp_path):
@@ -80,8 +81,99 @@ def test_rolling_resistance_heat_at_its_limit(tmp_path):
     # rolling spring k_r = kt r_eff^2 grows by k_r w dt a step up to mu_r r_eff Fn
     onset = math.floor(mu_r * fn / (kt * r_eff * w * DT)) + 1
     expected_roll = mu_r * r_eff * fn * w * DT * (nsteps - onset + 1)
-    assert series[-1, 4] == pytest.approx(expected_roll, rel=1e-6)
+    assert series[-1, 4] == pytest.approx(expected_roll, rel=1e-6, abs=0)
     v = w * (R - delta / 2)
     slide_onset = math.floor(mu * fn / (kt * v * DT)) + 1
-    assert series[-1, 3] == pytest.approx(mu * fn * v * DT * (nsteps - slide_onset + 1), rel=1e-9)
-    assert atoms[:, 2].sum() == pytest.approx(series[-1, 1], rel=1e-12)
+    assert series[-1, 3] == pytest.approx(mu * fn * v * DT * (nsteps - slide_onset + 1), rel=1e-9, abs=0)
+    assert atoms[:, 2].sum() == pytest.approx(series[-1, 1], rel=1e-12, abs=0)
+
+
+def test_heat_all_is_eq1_plus_the_stored_spring_energy(tmp_path):
+    """'heat all' counts the work given to the contact less the normal elastic energy: with the
+    grains held, that is the sliding and rolling heat plus what the tangential and rolling
+    springs hold at their limits, (mu Fn)^2 / 2 kt and (mu_r R* Fn)^2 / 2 k_r."""
+    fn, kt, delta = hertz()
+    mu, mu_r, w, nsteps = 0.8, 0.3, 1e6, 4000
+    r_eff = R / 2
+    series, atoms = run_pair(tmp_path, mu, mu_r, w, nsteps, heat="all")
+    stored = (mu * fn) ** 2 / (2 * kt) + (mu_r * r_eff * fn) ** 2 / (2 * kt * r_eff ** 2)
+    q_all, q_eq1 = series[-1, 5], series[-1, 3] + series[-1, 4]
+    # the springs grow by one increment a step: the discrete sum exceeds the integral by about
+    # one increment over the number of loading steps (~ 1 / onset, here < 1 %)
+    onset = min(mu * fn / (kt * w * (R - delta / 2) * DT), mu_r * fn / (kt * r_eff * w * DT))
+    assert q_all - q_eq1 == pytest.approx(stored, rel=2.0 / onset, abs=0)
+    assert series[-1, 1] == q_all                  # the heat given is the 'all' total
+    assert atoms[:, 2].sum() == pytest.approx(q_all, rel=1e-12, abs=0)
+    assert atoms[0, 2] == pytest.approx(atoms[1, 2], rel=1e-12, abs=0)
+
+
+COLLISION = ROOT / "tests" / "decks" / "two_grains_collision.in"
+
+
+def run_collision(tmp_path, e_n, mu, mu_r, vx, vy, w, nsteps=4000, ranks=1, dt=DT):
+    (tmp_path / "two.data").write_text(DATA.format(gap=1.3e-6).replace("1 1 1e-6 3600 0 0 0",
+                                                                      "1 1 1e-6 3600 -0.6e-6 0 0"))
+    out = tmp_path / "out.txt"
+    cmd = [str(EXE), "-in", str(COLLISION), "-log", str(tmp_path / "log"), "-screen", "none",
+           "-var", "datafile", str(tmp_path / "two.data"), "-var", "e_n", str(e_n), "-var", "mu", str(mu),
+           "-var", "mu_r", str(mu_r), "-var", "vx", str(vx), "-var", "vy", str(vy), "-var", "w", str(w),
+           "-var", "nsteps", str(nsteps), "-var", "outfile", str(out), "-var", "dt", repr(dt)]
+    if ranks > 1:
+        from coupling.liggghts import clean_env
+        pre = ["mpirun", "-np", str(ranks), "--oversubscribe"]
+        if os.geteuid() == 0:
+            pre.append("--allow-run-as-root")
+        cmd = pre + cmd
+        subprocess.run(cmd, check=True, cwd=tmp_path, env=clean_env())
+    else:
+        subprocess.run(cmd, check=True, cwd=tmp_path)
+    return np.loadtxt(out), np.loadtxt(str(out) + ".atoms", skiprows=9)
+
+
+@pytest.mark.parametrize("e_n, mu, mu_r, w", [(0.5, 0.0, 0.0, 0.0), (0.9, 0.8, 0.3, 2e6), (0.99, 0.3, 0.0, -1e6)])
+def test_collision_heat_all_is_the_kinetic_energy_lost(tmp_path, e_n, mu, mu_r, w):
+    """Two free grains collide (obliquely, one spinning): after they separate nothing is
+    stored, so every dissipation counted must be the kinetic energy (with rotation) lost."""
+    series, atoms = run_collision(tmp_path, e_n, mu, mu_r, vx=0.0, vy=20.0, w=w)
+    k0, k1 = series[0, 6], series[-1, 6]
+    assert series[-1, 5] > 0.0 and k1 < k0
+    # the contact is over: the last rows no longer change
+    assert series[-1, 5] == series[-20, 5]
+    lost = k0 - k1
+    # the work of the contact forces at full-step velocities sums to velocity Verlet's kinetic
+    # energy change but for end terms: to round-off once the contact is over
+    assert series[-1, 7] == pytest.approx(lost, rel=1e-10, abs=0)
+    # less the normal elastic energy, integrated as f_el d(delta): second order in dt,
+    # a few 1e-9 here (test_heat_all_converges_in_dt)
+    assert series[-1, 5] == pytest.approx(lost, rel=1e-7, abs=0)
+    assert series[-1, 1] == series[-1, 5]
+    if mu == 0.0:
+        # frictionless, head-on: all of it is the normal damping, none is sliding
+        assert series[-1, 4] == pytest.approx(lost, rel=1e-7, abs=0)
+        assert series[-1, 2] == 0.0
+    assert atoms[:, 2].sum() == pytest.approx(series[-1, 5], rel=1e-12, abs=0)
+
+
+def test_heat_all_converges_in_dt(tmp_path):
+    """The one approximation of 'heat all' is the normal elastic energy integrated step by
+    step: its error is second order, so halving the step divides it by about 4."""
+    errors = []
+    for k, dt in enumerate((DT, DT / 2)):
+        (tmp_path / str(k)).mkdir()
+        series, _ = run_collision(tmp_path / str(k), 0.5, 0.0, 0.0, 0.0, 20.0, 0.0, nsteps=4000 * 2 ** k, dt=dt)
+        errors.append(abs(series[-1, 5] / (series[0, 6] - series[-1, 6]) - 1.0))
+    assert errors[1] > 0.0
+    assert 3.0 < errors[0] / errors[1] < 5.0
+
+
+def test_collision_heat_serial_and_two_ranks_agree(tmp_path):
+    """The grains on two ranks (ghost partners, velocities sent at the end of the step): the
+    same totals as in serial to round-off."""
+    runs = []
+    for ranks in (1, 2):
+        (tmp_path / str(ranks)).mkdir()
+        series, atoms = run_collision(tmp_path / str(ranks), 0.9, 0.8, 0.3, 0.0, 20.0, 2e6, ranks=ranks)
+        runs.append((series[-1], atoms))
+        assert f"on {ranks} procs" in (tmp_path / str(ranks) / "log").read_text()
+    assert np.allclose(runs[0][0][1:], runs[1][0][1:], rtol=1e-10, atol=0)
+    assert np.allclose(runs[0][1][:, 2], runs[1][1][:, 2], rtol=1e-10, atol=0)

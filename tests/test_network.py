@@ -26,9 +26,9 @@ def test_two_grains_exchange_exponential_decay_energy_constant():
         net, T, dt = ImplicitNetwork(C), T0.copy(), t_end / nsteps
         for _ in range(nsteps):
             T, _ = net.step(T, dt, Links([0], [1], k))
-            assert (C * T).sum() == pytest.approx((C * T0).sum(), rel=1e-14)
+            assert (C * T).sum() == pytest.approx((C * T0).sum(), rel=1e-14, abs=0)
         # backward Euler's own exact factor per step
-        assert T[0] - T[1] == pytest.approx(1000.0 * (1 + dt / tau) ** (-nsteps), rel=1e-10)
+        assert T[0] - T[1] == pytest.approx(1000.0 * (1 + dt / tau) ** (-nsteps), rel=1e-10, abs=0)
         errs.append(abs((T[0] - T[1]) - 1000.0 * np.exp(-t_end / tau)))
     rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.allclose(rates, 1.0, atol=0.05)          # first order in dt
@@ -39,8 +39,8 @@ def test_steady_chain_linear_profile_and_flux():
     links = Links(np.arange(n - 1), np.arange(1, n), k_c)
     T, q = steady_state(links, n, np.array([0, n - 1]), np.array([300.0, 1300.0]))
     assert np.allclose(T, np.linspace(300, 1300, n), rtol=1e-13)
-    assert q[1] == pytest.approx(k_c * 1000.0 / (n - 1), rel=1e-12)   # flux = k_c dT / (links)
-    assert q[0] == pytest.approx(-q[1], rel=1e-12)
+    assert q[1] == pytest.approx(k_c * 1000.0 / (n - 1), rel=1e-12, abs=0)   # flux = k_c dT / (links)
+    assert q[0] == pytest.approx(-q[1], rel=1e-12, abs=0)
 
 
 def test_effective_conductivity_of_a_square_lattice():
@@ -56,15 +56,15 @@ def test_effective_conductivity_of_a_square_lattice():
                                  t_low=300, t_high=1300, length=nx * a, slab=t)
     # 29 links in series between rows 0 and 30 per column, 10 columns in parallel
     q = nx * k * 1000.0 / 30
-    assert res["heat_in_W"] == pytest.approx(q, rel=1e-12)
-    assert res["heat_out_W"] == pytest.approx(q, rel=1e-12)
-    assert res["k_eff"] == pytest.approx(q / (nx * a * t) * 29 * a / 1000.0, rel=1e-12)
+    assert res["heat_in_W"] == pytest.approx(q, rel=1e-12, abs=0)
+    assert res["heat_out_W"] == pytest.approx(q, rel=1e-12, abs=0)
+    assert res["k_eff"] == pytest.approx(q / (nx * a * t) * 29 * a / 1000.0, rel=1e-12, abs=0)
 
 
 def test_unconnected_grains_are_left_out_of_steady_state():
     links = Links([0, 1], [1, 2], 1.0)                 # node 3 has no contact
     T, _ = steady_state(links, 4, np.array([0, 2]), np.array([0.0, 10.0]))
-    assert T[1] == pytest.approx(5.0) and np.isnan(T[3])
+    assert T[1] == pytest.approx(5.0, rel=1e-6, abs=0) and np.isnan(T[3])
 
 
 def _random_network(rng, n, m):
@@ -105,7 +105,9 @@ def test_stiff_network_large_step_stays_within_bounds_and_balances_boundary_heat
         T, qb = net.step(T, dt, Links(i, j, 1000.0), to_boundary=D, t_boundary=300.0)
         assert T.min() >= 300.0 - 1e-9 and T.max() <= 1300.0 + 1e-9
         e = (C * T).sum()
-        assert e_prev - e == pytest.approx(qb, rel=1e-9)     # lost = gone to the boundary
+        # lost = gone to the boundary, to the round-off of the energy sums (once all is at
+        # 300 K the step's boundary heat is ~1e-13 of the energy: compare on that scale)
+        assert abs((e_prev - e) - qb) <= 64 * np.finfo(float).eps * e_prev
         e_prev = e
 
 
@@ -113,4 +115,4 @@ def test_heat_source_of_an_isolated_grain_is_all_kept():
     C = np.array([1e-12, 2e-12])
     net = ImplicitNetwork(C)
     T, _ = net.step(np.array([300.0, 300.0]), 1e-6, Links([], [], 1.0), source=np.array([1e-6, 0.0]))
-    assert T[0] == pytest.approx(300.0 + 1e-6 * 1e-6 / 1e-12) and T[1] == 300.0
+    assert T[0] == pytest.approx(300.0 + 1e-6 * 1e-6 / 1e-12, rel=1e-6, abs=0) and T[1] == 300.0

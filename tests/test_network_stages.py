@@ -23,8 +23,8 @@ def test_kc_calibration(network_run):
     kc = json.loads((network_run / "kc_calibration.json").read_text())
     assert kc["k_eff_kc1_W_per_mK"] > 0 and abs(kc["flux_balance_rel"]) < 1e-10
     # k_c makes the compacted gouge conduct 0.7 x 2.9 W/m/K exactly
-    assert kc["k_c_W_per_K"] * kc["k_eff_kc1_W_per_mK"] == pytest.approx(0.7 * 2.9, rel=1e-5)
-    assert kc["k_eff_gouge_W_per_mK"] == pytest.approx(2.03, rel=1e-5)
+    assert kc["k_c_W_per_K"] * kc["k_eff_kc1_W_per_mK"] == pytest.approx(0.7 * 2.9, rel=1e-5, abs=0)
+    assert kc["k_eff_gouge_W_per_mK"] == pytest.approx(2.03, rel=1e-5, abs=0)
     assert 0 < kc["conductivity_ratio_sheared"] < 2
     assert set(kc) >= {"k_eff_kc1_W_per_mK", "k_c_W_per_K", "conductivity_ratio_sheared", "wall_clock_s"}
 

@@ -32,6 +32,22 @@ def test_measured_normal_stress_matches_imposed(tiny):
     assert abs(sig / 200e6 - 1) < 0.02
 
 
+def test_energy_audit_closes_with_every_dissipation_as_heat(tiny):
+    """The tiny scene gives its grains every dissipation of the contact model (heat_sources =
+    'all'): the heat created matches the wall's work less the changes of kinetic and normal
+    elastic energy.  What is left is the tangential and rolling spring energy held at the two
+    ends of the plateau (counted as heat while held) and the second-order error of the elastic
+    term: 8e-5 here; the Coulomb heat alone (Eq. 1 + rolling) misses the damping and the
+    dropped spring energy, several per cent."""
+    s = json.loads((tiny / "summary.json").read_text())
+    assert s["heat_sources"] == "all"
+    assert abs(s["energy_audit_rel_error"]) < 5e-3
+    assert s["energy_audit_rel_error_coulomb"] < -0.02
+    a = s["energy_audit"]
+    # the contact work at full-step velocities is the wall's work less dKE (velocity Verlet)
+    assert abs(a["W_contacts_J"] / (a["W_wall_J"] - a["dKE_J"]) - 1) < 1e-3
+
+
 def test_compaction_reached_a_dense_state(tiny):
     s = json.loads((tiny / "summary.json").read_text())
     assert 0.80 < s["solid_fraction_compacted"] < 0.95
@@ -46,7 +62,7 @@ def test_grain_count_and_mass_conserved(tiny):
         g = st.grains
         assert g.sum() == n_pack
         assert np.array_equal(st.ids, ids_pack)
-        assert st.mass[g].sum() == pytest.approx(mass_pack, rel=1e-12)
+        assert st.mass[g].sum() == pytest.approx(mass_pack, rel=1e-12, abs=0)
         # sphere masses of the slab convention: m = 4/3 pi r^3 rho
         assert np.allclose(st.mass[g], 4 / 3 * np.pi * st.radius[g] ** 3 * 2700.0, rtol=1e-8)
         y = st.field("y")
@@ -129,8 +145,8 @@ def test_heat_totals_serial_and_two_ranks_agree(tiny, tmp_path):
         run_stage("shear", "--scene", sc, "--packing", tiny / "packing.h5", "--out", tmp_path / f"shear{ranks}")
         assert f"on {ranks} procs" in (tmp_path / "logs" / "shear.log").read_text()
         w = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt")
-        totals.append(w[-1, [8, 9, 10]])            # W_slide, W_roll, W_contacts
-    assert totals[0][0] > 0 and totals[0][1] > 0
+        totals.append(w[-1, [8, 9, 10, 14, 15]])    # W_slide, W_roll, W_contacts, W_damp, W_dissipated
+    assert totals[0][0] > 0 and totals[0][1] > 0 and totals[0][3] > 0 and totals[0][4] > totals[0][0]
     assert np.allclose(totals[0], totals[1], rtol=1e-10, atol=0)
 
 
@@ -154,5 +170,5 @@ def test_interrupted_shear_resumes_from_its_last_restart(tiny, tmp_path):
     # heat totals continue across the restart (no drop to zero), and end near the
     # uninterrupted run's (a granular restart is not bit-exact)
     assert np.all(np.diff(after[:, 8]) >= 0) and np.all(np.diff(after[:, 9]) >= 0)
-    assert after[-1, 8] + after[-1, 9] == pytest.approx(before[-1, 8] + before[-1, 9], rel=0.2)
+    assert after[-1, 8] + after[-1, 9] == pytest.approx(before[-1, 8] + before[-1, 9], rel=0.2, abs=0)
     run_stage("store", "--scene", tiny / "scene.json", "--shear", tmp_path / "shear", "--out", tmp_path / "store.h5")

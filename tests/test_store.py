@@ -27,9 +27,9 @@ def shear_dir(tmp_path):
     d = tmp_path / "shear"
     d.mkdir()
     # step x_top y_top vy fx fy ke erot ; dt = 1e-10, V = 2 -> x advances 2e-10 per step
-    wall = np.array([[10, 1e-6 + 2e-9, 5e-6, 0.0, -3e-4, 1e-3, 1e-15, 2e-16, 1e-14, 1e-15, 2e-14, 6e-4, -3e-4, 1e-3],
-                     [20, 1e-6 + 4e-9, 5.1e-6, 0.1, -5e-4, 1e-3, 1e-15, 2e-16, 2e-14, 2e-15, 4e-14, 1e-3, -5e-4, 1e-3]])
-    np.savetxt(d / "wall.txt", wall, header="step x_top y_top vy fx fy ke erot W_slide W_roll W_contacts P fxm fym")
+    wall = np.array([[10, 1e-6 + 2e-9, 5e-6, 0.0, -3e-4, 1e-3, 1e-15, 2e-16, 1e-14, 1e-15, 2e-14, 6e-4, -3e-4, 1e-3, 3e-15, 1.5e-14],
+                     [20, 1e-6 + 4e-9, 5.1e-6, 0.1, -5e-4, 1e-3, 1e-15, 2e-16, 2e-14, 2e-15, 4e-14, 1e-3, -5e-4, 1e-3, 5e-15, 2.9e-14]])
+    np.savetxt(d / "wall.txt", wall, header="step x_top y_top vy fx fy ke erot W_slide W_roll W_contacts P fxm fym W_damp W_dissipated")
     for k, step in enumerate((10, 20)):
         rows = [[1, 1, 1e-6, 2e-6 + k * 1e-8, 1e-6, 2e-6, 0.5, 0.0, 1e3, 5e-7, 1.4e-15, 0.0, 0.0, k * 1e-15],
                 [2, 1, 3e-6, 2e-6, 3e-6 + k * 1e-6, 2e-6, 1.0, 0.1, -1e3, 4e-7, 7e-16, 0.0, 0.0, k * 3e-15],
@@ -64,6 +64,8 @@ def test_round_trip(shear_dir, tmp_path):
         assert np.allclose(w["normal_stress_Pa"], 1e8)
         assert list(w["W_slide_J"]) == [1e-14, 2e-14] and list(w["W_roll_J"]) == [1e-15, 2e-15]
         assert list(w["P_wall_mean_W"]) == [6e-4, 1e-3]
+        assert list(w["W_damp_J"]) == [3e-15, 5e-15] and list(w["W_dissipated_J"]) == [1.5e-14, 2.9e-14]
+        assert list(w["erot_grains_J"]) == [2e-16, 2e-16]
         c0, c1 = st.contacts(0), st.contacts(1)
         assert list(c0["id1"]) == [1, 1, 2] and list(c0["id2"]) == [2, 3, 4]
         assert list(c0["kind"]) == [0, 2, 3] and list(c0["periodic"]) == [0, 0, 1]
@@ -81,3 +83,23 @@ def test_missing_or_inconsistent_dumps(shear_dir, tmp_path):
         p.unlink()
     with pytest.raises(FileNotFoundError, match="no grains"):
         store.build(shear_dir, tmp_path / "s.h5", friction=0.8, length=1e-5, slab=1e-6, normal_stress=1e8)
+
+
+def test_wall_series_of_the_first_version(shear_dir, tmp_path):
+    """A wall.txt of 14 columns (runs before W_damp / W_dissipated): the two are NaN, and the
+    rotational energy, written as compute erotate/sphere gives it (2/5 m r^2) while LIGGGHTS
+    integrates 2D grains as discs (1/2 m r^2), is rescaled by 1.25."""
+    wall = np.loadtxt(shear_dir / "wall.txt", ndmin=2)[:, :14]
+    np.savetxt(shear_dir / "wall.txt", wall)
+    out = tmp_path / "store.h5"
+    store.build(shear_dir, out, friction=0.8, length=1e-5, slab=1e-6, normal_stress=1e8,
+                attrs={"timestep_s": 1e-10, "velocity_m_per_s": 2.0})
+    with Store(out) as st:
+        w = st.wall()
+        assert np.isnan(w["W_damp_J"]).all() and np.isnan(w["W_dissipated_J"]).all()
+        assert np.allclose(w["erot_grains_J"], 2.5e-16, rtol=1e-15, atol=0)
+        assert list(w["W_slide_J"]) == [1e-14, 2e-14]
+    wall[:, 13] = np.nan
+    np.savetxt(shear_dir / "wall.txt", wall[:, :13])
+    with pytest.raises(ValueError, match="13 columns, expected 16"):
+        store.build(shear_dir, tmp_path / "bad.h5", friction=0.8, length=1e-5, slab=1e-6, normal_stress=1e8)

@@ -18,6 +18,12 @@ from coupling.store import Store
 UM = 1e-6
 
 
+
+def _num(v) -> float | None:
+    """6 significant digits; None for a value not recorded (NaN), which JSON cannot hold."""
+    v = float(v)
+    return float(f"{v:.6g}") if np.isfinite(v) else None
+
 def run(args):
     scene = stage.load(args)
     A = scene["analysis"]
@@ -72,15 +78,22 @@ def run(args):
         k_a, k_b = int(np.argmax(plateau)), ns - 1
         e_el = [en.hertz_elastic_energy(c["fn"], c["overlap"]) for c in (st.contacts(k_a), st.contacts(k_b))]
         rows = w["step"] >= st.steps[k_a]
-        aud = en.audit(w, st.attrs["timestep_s"], rows, e_el[0], e_el[1])
-        whole = en.audit(w, st.attrs["timestep_s"], np.ones_like(rows))
+        sources = mat["heat_sources"]
+        if sources == "all" and not np.isfinite(np.asarray(w["W_dissipated_J"])).all():
+            print("[analyse] the store has no W_dissipated_J (a run of the first version, whose grains "
+                  "got the Coulomb heat only): auditing the 'coulomb' heat", file=sys.stderr)
+            sources = "coulomb"
+        aud = en.audit(w, st.attrs["timestep_s"], rows, e_el[0], e_el[1], heat=sources)
+        whole = en.audit(w, st.attrs["timestep_s"], np.ones_like(rows), heat=sources)
         heat = st.field("heat_J")
         t_ad = en.adiabatic_temperature(heat[:, g], st.mass[g], cp, mat["initial_temperature_K"])
         t_prof = np.array([an.slice_mean(y[k, g], t_ad[k], st.mass[g], edges) for k in range(ns)])
-        print(f"[analyse] energy audit over the plateau: heat created Q = {aud['Q_J']:.4e} J "
-              f"(sliding {aud['W_slide_J']:.4e}, rolling {aud['W_roll_J']:.4e}); wall work "
+        print(f"[analyse] energy audit over the plateau ({sources} heat): heat created Q = {aud['Q_J']:.4e} J "
+              f"(sliding {aud['W_slide_J']:.4e}, rolling {aud['W_roll_J']:.4e}, normal damping "
+              f"{aud['W_damp_J']:.4e}, other {aud['W_other_J']:.4e}); wall work "
               f"{aud['W_wall_J']:.4e} J, dKE {aud['dKE_J']:.3e}, dE_el {aud['dE_elastic_J']:.3e}; "
-              f"relative error {aud['rel_error']:+.4f}", file=sys.stderr)
+              f"relative error {aud['rel_error']:+.4f} (Eq. 1 + rolling alone: "
+              f"{aud['rel_error_coulomb']:+.4f})", file=sys.stderr)
         with stage.atomic_file(Path(args.out)) as tmp, h5py.File(tmp, "w") as f:
             f.attrs.update(units="SI", mu_definition="shear stress / imposed normal stress on the upper wall")
             fg = f.create_group("friction")
@@ -122,10 +135,14 @@ def run(args):
         "thickness_plateau_um": round(float(thickness[plateau].mean()) / UM, 3),
         "wall_velocity_check": round(float(np.nanmax(vxp[plateau][:, inside].mean(axis=0)) / v_top), 3),
         "grains": int(g.sum()), "length_um": round(L / UM, 3), "slip_um": round(float(slip[-1]) / UM, 3),
+        "heat_sources": sources,
         "energy_audit_rel_error": round(aud["rel_error"], 5),
-        "energy_audit": {k_: float(f"{v_:.6g}") for k_, v_ in aud.items()},
-        "energy_audit_whole_run": {k_: float(f"{v_:.6g}") for k_, v_ in whole.items()},
-        "W_c_J_per_m": float(f"{(w['W_slide_J'][-1] + w['W_roll_J'][-1]) / t:.6g}"),
+        "energy_audit_rel_error_coulomb": round(aud["rel_error_coulomb"], 5),
+        "energy_audit": {k_: _num(v_) for k_, v_ in aud.items()},
+        "energy_audit_whole_run": {k_: _num(v_) for k_, v_ in whole.items()},
+        "W_c_J_per_m": float(f"{(w['W_dissipated_J'][-1] if sources == 'all' else w['W_slide_J'][-1] + w['W_roll_J'][-1]) / t:.6g}"),
+        "W_c_coulomb_J_per_m": float(f"{(w['W_slide_J'][-1] + w['W_roll_J'][-1]) / t:.6g}"),
+        "W_c_damping_J_per_m": _num(w["W_damp_J"][-1] / t),
         "W_c_sliding_J_per_m": float(f"{w['W_slide_J'][-1] / t:.6g}"),
         "W_c_rolling_J_per_m": float(f"{w['W_roll_J'][-1] / t:.6g}"),
         "T_adiabatic_max_K": round(float(t_ad[-1].max()), 2),

@@ -74,7 +74,8 @@ def run(args):
         if previous:
             row = truncate_after(work, previous[2])
             v.update(resume=1, restartfile=work / "restart" / previous[1].name, wallmode="append",
-                     wc0=float(row[8]), wr0=float(row[9]), wk0=float(row[10]))
+                     wc0=float(row[8]), wr0=float(row[9]), wk0=float(row[10]),
+                     wd0=float(row[14]) if len(row) > 14 else 0.0, wa0=float(row[15]) if len(row) > 15 else 0.0)
             print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
                   file=sys.stderr, flush=True)
         else:
