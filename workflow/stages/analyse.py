@@ -78,7 +78,7 @@ def run(args):
         k_a, k_b = int(np.argmax(plateau)), ns - 1
         e_el = [en.hertz_elastic_energy(c["fn"], c["overlap"]) for c in (st.contacts(k_a), st.contacts(k_b))]
         rows = w["step"] >= st.steps[k_a]
-        sources = mat["heat_sources"]
+        sources = mat.get("heat_sources", "coulomb")      # scene.json of the first version: coulomb
         if sources == "all" and not np.isfinite(np.asarray(w["W_dissipated_J"])).all():
             print("[analyse] the store has no W_dissipated_J (a run of the first version, whose grains "
                   "got the Coulomb heat only): auditing the 'coulomb' heat", file=sys.stderr)
