@@ -74,6 +74,9 @@ results/%/kc_calibration.json: results/%/scene.json
 results/%/thermal.h5: results/%/scene.json
 	$(PY) -m workflow.stages.thermal --scene $< --store results/$(SOURCE_$*)/store.h5 --kc $(or $(KC_$*),results/kc_calibration/kc_calibration.json) --out $@ 2>&1 | tee results/$*/logs/thermal.txt
 
+results/%/thermal_rock.h5: results/%/scene.json
+	$(PY) -m workflow.stages.thermal_rock --scene $< --store results/$(SOURCE_$*)/store.h5 --kc $(or $(KC_$*),results/kc_calibration/kc_calibration.json) --out $@ 2>&1 | tee results/$*/logs/thermal_rock.txt
+
 results/$(SCENE)/summary.json: results/$(SCENE)/scene.json $(SUMMARY_DEPS)
 	$(PY) -m workflow.stages.summary --scene $< --out $@
 

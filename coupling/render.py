@@ -138,3 +138,25 @@ def network_map(path, x, y, radius, mass, i, j, length, *, wall_links=None, titl
     if wall_links is not None and len(wall_links[0]):
         p.add_mesh(_segments(pv, *wall_links, length), color="royalblue", line_width=1.5)
     return _finish(p, path, title)
+
+
+def rock_and_grains(path, rocks, grains, *, label: str = "T (K)", clim=None, cmap="inferno",
+                    title: str = "", window=(1400, 1000)):
+    """The rock fields and the grains between them in one flat picture.  ``rocks`` = list of
+    pyvista grids (coordinates in m, already placed) with point data ``label``; ``grains`` =
+    (x, y, radius, values).  Saves a PNG."""
+    pv = _pyvista()
+    p = pv.Plotter(off_screen=True, window_size=list(window))
+    sbar = {"title": label, "vertical": True}
+    for grid in rocks:
+        g = grid.copy()
+        g.points = g.points / UM
+        p.add_mesh(g, scalars=label, cmap=cmap, clim=clim, scalar_bar_args=sbar, show_scalar_bar=True)
+    x, y, r, v = grains
+    disc = pv.Disc(inner=0.0, outer=1.0, r_res=1, c_res=24)
+    pts = pv.PolyData(np.c_[x / UM, y / UM, np.full_like(x, 0.01)])
+    pts["radius"] = r / UM
+    pts[label] = v
+    p.add_mesh(pts.glyph(geom=disc, scale="radius", orient=False), scalars=label, cmap=cmap, clim=clim,
+               show_scalar_bar=False)
+    return _finish(p, path, title)

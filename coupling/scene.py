@@ -16,7 +16,7 @@ from pathlib import Path
 #: works on the scene's own run; the network stages read the store of another scene
 #: (``network.source_scene``), so that one DEM run serves many thermal passes.
 MECHANICS = ("pack", "shear", "store", "analyse", "render")
-NETWORK = ("kc_calibration", "thermal")
+NETWORK = ("kc_calibration", "thermal", "thermal_rock")
 STAGES = MECHANICS + NETWORK
 
 
@@ -93,6 +93,21 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "calibration_t_hot_K": Param(F, 1300.0, 0.0, 1e5, "temperature of the hot fixed grains"),
         "calibration_t_cold_K": Param(F, 300.0, 0.0, 1e5, "temperature of the cold fixed grains"),
         "diffusivity_factor": Param(F, 0.7, 0.01, 10.0, "gouge conductivity / bulk conductivity aimed at (SPEC 4 step 3)"),
+    },
+    "rock": {
+        "boundary": Param(S, "fem", doc="wall rock of the thermal_rock pass: 'fem' (2D gmsh + dolfinx rock) or "
+                          "'chain' (the reference study's 1D chain of bulk-rock nodes)", choices=("fem", "chain")),
+        "compare": Param(L, ["fixed", "chain"], doc="other boundaries run on the same samples for comparison: "
+                         "'fixed' (walls held at the initial temperature), 'chain', 'fem'", choices=("fixed", "chain", "fem")),
+        "depth_um": Param(F, 0.0, 0.0, 1e6, "rock depth on each side; 0 = depth_factor x sqrt(alpha t_run) of the slowest velocity"),
+        "depth_factor": Param(F, 5.0, 1.0, 100.0, "rock depth in diffusion lengths of the slowest velocity (when depth_um = 0)"),
+        "h_interface_d50": Param(F, 0.25, 0.01, 10.0, "mesh size at the interface, in d50"),
+        "h_far_um": Param(F, 20.0, 0.01, 1e5, "mesh size far from the interface"),
+        "grading_fraction": Param(F, 0.5, 0.01, 1.0, "share of the depth over which the size grows from h_interface to h_far"),
+        "chain_growth": Param(F, 1.2, 1.0, 3.0, "ratio of two successive spacings of the 1D chain"),
+        "xdmf": Param(B, True, doc="write the final rock fields as XDMF (ParaView)"),
+        "verify_h_divisions": Param(L, [20, 40, 80], doc="erf half-space check: mesh divisions of the depth (h study)", choices=None),
+        "verify_dt_steps": Param(L, [4, 8, 16], doc="erf half-space check: time steps (dt study)", choices=None),
     },
     "thermal": {
         "velocities_m_per_s": Param(L, [0.1, 0.3, 1.0, 3.0, 10.0], doc="physical sliding velocities of the second pass", choices=None),

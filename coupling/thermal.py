@@ -27,6 +27,11 @@ class NetworkSamples:
     heat_walls: np.ndarray      # (ns,) J, cumulative heat of the wall atoms (goes to the rock)
     y: np.ndarray               # (ns, n) heights of the grains
     mass: np.ndarray            # (n,)
+    # with points=True (the rock pass): per sample, {wall kind: (grain index, contact x)};
+    # per wall kind, the x of its atoms and their cumulative heat, (ns, atoms of that wall)
+    wall_points: list | None = None
+    wall_x: dict | None = None
+    wall_heat: dict | None = None
 
 
 def index_of_grains(store: Store) -> np.ndarray:
@@ -36,23 +41,32 @@ def index_of_grains(store: Store) -> np.ndarray:
     return idx
 
 
-def load_samples(store: Store) -> NetworkSamples:
+def load_samples(store: Store, points: bool = False) -> NetworkSamples:
     g = store.grains
     idx = index_of_grains(store)
     n = int(g.sum())
     ns = store.steps.size
-    links, walls = [], np.zeros((ns, n))
+    links, walls, wall_points = [], np.zeros((ns, n)), []
     for k in range(ns):
         c = store.contacts(k)
         lk, wk = grain_links(c["id1"], c["id2"], c["kind"], idx, 1.0)
         links.append((lk.i, lk.j))
         for w in (2, 3):
             walls[k] += np.bincount(wk[w], minlength=n)
+        if points:
+            wall_points.append({w: (wk[w], np.asarray(c["cx"])[np.asarray(c["kind"]) == w]) for w in (2, 3)})
     heat = store.field("heat_J")
     w = store.wall()
     slip = np.interp(store.steps, w["step"], w["slip_m"], left=0.0)
+    extra = {}
+    if points:
+        x = store.field("x")
+        extra = {"wall_points": wall_points,
+                 "wall_x": {kd: x[:, store.type == kd] for kd in (2, 3)},
+                 "wall_heat": {kd: heat[:, store.type == kd] for kd in (2, 3)}}
     return NetworkSamples(slip=slip, links=links, wall_contacts=walls, heat=heat[:, g],
-                          heat_walls=heat[:, ~g].sum(axis=1), y=store.field("y")[:, g], mass=store.mass[g])
+                          heat_walls=heat[:, ~g].sum(axis=1), y=store.field("y")[:, g], mass=store.mass[g],
+                          **extra)
 
 
 def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float) -> Links:

@@ -48,6 +48,7 @@ class RockOperators:
     length: float
     depth: float
     edges: tuple = ()          # interface edges sorted by x: (x_lo, x_hi, dof_lo, dof_hi)
+    kind: str = "fem"          # "fem" (2D P1 mesh) or "chain" (1D chain, laterally uniform)
 
 
 def rock_operators(rock: RockMesh, *, conductivity: float, rho_cp: float, t_far: float) -> RockOperators:
@@ -117,10 +118,44 @@ def interface_edges(ops: RockOperators) -> tuple:
     return x_lo[order], x_hi[order], d_lo[order], d_hi[order]
 
 
+def chain_operators(*, length: float, depth: float, h_interface: float, h_far: float, conductivity: float,
+                    rho_cp: float, t_far: float, growth: float = 1.2) -> RockOperators:
+    """The boundary of the reference study: a 1D chain of bulk-rock nodes under the whole
+    interface (laterally uniform), spacing h_interface at the surface growing by ``growth``
+    per node up to h_far, last node at ``depth`` held at t_far.  Lumped P1 in 1D (= finite
+    volumes): node capacity rho_cp * length * (half the two spacings), conductance
+    conductivity * length / spacing.  Every wall contact meets the surface node."""
+    if not (0 < h_interface <= h_far and depth > h_interface and growth >= 1.0):
+        raise ValueError(f"chain: need 0 < h_interface <= h_far < depth and growth >= 1, got "
+                         f"h_interface={h_interface}, h_far={h_far}, depth={depth}, growth={growth}")
+    z, h = [0.0], h_interface
+    while z[-1] + h < depth - 0.5 * h:
+        z.append(z[-1] + h)
+        h = min(h * growth, h_far)
+    z.append(depth)
+    z = np.array(z)
+    dz = np.diff(z)
+    n = z.size - 1                                   # free nodes 0..n-1, node n is far
+    g = conductivity * length / dz                   # conductance of each segment
+    cap = rho_cp * length * 0.5 * (np.r_[0.0, dz] + np.r_[dz, 0.0])
+    diag = np.r_[g, 0.0] + np.r_[0.0, g]
+    K = sp.diags([diag[:n], -g[: n - 1], -g[: n - 1]], [0, 1, -1], shape=(n, n), format="csr")
+    K_far = sp.csr_matrix((np.array([-g[-1]]), (np.array([n - 1]), np.array([0]))), shape=(n, 1))
+    coords = np.c_[np.zeros(n), z[:n]]
+    return RockOperators(K=K, M=cap[:n], K_far=K_far, n_far=1, coords=coords,
+                         full_to_free=np.r_[np.arange(n), -1], cells=np.zeros((0, 3), int),
+                         cell_xy=np.zeros((0, 3, 2)), t_far=t_far, length=length, depth=depth, kind="chain")
+
+
 def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
     """Rows of P1 basis values at the interface points (x mod L, 0): an (n_points, n_free)
-    matrix whose rows sum to 1 (far dofs are never on the interface)."""
-    x = np.mod(np.asarray(x, float), ops.length)
+    matrix whose rows sum to 1 (far dofs are never on the interface).  For a chain, every
+    point is the surface node."""
+    x = np.asarray(x, float)
+    if ops.kind == "chain":
+        return sp.csr_matrix((np.ones(x.size), (np.arange(x.size), np.zeros(x.size, int))),
+                             shape=(x.size, ops.K.shape[0]))
+    x = np.mod(x, ops.length)
     x_lo, x_hi, d_lo, d_hi = ops.edges
     k = np.clip(np.searchsorted(x_lo, x, side="right") - 1, 0, x_lo.size - 1)
     w = np.clip((x - x_lo[k]) / (x_hi[k] - x_lo[k]), 0.0, 1.0)     # linear along the edge
@@ -140,9 +175,12 @@ class CoupledStep:
         self.sizes = [self.ng] + [r.K.shape[0] for r in self.rocks]
         self.offsets = np.cumsum([0] + self.sizes)
 
-    def step(self, T_g, T_rocks, dt, links: Links, k_c: float, contacts, source=None):
-        """One step.  ``contacts[r] = (grain_index, x_in_rock_frame)`` for each rock r;
-        returns (T_g, [T_r...], energy terms dict)."""
+    def step(self, T_g, T_rocks, dt, links: Links, k_c, contacts, source=None, rock_sources=None):
+        """One step.  ``contacts[r] = (grain_index, x_in_rock_frame)`` for each rock r, with
+        conductance ``k_c`` (one value, or one per contact when ``contacts[r]`` has a third
+        item, the conductances); ``source`` (W) heats the grains, ``rock_sources[r] =
+        (x_in_rock_frame, W)`` heats rock r at its surface (shared by the P1 basis values).
+        Returns (T_g, [T_r...], energy terms dict)."""
         n = self.offsets[-1]
         blocks_diag = [self.C / dt] + [r.M / dt for r in self.rocks]
         A = sp.diags(np.concatenate(blocks_diag)).tocsr()
@@ -150,17 +188,23 @@ class CoupledStep:
         rhs = np.concatenate([self.C / dt * T_g] + [r.M / dt * T for r, T in zip(self.rocks, T_rocks)])
         if source is not None:
             rhs[: self.ng] += source
-        for r_i, (r, (gi, xc)) in enumerate(zip(self.rocks, contacts)):
+        for r_i, (r, cont) in enumerate(zip(self.rocks, contacts)):
             off = self.offsets[r_i + 1]
             rhs[off: off + r.K.shape[0]] -= r.K_far @ np.full(r.n_far, r.t_far)
-            if len(gi) == 0:
+            if rock_sources is not None and rock_sources[r_i] is not None:
+                xs, ps = rock_sources[r_i]
+                if len(xs):
+                    rhs[off: off + r.K.shape[0]] += surface_interpolation(r, xs).T @ np.asarray(ps, float)
+            gi, xc = np.asarray(cont[0], dtype=np.int64), cont[1]
+            if gi.size == 0:
                 continue
+            kc = np.broadcast_to(np.asarray(cont[2] if len(cont) > 2 else k_c, float), gi.shape)
             phi = surface_interpolation(r, xc)                      # (m, n_r)
-            G = sp.csr_matrix((np.full(len(gi), k_c), (np.arange(len(gi)), gi)), shape=(len(gi), self.ng))
+            G = sp.csr_matrix((kc, (np.arange(gi.size), gi)), shape=(gi.size, self.ng))
             # k_c (T_g[gi] - phi T_r) for each contact
-            Bg = (G.T @ G) / k_c                                   # diag: k_c per contact
+            Bg = sp.diags(np.bincount(gi, weights=kc, minlength=self.ng))   # sum of k_c per grain
             Bgr = -(G.T @ phi)                                      # -k_c e_i phi^T
-            Br = k_c * (phi.T @ phi)
+            Br = phi.T @ sp.diags(kc) @ phi
             Z = [[Bg, Bgr], [Bgr.T, Br]]
             idx = np.r_[np.arange(self.ng), off + np.arange(r.K.shape[0])]
             blk = sp.bmat(Z, format="coo")

@@ -3,8 +3,6 @@
 integrated with a raised quadrature degree."""
 import numpy as np
 import pytest
-import ufl
-from scipy.special import erfc
 
 dolfinx = pytest.importorskip("dolfinx")
 pytest.importorskip("dolfinx_mpc")
@@ -12,53 +10,7 @@ pytest.importorskip("dolfinx_mpc")
 from fem.heat import RockHeat
 from fem.mesh import FAR, INTERFACE, build_rock_mesh
 
-ALPHA, K = 1e-6, 2.9
-RHO_CP = K / ALPHA
-T0, T1 = 1e-6, 5e-6                      # start from the exact field at T0 (no initial jump)
-DEPTH = 10 * np.sqrt(ALPHA * T1)
-WIDTH = 2e-6
-
-
-def erfc_ufl(z):
-    return 1 - ufl.erf(z)
-
-
-def fixed_surface(x, t):
-    return 300.0 + 1000.0 * erfc_ufl(x[1] / (2 * np.sqrt(ALPHA * t)))
-
-
-Q = 1e9                                   # W/m2 into the rock
-
-
-def ierfc_np(z):
-    return np.exp(-z * z) / np.sqrt(np.pi) - z * erfc(z)
-
-
-def constant_flux(x, t):
-    z = x[1] / (2 * np.sqrt(ALPHA * t))
-    return 300.0 + 2 * Q / K * np.sqrt(ALPHA * t) * (ufl.exp(-z * z) / np.sqrt(np.pi) - z * erfc_ufl(z))
-
-
-def run(h, nsteps, case):
-    rock = build_rock_mesh(WIDTH, DEPTH, h, h)
-    if case == "dirichlet":
-        s = RockHeat(rock, conductivity=K, rho_cp=RHO_CP, dt=(T1 - T0) / nsteps, t_far=300.0, t_init=300.0,
-                     interface="dirichlet", t_interface=1300.0)
-        s.T_n.interpolate(lambda x: 300.0 + 1000.0 * erfc(x[1] / (2 * np.sqrt(ALPHA * T0))))
-        exact, flux = fixed_surface, None
-    else:
-        s = RockHeat(rock, conductivity=K, rho_cp=RHO_CP, dt=(T1 - T0) / nsteps, t_far=300.0, t_init=300.0)
-        s.T_n.interpolate(lambda x: 300.0 + 2 * Q / K * np.sqrt(ALPHA * T0) * ierfc_np(x[1] / (2 * np.sqrt(ALPHA * T0))))
-        exact, flux = constant_flux, Q
-    s.time = T0
-    for _ in range(nsteps):
-        s.step(flux)
-    return s, s.l2_error(exact)
-
-
-def rates(errors):
-    e = np.array(errors)
-    return np.log2(e[:-1] / e[1:])
+from fem.verify import ALPHA, DEPTH, K, Q, RHO_CP, T0, T1, WIDTH, ierfc_np, rates, run
 
 
 def test_mesh_tags_and_periodic_nodes():

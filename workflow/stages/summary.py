@@ -8,7 +8,7 @@ from pathlib import Path
 
 from coupling.scene import read_json, write_json
 
-STAGE_ORDER = ("pack", "shear", "store", "analyse", "render", "kc_calibration", "thermal")
+STAGE_ORDER = ("pack", "shear", "store", "analyse", "render", "kc_calibration", "thermal", "thermal_rock")
 
 
 def collect(folder: Path, stages) -> dict:

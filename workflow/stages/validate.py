@@ -13,21 +13,23 @@ from coupling.scene import SceneError, load_scene, write_json
 #: File each stage leaves, relative to results/<scene>/.
 STAGE_FILES = {"pack": "packing.h5", "shear": "shear/manifest.json", "store": "store.h5",
                "analyse": "analysis.h5", "render": "figures/index.json",
-               "kc_calibration": "kc_calibration.json", "thermal": "thermal.h5"}
+               "kc_calibration": "kc_calibration.json", "thermal": "thermal.h5",
+               "thermal_rock": "thermal_rock.h5"}
 KC_SCENE = "kc_calibration"      # the scene whose k_c the thermal passes use by default
 
 
 def network_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
     """Make lines tying the network stages to the store they read (another scene's)."""
     stages = scene["scene"]["stages"]
-    if not any(st in ("kc_calibration", "thermal") for st in stages):
+    passes = [st for st in ("thermal", "thermal_rock") if st in stages]
+    if not any(st in ("kc_calibration", "thermal", "thermal_rock") for st in stages):
         return ""
     src = scene["network"]["source_scene"]
     res = outdir.parent
     lines = [f"SOURCE_{scene['name']} := {src}"]
     if "kc_calibration" in stages:
         lines.append(f"{outdir}/kc_calibration.json: {res}/{src}/store.h5")
-    if "thermal" in stages:
+    if passes:
         deps = [f"{res}/{src}/store.h5"]
         if "kc_calibration" in stages:           # calibrated in this very scene
             deps.append(f"{outdir}/kc_calibration.json")
@@ -38,7 +40,8 @@ def network_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
             deps.append(f"{res}/{KC_SCENE}/kc_calibration.json")
             lines += [f"SOURCE_{KC_SCENE} := {kc_src}", f"KC_{scene['name']} := {res}/{KC_SCENE}/kc_calibration.json",
                       f"{res}/{KC_SCENE}/kc_calibration.json: {res}/{kc_src}/store.h5"]
-        lines.append(f"{outdir}/thermal.h5: {' '.join(deps)}")
+        for st in passes:
+            lines.append(f"{outdir}/{STAGE_FILES[st]}: {' '.join(deps)}")
     return "\n".join(lines) + "\n"
 
 
@@ -49,6 +52,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         scene = load_scene(args.scene_file)
+        rules = network_rules(scene, args.scene_file, args.outdir)
     except SceneError as exc:
         print(f"scene error: {exc}", file=sys.stderr)
         return 2
@@ -59,7 +63,7 @@ def main(argv=None) -> int:
         write_json(target, scene)
     deps = " ".join(f"{args.outdir}/{STAGE_FILES[s]}" for s in scene["scene"]["stages"])
     mk = f"# written by workflow/stages/validate.py from {args.scene_file}\nSUMMARY_DEPS := {deps}\n"
-    mk += network_rules(scene, args.scene_file, args.outdir)
+    mk += rules
     mkfile = args.outdir / "scene.mk"
     if not mkfile.exists() or mkfile.read_text() != mk:
         mkfile.write_text(mk)

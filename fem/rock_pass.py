@@ -1,0 +1,94 @@
+"""The second thermal pass with the wall rock (SPEC 5): the grain network of each instant of a
+stored DEM run, coupled to a rock on each side, for one physical velocity.
+
+Same time rescaling as coupling.thermal.second_pass (t = slip / V, network interpolated
+between samples, heat of the DEM run as source), but the grains touching a wall exchange
+heat with the rock surface at their contact points, and the heat the DEM run gave the wall
+atoms (their half of the grain-wall contact heat) enters the rock at those atoms.  The
+lower rock is fixed; the upper rock moves with the upper wall, so a point x of the gouge
+frame is at x - slip (mod L) in the upper rock's frame.  Each rock is either the 2D FEM rock
+(fem.coupled.rock_operators) or the reference study's 1D chain (fem.coupled.chain_operators).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from coupling.thermal import NetworkSamples, interpolated_links
+from .coupled import CoupledStep, RockOperators
+
+LOWER, UPPER = 2, 3      # wall kinds of the store
+
+
+def _frame(x: np.ndarray, slip: float, kind: int) -> np.ndarray:
+    return np.asarray(x, float) - (slip if kind == UPPER else 0.0)
+
+
+def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *, k_c: float, cp: float,
+              velocity: float, substeps: int, t0: float = 300.0, report_slips=(), progress=None) -> dict:
+    """Integrate grains + both rocks over the whole run at ``velocity``.
+
+    Returns the final grain and rock temperatures, those at the report slips, and the
+    energy terms: created (grains + wall atoms) = stored in grains + stored in rocks + out
+    through the far boundaries (``energy_rel_error``), and the share of the created heat
+    that went into the rock (``rock_heat_fraction``)."""
+    if ns.wall_points is None:
+        raise ValueError("the samples carry no wall contact points (load_samples(..., points=True))")
+    rocks = (lower, upper)
+    C = ns.mass * cp
+    step = CoupledStep(C, lower, upper)
+    T = np.full(C.size, t0)
+    T_r = [np.full(r.K.shape[0], t0) for r in rocks]
+    created = far_out = 0.0
+    reports, want = {}, sorted(report_slips)
+    nsamp = len(ns.slip)
+    for k in range(nsamp - 1):
+        ds = ns.slip[k + 1] - ns.slip[k]
+        if ds <= 0:
+            continue
+        dt = ds / velocity / substeps
+        power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)              # W per grain
+        wall_power = {w: (ns.wall_heat[w][k + 1] - ns.wall_heat[w][k]) / (ds / velocity) for w in (LOWER, UPPER)}
+        for m in range(substeps):
+            wgt = (m + 1.0) / substeps                                       # implicit: end of the sub-step
+            links = interpolated_links(ns, k, wgt, k_c)
+            contacts, sources = [], []
+            for w in (LOWER, UPPER):
+                g0, x0 = ns.wall_points[k][w]
+                g1, x1 = ns.wall_points[k + 1][w]
+                contacts.append((np.concatenate([g0, g1]),
+                                 np.concatenate([_frame(x0, ns.slip[k], w), _frame(x1, ns.slip[k + 1], w)]),
+                                 np.concatenate([np.full(g0.size, (1 - wgt) * k_c), np.full(g1.size, wgt * k_c)])))
+                xa = _frame(ns.wall_x[w][k], ns.slip[k], w)
+                sources.append((xa, wall_power[w]))
+            T, T_r, e = step.step(T, T_r, dt, links, k_c, contacts, source=power, rock_sources=sources)
+            far_out += sum(e["far_out_J"])
+            created += (power.sum() + sum(p.sum() for p in wall_power.values())) * dt
+        while want and ns.slip[k + 1] >= want[0] - 1e-12:
+            reports[want.pop(0)] = (T.copy(), [t.copy() for t in T_r])
+        if progress:
+            progress(k + 1, nsamp - 1)
+    stored_g = float(np.sum(C * (T - t0)))
+    stored_r = [float(np.sum(r.M * (t - t0))) for r, t in zip(rocks, T_r)]
+    into_rock = sum(stored_r) + far_out
+    return {"T": T, "T_rocks": T_r, "reports": reports, "heat_created_J": created, "stored_grains_J": stored_g,
+            "stored_rocks_J": stored_r, "far_out_J": far_out,
+            "rock_heat_fraction": into_rock / created if created else 0.0,
+            "energy_rel_error": (stored_g + into_rock - created) / created if created else 0.0}
+
+
+def depth_profile(ops: RockOperators, T: np.ndarray, nbins: int = 60, depth: float | None = None):
+    """Laterally averaged rock temperature versus depth below the interface: (depth, T) of
+    the dofs binned in depth (mean of the dofs in each bin; empty bins dropped)."""
+    depth = depth or ops.depth
+    y = ops.coords[:, 1]
+    if ops.kind == "chain":
+        sel = y <= depth
+        return y[sel], T[sel]
+    edges = np.linspace(0.0, depth, nbins + 1)
+    idx = np.searchsorted(edges, y, side="right") - 1
+    ok = (idx >= 0) & (idx < nbins)
+    cnt = np.bincount(idx[ok], minlength=nbins)
+    s = np.bincount(idx[ok], weights=T[ok], minlength=nbins)
+    y_m = np.bincount(idx[ok], weights=y[ok], minlength=nbins)
+    has = cnt > 0
+    return y_m[has] / cnt[has], s[has] / cnt[has]
