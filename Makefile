@@ -6,7 +6,7 @@ SCENE       ?= demo
 R            = results/$(SCENE)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 
-.PHONY: help setup demo test scene dry bench-dem bench-thermal calibrate-angularity clean-scene
+.PHONY: help setup demo test scene dry bench-dem bench-thermal bench-rock calibrate-angularity clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -18,7 +18,8 @@ help:
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
-	@echo "make scene SCENE=kc_calibration / thermal_H45   network calibration and second pass (need dry_H45)"
+	@echo "make bench-rock            coupled grains + rock step vs the bare dolfinx rock solve, 1 and 2 ranks"
+	@echo "make scene SCENE=kc_calibration / thermal_H45 / thermal_rock   calibration and second passes (need dry_H45)"
 
 setup: .venv/.setup-done build/gouge-liggghts
 .venv/.setup-done: workflow/setup.sh requirements.txt
@@ -92,6 +93,11 @@ bench-dem: setup
 bench-thermal: setup
 	$(MAKE) scene SCENE=thermal_H45
 	$(PY) -m workflow.bench_thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/bench_thermal
+
+bench-rock: setup
+	$(MAKE) scene SCENE=kc_calibration
+	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
+	$(PY) -m workflow.bench_rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/bench_rock
 
 clean-scene:
 	rm -rf results/$(SCENE)

@@ -145,7 +145,7 @@ def run(args):
     # -- verification of the rock solver (erf half-space), SPEC 5 / issue item 5 --------------
     t1 = time.time()
     hd, ts = [int(v) for v in rk["verify_h_divisions"]], [int(v) for v in rk["verify_dt_steps"]]
-    ver = verify.study("dirichlet", h_divisions=hd, h_steps=400, dt_steps=ts, dt_division=2 * hd[-1])
+    ver = verify.study("dirichlet", h_divisions=hd, h_steps=1000, dt_steps=ts, dt_division=2 * hd[-1])
     print(f"[thermal_rock] erf half-space: L2 rates in h {ver['rate_h']}, in dt {ver['rate_dt']} "
           f"({time.time() - t1:.1f} s)", file=sys.stderr, flush=True)
     # -- outputs ----------------------------------------------------------------------------
