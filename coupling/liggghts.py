@@ -43,6 +43,14 @@ def tail(path, n=30) -> str:
     return "\n".join(lines[-n:])
 
 
+def mpirun_prefix(ranks: int) -> list[str]:
+    """``mpirun -np <ranks>`` with the options this machine needs (root, more ranks than cores)."""
+    mpirun = shutil.which("mpirun")
+    if mpirun is None:
+        raise LiggghtsError("mpirun not found: install openmpi-bin (make setup) or set dem.ranks = 1")
+    return [mpirun, "-np", str(ranks)] + (["--allow-run-as-root"] if os.geteuid() == 0 else []) + ["--oversubscribe"]
+
+
 def command(deck: str, variables: dict, log: Path, ranks: int = 1, project: bool = False) -> list[str]:
     exe = liggghts_binary(project)
     cmd = [exe, "-in", str(DECKS / deck), "-log", str(log), "-screen", "none",
@@ -50,14 +58,7 @@ def command(deck: str, variables: dict, log: Path, ranks: int = 1, project: bool
     for k, v in variables.items():
         cmd += ["-var", k, f"{v:.17g}" if isinstance(v, float) else str(v)]
     if ranks > 1:
-        mpirun = shutil.which("mpirun")
-        if mpirun is None:
-            raise LiggghtsError("mpirun not found: install openmpi-bin (make setup) or set dem.ranks = 1")
-        pre = [mpirun, "-np", str(ranks)]
-        if os.geteuid() == 0:
-            pre.append("--allow-run-as-root")
-        pre += ["--oversubscribe"]
-        cmd = pre + cmd
+        cmd = mpirun_prefix(ranks) + cmd
     return cmd
 
 

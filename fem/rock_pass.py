@@ -19,8 +19,51 @@ from .coupled import CoupledStep, RockOperators
 LOWER, UPPER = 2, 3      # wall kinds of the store
 
 
+UM = 1e-6
+
+
 def _frame(x: np.ndarray, slip: float, kind: int) -> np.ndarray:
     return np.asarray(x, float) - (slip if kind == UPPER else 0.0)
+
+
+def rock_size(scene: dict, *, length: float, d50: float, slip: float) -> dict:
+    """Rock geometry of a scene's [rock] section: depth (depth_um, or depth_factor x
+    sqrt(alpha t_run) of the slowest velocity), mesh sizes at the interface and far away,
+    grading depth."""
+    rk = scene["rock"]
+    alpha = scene["material"]["diffusivity_m2_per_s"]
+    t_run = slip / min(scene["thermal"]["velocities_m_per_s"])
+    depth = rk["depth_um"] * UM or rk["depth_factor"] * float(np.sqrt(alpha * t_run))
+    h_i = rk["h_interface_d50"] * d50
+    return {"length": length, "depth": depth, "h_i": h_i, "h_far": max(rk["h_far_um"] * UM, h_i),
+            "grading": rk["grading_fraction"] * depth}
+
+
+def build_rocks(scene: dict, size: dict, slab: float, kinds) -> tuple[dict, object]:
+    """Operators of the rock ``kinds`` ("fem", "chain") for a slab of thickness ``slab`` (k and
+    rho c_p x slab, the grains' per-slab convention), far boundary at the initial temperature.
+    Returns ({kind: RockOperators}, the FEM RockMesh or None)."""
+    from .coupled import chain_operators, rock_operators
+    from .mesh import build_rock_mesh
+    mat = scene["material"]
+    k = mat["conductivity_W_per_mK"] * slab
+    rho_cp = mat["conductivity_W_per_mK"] / mat["diffusivity_m2_per_s"] * slab
+    t_far = mat["initial_temperature_K"]
+    ops, rock = {}, None
+    if "fem" in kinds:
+        rock = build_rock_mesh(size["length"], size["depth"], size["h_i"], size["h_far"], grading_depth=size["grading"])
+        ops["fem"] = rock_operators(rock, conductivity=k, rho_cp=rho_cp, t_far=t_far)
+    if "chain" in kinds:
+        ops["chain"] = chain_operators(length=size["length"], depth=size["depth"], h_interface=size["h_i"],
+                                       h_far=size["h_far"], conductivity=k, rho_cp=rho_cp, t_far=t_far,
+                                       growth=scene["rock"]["chain_growth"])
+    return ops, rock
+
+
+def wall_contacts(ns: NetworkSamples, k: int, w: int, k_c: float) -> tuple:
+    """(grain index, x in the frame of rock w, conductance) of the wall-w contacts of sample k."""
+    g, x = ns.wall_points[k][w]
+    return g, _frame(x, ns.slip[k], w), np.full(g.size, k_c)
 
 
 def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *, k_c: float, cp: float,
@@ -53,11 +96,9 @@ def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *,
             links = interpolated_links(ns, k, wgt, k_c)
             contacts, sources = [], []
             for w in (LOWER, UPPER):
-                g0, x0 = ns.wall_points[k][w]
-                g1, x1 = ns.wall_points[k + 1][w]
-                contacts.append((np.concatenate([g0, g1]),
-                                 np.concatenate([_frame(x0, ns.slip[k], w), _frame(x1, ns.slip[k + 1], w)]),
-                                 np.concatenate([np.full(g0.size, (1 - wgt) * k_c), np.full(g1.size, wgt * k_c)])))
+                # each sample's contacts, weighted like the links (linear interpolation)
+                a, b = wall_contacts(ns, k, w, (1 - wgt) * k_c), wall_contacts(ns, k + 1, w, wgt * k_c)
+                contacts.append(tuple(np.concatenate([p, q]) for p, q in zip(a, b)))
                 xa = _frame(ns.wall_x[w][k], ns.slip[k], w)
                 sources.append((xa, wall_power[w]))
             T, T_r, e = step.step(T, T_r, dt, links, k_c, contacts, source=power, rock_sources=sources)

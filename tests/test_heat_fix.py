@@ -119,11 +119,8 @@ def run_collision(tmp_path, e_n, mu, mu_r, vx, vy, w, nsteps=4000, ranks=1, dt=D
            "-var", "mu_r", str(mu_r), "-var", "vx", str(vx), "-var", "vy", str(vy), "-var", "w", str(w),
            "-var", "nsteps", str(nsteps), "-var", "outfile", str(out), "-var", "dt", repr(dt)]
     if ranks > 1:
-        from coupling.liggghts import clean_env
-        pre = ["mpirun", "-np", str(ranks), "--oversubscribe"]
-        if os.geteuid() == 0:
-            pre.append("--allow-run-as-root")
-        cmd = pre + cmd
+        from coupling.liggghts import clean_env, mpirun_prefix
+        cmd = mpirun_prefix(ranks) + cmd
         subprocess.run(cmd, check=True, cwd=tmp_path, env=clean_env())
     else:
         subprocess.run(cmd, check=True, cwd=tmp_path)

@@ -1,7 +1,6 @@
 """The wall rock: the 1D chain against exact answers, the dolfinx solver serial against two
 ranks, and the thermal_rock stage on the tiny scene's run (energy, bounds, outputs)."""
 import json
-import os
 import subprocess
 import sys
 
@@ -70,7 +69,7 @@ if MPI.COMM_WORLD.rank == 0:
 def test_rock_solver_serial_and_two_ranks_agree(tmp_path, case):
     """The dolfinx rock (periodic constraint, MUMPS LU) on 1 and 2 ranks: same L2 error and
     energy to the direct solver's round-off."""
-    from coupling.liggghts import clean_env
+    from coupling.liggghts import clean_env, mpirun_prefix
     script = tmp_path / "run.py"
     script.write_text(SERIAL_VS_RANKS)
     env = clean_env()
@@ -79,7 +78,7 @@ def test_rock_solver_serial_and_two_ranks_agree(tmp_path, case):
     for ranks in (1, 2):
         cmd = [sys.executable, str(script), case]
         if ranks > 1:
-            cmd = ["mpirun", "-np", "2", "--oversubscribe"] + (["--allow-run-as-root"] if os.geteuid() == 0 else []) + cmd
+            cmd = mpirun_prefix(2) + cmd
         out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=ROOT,
                              timeout=600).stdout.split()
         assert int(out[2]) == ranks

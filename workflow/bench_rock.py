@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import time
@@ -17,20 +16,6 @@ import numpy as np
 import pyvista  # noqa: F401  (VTK before dolfinx, see workflow/stages/thermal_rock.py)
 
 UM = 1e-6
-
-
-def rock_size(scene: dict, store_path) -> dict:
-    from coupling.store import Store
-    mat, rk, th = scene["material"], scene["rock"], scene["thermal"]
-    with Store(store_path) as st:
-        slab, d50, length = st.attrs["slab_thickness_m"], st.attrs["d50_m"], st.attrs["length_m"]
-        w = st.wall()
-        slip = float(w["slip_m"][-1])
-    alpha = mat["diffusivity_m2_per_s"]
-    depth = rk["depth_um"] * UM or rk["depth_factor"] * float(np.sqrt(alpha * slip / min(th["velocities_m_per_s"])))
-    h_i = rk["h_interface_d50"] * d50
-    return {"length": length, "depth": depth, "h_i": h_i, "h_far": max(rk["h_far_um"] * UM, h_i),
-            "grading": rk["grading_fraction"] * depth, "slab": slab}
 
 
 def bare(size: dict, steps: int, k: float, rho_cp: float) -> dict:
@@ -61,10 +46,15 @@ def main(argv=None) -> int:
     p.add_argument("--bare-only", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     from coupling.scene import read_json
+    from coupling.store import Store
+    from fem.rock_pass import rock_size
     scene = read_json(args.scene)
     mat = scene["material"]
-    size = rock_size(scene, args.store)
-    k, rho_cp = mat["conductivity_W_per_mK"] * size["slab"], mat["conductivity_W_per_mK"] / mat["diffusivity_m2_per_s"] * size["slab"]
+    with Store(args.store) as st:
+        slab = st.attrs["slab_thickness_m"]
+        size = rock_size(scene, length=st.attrs["length_m"], d50=st.attrs["d50_m"],
+                         slip=float(st.wall()["slip_m"][-1]))
+    k, rho_cp = mat["conductivity_W_per_mK"] * slab, mat["conductivity_W_per_mK"] / mat["diffusivity_m2_per_s"] * slab
     if args.bare_only:
         from mpi4py import MPI
         r = bare(size, args.steps, k, rho_cp)
@@ -72,11 +62,9 @@ def main(argv=None) -> int:
             print(json.dumps(r))
         return 0
     from coupling import thermal
-    from coupling.liggghts import clean_env
-    from coupling.store import Store
-    from fem.coupled import CoupledStep, chain_operators, rock_operators
-    from fem.mesh import build_rock_mesh
-    from fem.rock_pass import LOWER, UPPER
+    from coupling.liggghts import clean_env, mpirun_prefix
+    from fem.coupled import CoupledStep
+    from fem.rock_pass import LOWER, UPPER, build_rocks, wall_contacts
     args.out.mkdir(parents=True, exist_ok=True)
     res = {"steps": args.steps, "rock_depth_um": size["depth"] / UM, "h_interface_um": size["h_i"] / UM}
     res["bare_serial"] = bare(size, args.steps, k, rho_cp)
@@ -84,8 +72,7 @@ def main(argv=None) -> int:
           f"({res['bare_serial']['cells']} cells)", file=sys.stderr, flush=True)
     env = clean_env()
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
-    mpi = ["mpirun", "-np", "2", "--oversubscribe"] + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
-    out = subprocess.run(mpi + [sys.executable, "-m", "workflow.bench_rock", "--scene", str(args.scene), "--store",
+    out = subprocess.run(mpirun_prefix(2) + [sys.executable, "-m", "workflow.bench_rock", "--scene", str(args.scene), "--store",
                                 str(args.store), "--kc", str(args.kc), "--out", str(args.out), "--steps",
                                 str(args.steps), "--bare-only"], env=env, capture_output=True, text=True, check=True)
     res["bare_2_ranks"] = json.loads(out.stdout.strip().splitlines()[-1])
@@ -97,15 +84,10 @@ def main(argv=None) -> int:
     with Store(args.store) as st:
         ns = thermal.load_samples(st, points=True)
     kk = len(ns.slip) // 2
-    rock = build_rock_mesh(size["length"], size["depth"], size["h_i"], size["h_far"], grading_depth=size["grading"])
-    ops = {"fem": rock_operators(rock, conductivity=k, rho_cp=rho_cp, t_far=300.0),
-           "chain": chain_operators(length=size["length"], depth=size["depth"], h_interface=size["h_i"],
-                                    h_far=size["h_far"], conductivity=k, rho_cp=rho_cp, t_far=300.0,
-                                    growth=scene["rock"]["chain_growth"])}
+    ops, _ = build_rocks(scene, size, slab, ("fem", "chain"))
     C = ns.mass * cp
     links = thermal.interpolated_links(ns, kk, 0.5, k_c)
-    contacts = [(ns.wall_points[kk][w][0], ns.wall_points[kk][w][1] - (ns.slip[kk] if w == UPPER else 0.0))
-                for w in (LOWER, UPPER)]
+    contacts = [wall_contacts(ns, kk, w, k_c) for w in (LOWER, UPPER)]
     power = np.full(C.size, 1e-6)
     for name, o in ops.items():
         step = CoupledStep(C, o, o)

@@ -66,16 +66,12 @@ def _write_xdmf(path: Path, rock, ops, fields: dict):
 
 def run(args):
     from fem import verify
-    from fem.coupled import chain_operators, rock_operators
-    from fem.mesh import build_rock_mesh
-    from fem.rock_pass import depth_profile, rock_pass
+    from fem.rock_pass import build_rocks, rock_pass, rock_size
 
     scene = stage.load(args)
     net, th, mat, rk = scene["network"], scene["thermal"], scene["material"], scene["rock"]
     k_c = net["k_c_W_per_K"] or read_json(args.kc)["k_c_W_per_K"]
     cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
-    k_rock, alpha = mat["conductivity_W_per_mK"], mat["diffusivity_m2_per_s"]
-    rho_cp = k_rock / alpha
     t0 = mat["initial_temperature_K"]
     out = Path(args.out)
     figs = out.parent / "figures"
@@ -97,22 +93,14 @@ def run(args):
     print(f"[thermal_rock] {len(ns.slip)} samples of {args.store} read in {time.time() - t_load:.1f} s",
           file=sys.stderr, flush=True)
     velocities = th["velocities_m_per_s"]
-    t_run = ns.slip[-1] / min(velocities)
-    depth = rk["depth_um"] * UM or rk["depth_factor"] * float(np.sqrt(alpha * t_run))
-    h_i, h_far = rk["h_interface_d50"] * d50, max(rk["h_far_um"] * UM, rk["h_interface_d50"] * d50)
+    size = rock_size(scene, length=length, d50=d50, slip=float(ns.slip[-1]))
+    depth, h_i, h_far = size["depth"], size["h_i"], size["h_far"]
     boundaries = [rk["boundary"]] + [b for b in rk["compare"] if b != rk["boundary"]]
-    # -- rocks: per slab of thickness t (the grains' convention), so k and rho c_p x t ----------
-    ops, rock = {}, None
     t1 = time.time()
-    if "fem" in boundaries:
-        rock = build_rock_mesh(length, depth, h_i, h_far, grading_depth=rk["grading_fraction"] * depth)
-        ops["fem"] = rock_operators(rock, conductivity=k_rock * slab, rho_cp=rho_cp * slab, t_far=t0)
+    ops, rock = build_rocks(scene, size, slab, boundaries)
+    if rock is not None:
         n_cells = rock.mesh.topology.index_map(2).size_local
         n_dofs = ops["fem"].K.shape[0] + ops["fem"].n_far
-    if "chain" in boundaries:
-        ops["chain"] = chain_operators(length=length, depth=depth, h_interface=h_i, h_far=h_far,
-                                       conductivity=k_rock * slab, rho_cp=rho_cp * slab, t_far=t0,
-                                       growth=rk["chain_growth"])
     print(f"[thermal_rock] rock depth {depth / UM:.1f} um, h {h_i / UM:.3g} -> {h_far / UM:.3g} um"
           + (f"; FEM: {n_cells} cells, {n_dofs} dofs per rock" if rock else "")
           + (f"; chain: {ops['chain'].K.shape[0] + 1} nodes" if "chain" in ops else "")
