@@ -45,21 +45,22 @@ dry: setup
 
 # --- the stages of one scene ------------------------------------------------------------
 # validate first: scene.mk lists the files this scene's stages need (SUMMARY_DEPS)
-results/%/scene.json results/%/scene.mk: workflow/scenes/%.toml coupling/scene.py | .venv/.setup-done
+# dem.json: the scene's DEM sections alone, what pack, shear and store depend on
+results/%/scene.json results/%/scene.mk results/%/dem.json: workflow/scenes/%.toml coupling/scene.py | .venv/.setup-done
 	$(PY) -m workflow.stages.validate $< --outdir results/$*
 
 ifneq ($(findstring results/,$(MAKECMDGOALS)),)
 -include results/$(SCENE)/scene.mk
 endif
 
-results/%/packing.h5: results/%/scene.json liggghts_inputs/pack.in liggghts_inputs/common.in
+results/%/packing.h5: results/%/dem.json liggghts_inputs/pack.in liggghts_inputs/common.in
 	@mkdir -p results/$*/logs
 	$(PY) -m workflow.stages.pack --scene $< --out $@ 2>&1 | tee results/$*/logs/pack.txt
 
-results/%/shear/manifest.json: results/%/scene.json results/%/packing.h5 liggghts_inputs/shear.in liggghts_inputs/common.in build/gouge-liggghts
+results/%/shear/manifest.json: results/%/dem.json results/%/packing.h5 liggghts_inputs/shear.in liggghts_inputs/common.in build/gouge-liggghts
 	$(PY) -m workflow.stages.shear --scene $< --packing results/$*/packing.h5 --out results/$*/shear 2>&1 | tee results/$*/logs/shear.txt
 
-results/%/store.h5: results/%/scene.json results/%/shear/manifest.json
+results/%/store.h5: results/%/dem.json results/%/shear/manifest.json
 	$(PY) -m workflow.stages.store --scene $< --shear results/$*/shear --out $@ 2>&1 | tee results/$*/logs/store.txt
 
 results/%/analysis.h5: results/%/scene.json results/%/store.h5

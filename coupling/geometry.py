@@ -1,10 +1,10 @@
 """Initial geometry of a 2D gouge: polydisperse grains between two rough walls.
 
-Convention used everywhere in the project (see docs/conventions.md): the model is a
-*quasi-2D slab* - a monolayer of spheres in the x-y plane, periodic in x, of slab
-thickness ``t = d50``.  Masses and heat capacities are those of the spheres; stresses,
-works and conductivities are per slab thickness (force / (L * t)); a value "per unit
-depth" is obtained by dividing by t.
+Convention used everywhere in the project (``coupling.material``, docs/model.md): the
+model is a *quasi-2D slab* - a monolayer of grains in the x-y plane, periodic in x, of
+slab thickness ``t = d50``.  A grain is a disc of thickness t (mass rho pi r^2 t);
+stresses, works and conductivities are per slab thickness (force / (L * t)); a value
+"per unit depth" is obtained by dividing by t.
 
 Grains are type 1, lower wall atoms type 2, upper wall atoms type 3.  Each wall is a
 rigid row of overlapping spheres whose centres follow a sinusoid, giving the wall a
@@ -130,24 +130,33 @@ def initial_layout(*, n_grains: int, length: float, d50: float, ratio: float,
         y_high=y_top + amplitude + 3.0 * wall_diameter)
 
 
-def write_liggghts_data(path, *, x, y, radius, kind, density, length, y_low, y_high,
-                        depth, vx=None, vy=None, omegaz=None, n_types=3, title="gouge"):
-    """Write a LIGGGHTS ``read_data`` file for ``atom_style granular`` (2D, z = 0).
+def write_liggghts_data(path, *, x, y, radius, kind, mass, length, y_low, y_high,
+                        depth, vx=None, vy=None, omegaz=None, n_types=3, title="gouge",
+                        atom_style="granular", molecule=None):
+    """Write a LIGGGHTS ``read_data`` file (2D, z = 0) whose atoms get the masses ``mass``.
 
-    ``density`` (kg/m3, scalar or per atom) is the material density.  In ``dimension 2``
-    LIGGGHTS sets an atom's mass to ``pi r^2 * density`` (a disc per unit depth); the
-    slab convention of this project wants the mass of the sphere, so the value written
-    is ``density * 4 r / 3``.  Velocities are written when given.
+    LIGGGHTS derives an atom's mass from the file's density by a rule of its own, which
+    depends on the atom style (``coupling.material.data_file_density``); the density
+    written is the one that gives ``mass``.  ``atom_style`` is ``granular`` or
+    ``hybrid granular molecular`` (then ``molecule`` gives each atom's molecule id, 0 by
+    default).  Velocities are written when given.
     """
+    from .material import data_file_density
     n = x.size
-    dens = np.broadcast_to(np.asarray(density, dtype=float), (n,)) * (4.0 * radius / 3.0)
+    dens = data_file_density(np.broadcast_to(np.asarray(mass, dtype=float), (n,)), radius, atom_style)
+    hybrid = atom_style.startswith("hybrid")
+    mol = np.zeros(n, dtype=int) if molecule is None else np.asarray(molecule, dtype=int)
     with open(path, "w") as fh:
         fh.write(f"LIGGGHTS data file: {title}\n\n{n} atoms\n{n_types} atom types\n\n")
         fh.write(f"0 {length:.17g} xlo xhi\n{y_low:.17g} {y_high:.17g} ylo yhi\n")
         fh.write(f"{-depth / 2:.17g} {depth / 2:.17g} zlo zhi\n\nAtoms\n\n")
         for i in range(n):
-            fh.write(f"{i + 1} {int(kind[i])} {2 * radius[i]:.17g} {dens[i]:.17g} "
-                     f"{x[i]:.17g} {y[i]:.17g} 0\n")
+            if hybrid:      # id type x y z, then granular's diameter density, molecular's molecule
+                fh.write(f"{i + 1} {int(kind[i])} {x[i]:.17g} {y[i]:.17g} 0 "
+                         f"{2 * radius[i]:.17g} {dens[i]:.17g} {mol[i]}\n")
+            else:           # id type diameter density x y z
+                fh.write(f"{i + 1} {int(kind[i])} {2 * radius[i]:.17g} {dens[i]:.17g} "
+                         f"{x[i]:.17g} {y[i]:.17g} 0\n")
         if vx is not None:
             fh.write("\nVelocities\n\n")
             for i in range(n):

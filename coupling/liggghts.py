@@ -51,12 +51,15 @@ def mpirun_prefix(ranks: int) -> list[str]:
     return [mpirun, "-np", str(ranks)] + (["--allow-run-as-root"] if os.geteuid() == 0 else []) + ["--oversubscribe"]
 
 
-def command(deck: str, variables: dict, log: Path, ranks: int = 1, project: bool = False) -> list[str]:
+def command(deck: str, variables: dict, log: Path, ranks: int = 1, project: bool = False,
+            decks: Path = DECKS) -> list[str]:
     exe = liggghts_binary(project)
-    cmd = [exe, "-in", str(DECKS / deck), "-log", str(log), "-screen", "none",
-           "-var", "common", str(DECKS / "common.in")]
+    cmd = [exe, "-in", str(decks / deck), "-log", str(log), "-screen", "none",
+           "-var", "common", str(decks / "common.in")]
     for k, v in variables.items():
-        cmd += ["-var", k, f"{v:.17g}" if isinstance(v, float) else str(v)]
+        # paths absolute: the run's working folder is not the caller's
+        val = f"{v:.17g}" if isinstance(v, float) else str(Path(v).resolve()) if isinstance(v, Path) else str(v)
+        cmd += ["-var", k, val]
     if ranks > 1:
         cmd = mpirun_prefix(ranks) + cmd
     return cmd
@@ -90,15 +93,35 @@ def _last_step(log: Path) -> int | None:
     return None
 
 
+def deck_copies(cwd: Path, deck: str) -> Path:
+    """The decks a run reads: copies in ``<cwd>/decks`` of ``deck`` and ``common.in``.
+
+    LIGGGHTS reads its input line by line while it runs, so a run never reads
+    ``liggghts_inputs/`` itself: editing a deck cannot change a run under way, and a run
+    resumed in the same folder reads the decks it started with (copies already there are
+    kept)."""
+    folder = Path(cwd) / "decks"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in (deck, "common.in"):
+        if not (folder / name).exists():
+            tmp = folder / (name + ".tmp")
+            shutil.copyfile(DECKS / name, tmp)
+            tmp.replace(folder / name)
+    return folder
+
+
 def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: int | None = None,
         label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0,
         project: bool = False) -> float:
     """Run a deck; print progress (steps, rate, time left); raise with the log tail on failure.
 
-    Returns the wall-clock time in seconds.
+    The run's working folder is ``cwd`` (default: the log's folder), never the caller's:
+    what LIGGGHTS drops there (``log.liggghts``, ``restart_forced_*`` on a signal) stays
+    beside the run's other outputs.  Returns the wall-clock time in seconds.
     """
-    log = Path(log)
-    cmd = command(deck, variables, log, ranks, project)
+    log = Path(log).resolve()
+    cwd = Path(cwd).resolve() if cwd is not None else log.parent
+    cmd = command(deck, variables, log, ranks, project, decks=deck_copies(cwd, deck))
     t0 = time.time()
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:

@@ -18,6 +18,10 @@ from pathlib import Path
 MECHANICS = ("pack", "shear", "store", "analyse", "render")
 NETWORK = ("kc_calibration", "thermal", "thermal_rock")
 STAGES = MECHANICS + NETWORK
+#: The sections the DEM runs (pack, shear) and the store read.  ``validate`` writes them
+#: apart (``dem.json``) so that these costly stages depend on them only: a change of an
+#: analysis or thermal key, or a new key of the schema there, does not rerun the DEM.
+DEM_SECTIONS = ("geometry", "material", "loading", "dem")
 
 
 class SceneError(ValueError):
@@ -228,6 +232,11 @@ def load_scene(path) -> dict:
     scene = validate(raw, str(path))
     scene["name"] = path.stem
     return scene
+
+
+def dem_part(scene: dict) -> dict:
+    """The part of a validated scene the DEM stages read (``DEM_SECTIONS``)."""
+    return {"name": scene["name"], **{k: scene[k] for k in DEM_SECTIONS}}
 
 
 def write_json(path, data) -> None:

@@ -63,8 +63,8 @@ def test_grain_count_and_mass_conserved(tiny):
         assert g.sum() == n_pack
         assert np.array_equal(st.ids, ids_pack)
         assert st.mass[g].sum() == pytest.approx(mass_pack, rel=1e-12, abs=0)
-        # sphere masses of the slab convention: m = 4/3 pi r^3 rho
-        assert np.allclose(st.mass[g], 4 / 3 * np.pi * st.radius[g] ** 3 * 2700.0, rtol=1e-8)
+        # the masses LIGGGHTS held (read back from its dumps): discs of the slab, m = rho pi r^2 t
+        assert np.allclose(st.mass[g], np.pi * st.radius[g] ** 2 * 1e-6 * 2700.0, rtol=1e-8)
         y = st.field("y")
         assert np.isfinite(y).all() and y.shape == (st.steps.size, st.ids.size)
         # the lower wall did not move; the upper wall moved at V exactly

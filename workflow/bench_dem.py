@@ -31,9 +31,8 @@ def main(argv=None) -> int:
         atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
         attrs = dict(f.attrs)
     data = args.out / "start.data"
-    dens = atoms["mass"] / (4 / 3 * np.pi * atoms["radius"] ** 3)
     geo.write_liggghts_data(data, x=atoms["x"], y=atoms["y"], radius=atoms["radius"], kind=atoms["type"],
-                            density=dens, length=s.length, y_low=attrs["y_low_m"],
+                            mass=atoms["mass"], length=s.length, y_low=attrs["y_low_m"],
                             y_high=attrs["y_wall_top_m"] + 0.5 * attrs["thickness_m"] + 10 * s.d50, depth=s.slab)
     top = atoms["type"] == geo.WALL_TOP
     m = scene["material"]

@@ -28,4 +28,4 @@ if ! cmp -s requirements.txt .venv/.requirements.installed; then
 fi
 .venv/bin/python -c "import dolfinx, h5py, scipy, pyvista, matplotlib" \
   || { echo "setup: the virtual environment cannot import its packages" >&2; exit 1; }
-echo "setup: ready (.venv, $(liggghts -h | sed -n 's/.*(Version \(.*\), compiled.*/\1/p' | head -1))"
+echo "setup: ready (.venv, $(cd "${TMPDIR:-/tmp}" && liggghts -log none -h | sed -n 's/.*(Version \(.*\), compiled.*/\1/p' | head -1))"

@@ -9,19 +9,18 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import dem, geometry as geo, liggghts, stage
+from coupling import dem, geometry as geo, liggghts, material, stage
 
 
-def wall_densities(lay: geo.Layout, density: float, wall_mass_ratio: float) -> np.ndarray:
-    """Per-atom densities: grains of the material, each wall of total mass
-    ``wall_mass_ratio`` times the grains' mass (spheres of the slab convention)."""
-    vol = 4.0 / 3.0 * np.pi * lay.radius ** 3
-    dens = np.full(lay.x.size, density)
-    m_grains = density * vol[lay.kind == geo.GRAIN].sum()
+def atom_masses(lay: geo.Layout, density: float, slab: float, wall_mass_ratio: float) -> np.ndarray:
+    """Per-atom masses (discs of the slab, ``coupling.material``): grains of the material,
+    the atoms of each wall sharing a total of ``wall_mass_ratio`` times the grains' mass."""
+    m = material.mass(lay.radius, slab, density)
+    m_grains = m[lay.kind == geo.GRAIN].sum()
     for k in (geo.WALL_BOTTOM, geo.WALL_TOP):
         sel = lay.kind == k
-        dens[sel] = wall_mass_ratio * m_grains / sel.sum() / vol[sel]
-    return dens
+        m[sel] = wall_mass_ratio * m_grains / sel.sum()
+    return m
 
 
 def measure(kind, y, radius, length, wall_radius):
@@ -42,19 +41,19 @@ def run(args):
         n_grains=s.n_grains, length=s.length, d50=s.d50, ratio=g["dmax_over_dmin"],
         wall_diameter=g["wall_grain_diameter_um"] * um, wall_spacing=g["wall_spacing_um"] * um,
         amplitude=g["wall_amplitude_um"] * um, wavelength=g["wall_wavelength_um"] * um, seed=g["seed"])
-    dens = wall_densities(lay, s.density, d["wall_mass_ratio"])
+    mass = atom_masses(lay, s.density, s.slab, d["wall_mass_ratio"])
     out = Path(args.out)
     logs = out.parent / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     with stage.atomic_dir(out.parent / "pack_work") as work:
         geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
-                                density=dens, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
+                                mass=mass, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
                                 depth=s.slab, title=f"{scene['name']} initial")
         n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
-        m_mean = s.density * 4 / 3 * np.pi * np.mean(lay.radius[lay.kind == geo.GRAIN] ** 3)
+        m_mean = float(np.mean(mass[lay.kind == geo.GRAIN]))
         vtol = d["pack_strain_rate_tol_per_s"] * g["thickness_um"] * um
         v = dem.material_vars(scene, friction=0.0, rolling=0.0,
-                              wall_atom_mass=float(np.mean(dens[lay.kind == geo.WALL_TOP] * 4 / 3 * np.pi * lay.radius[lay.kind == geo.WALL_TOP] ** 3)))
+                              wall_atom_mass=float(np.mean(mass[lay.kind == geo.WALL_TOP])))
         # the grains' viscous damping controls the compaction: the wall is not damped
         v.update(gamma_wall=0.0, datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
                  gamma=m_mean / d["pack_damping_time_s"], chunk=d["pack_chunk_steps"],
@@ -62,7 +61,7 @@ def run(args):
                  dumpfile=work / "packed.dump")
         log = logs / "pack.log"
         wall = liggghts.run("pack.in", v, log, ranks=d["ranks"],
-                            total_steps=d["pack_chunk_steps"] * d["pack_max_chunks"], label="pack")
+                            total_steps=d["pack_chunk_steps"] * d["pack_max_chunks"], label="pack", cwd=work)
         done = re.search(r"^PACK converged after chunk (\d+)", log.read_text(), re.M)
         if done is None:
             raise stage.StageError(
@@ -75,6 +74,12 @@ def run(args):
         a = a[np.argsort(a[:, cols.index("id")])]
         col = {c: a[:, i] for i, c in enumerate(cols)}
         kind = col["type"].astype(int)
+        held = col["mass"]
+        if not np.allclose(held, mass, rtol=1e-12, atol=0):
+            bad = int(np.argmax(np.abs(held / mass - 1)))
+            raise stage.StageError(
+                f"LIGGGHTS holds other masses than the slab convention ({material.MASS_CONVENTION}): atom "
+                f"{bad + 1} has {held[bad]:.6g} kg, expected {mass[bad]:.6g} kg (data file {work / 'init.data'})")
         rw = g["wall_grain_diameter_um"] * um / 2
         h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
         if (kind == geo.GRAIN).sum() != s.n_grains:
@@ -85,7 +90,8 @@ def run(args):
             f.attrs.update(length_m=s.length, y_low_m=lay.y_low, slab_thickness_m=s.slab,
                            n_grains=s.n_grains, solid_fraction=phi, thickness_m=h,
                            y_wall_bottom_m=y_bot, y_wall_top_m=y_top, steps=step,
-                           units="SI", convention="quasi-2D slab of spheres, thickness d50")
+                           units="SI", mass_convention=material.MASS_CONVENTION,
+                           convention=material.MASS_CONVENTION_DOC)
     return {"grains": s.n_grains, "solid_fraction_compacted": round(float(phi), 4),
             "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks}
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import dem, geometry as geo, liggghts, stage
+from coupling import dem, geometry as geo, liggghts, material, stage
 from coupling.scene import read_json, write_json
 
 
@@ -58,8 +58,6 @@ def run(args):
     with h5py.File(args.packing) as f:
         atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
         attrs = dict(f.attrs)
-    vol = 4.0 / 3.0 * np.pi * atoms["radius"] ** 3
-    density = atoms["mass"] / vol
     thickness = attrs["thickness_m"]
     y_high = attrs["y_wall_top_m"] + 0.5 * thickness + 10 * s.d50
     n_top = int(np.count_nonzero(atoms["type"] == geo.WALL_TOP))
@@ -81,16 +79,17 @@ def run(args):
         else:
             write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in PATH_VARS})
         geo.write_liggghts_data(work / "start.data", x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
-                                kind=atoms["type"], density=density, length=s.length,
+                                kind=atoms["type"], mass=atoms["mass"], length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
                                 title=f"{scene['name']} compacted")
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
-                            total_steps=s.nsteps, label="shear", project=True)
+                            total_steps=s.nsteps, label="shear", project=True, cwd=work)
         write_json(work / "manifest.json", {
             "dem_steps": s.nsteps, "sample_every_steps": s.nsample, "thermo_every_steps": s.nthermo,
             "restart_every_steps": s.nrestart, "timestep_s": s.dt, "velocity_m_per_s": s.velocity,
             "normal_force_N": s.normal_force, "n_top_wall_atoms": n_top,
-            "liggghts_vars": {k: str(val) for k, val in v.items()}, "ranks": d["ranks"]})
+            "liggghts_vars": {k: str(val) for k, val in v.items()}, "ranks": d["ranks"],
+            "mass_convention": str(attrs.get("mass_convention", material.LEGACY_MASS_CONVENTION))})
     rate = (atoms["id"].size * s.nsteps) / wall
     return {"dem_steps": s.nsteps, "dem_timestep_s": s.dt, "rayleigh_time_s": dem.rayleigh_time(scene),
             "particle_steps_per_s": round(rate)}

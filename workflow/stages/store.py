@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coupling import dem, stage, store
+from coupling import dem, material, stage, store
 from coupling.scene import read_json
 
 
@@ -20,7 +20,8 @@ def run(args):
                                   "sample_every_steps": man["sample_every_steps"],
                                   "thermo_every_steps": man["thermo_every_steps"],
                                   "d50_m": s.d50, "density_kg_m3": s.density,
-                                  "rolling_friction": scene["material"]["rolling_friction"]})
+                                  "rolling_friction": scene["material"]["rolling_friction"],
+                                  "mass_convention": man.get("mass_convention", material.LEGACY_MASS_CONVENTION)})
     return {"samples": info["samples"], "contacts_stored": info["contacts_stored"],
             "max_overlap_over_d50": round(info["max_overlap_m"] / s.d50, 5)}
 

@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from coupling.scene import SceneError, load_scene, write_json
+from coupling.scene import SceneError, dem_part, load_scene, write_json
 
 #: File each stage leaves, relative to results/<scene>/.
 STAGE_FILES = {"pack": "packing.h5", "shear": "shear/manifest.json", "store": "store.h5",
@@ -58,9 +58,9 @@ def main(argv=None) -> int:
         return 2
     (args.outdir / "logs").mkdir(parents=True, exist_ok=True)
     # rewrite only what changed, so that downstream stages do not rerun for nothing
-    target = args.outdir / "scene.json"
-    if not target.exists() or json.loads(target.read_text()) != scene:
-        write_json(target, scene)
+    for target, data in ((args.outdir / "scene.json", scene), (args.outdir / "dem.json", dem_part(scene))):
+        if not target.exists() or json.loads(target.read_text()) != data:
+            write_json(target, data)
     deps = " ".join(f"{args.outdir}/{STAGE_FILES[s]}" for s in scene["scene"]["stages"])
     mk = f"# written by workflow/stages/validate.py from {args.scene_file}\nSUMMARY_DEPS := {deps}\n"
     mk += rules
