@@ -71,9 +71,6 @@ def slice_mean(y, values, weights, edges) -> np.ndarray:
         return np.where(wsum > 0, vsum / wsum, np.nan)
 
 
-def shear_rate(centres: np.ndarray, vx: np.ndarray) -> np.ndarray:
-    """d<vx>/dy by second-order differences on the slice centres."""
-    return np.gradient(vx, centres)
 
 
 def shear_band(centres: np.ndarray, rate: np.ndarray, fraction: float) -> dict:
@@ -123,3 +120,126 @@ def local_solid_fraction(x, y, r, length, mask=None) -> np.ndarray:
 def dilation(y_top: np.ndarray) -> np.ndarray:
     """Height of the upper wall relative to its start."""
     return y_top - y_top[0]
+
+
+# -- profiles bounded by the walls, and the accommodation zone (issue 8) ------------------
+#
+# Every profile is on horizontal slices of width ``analysis.slice_thickness_d50`` x d50
+# (``edges``); the gouge of a sample is the height between the walls' surfaces, the mean
+# centre height of each wall's atoms moved by their mean radius towards the gouge
+# (``y_bot`` up, ``y_top`` down).  A slice belongs to the gouge of a sample when its centre
+# lies strictly between the two surfaces; the others are NaN in every profile (no value is
+# extrapolated past a wall's surface, and no colour scale sees one).
+
+
+def in_gouge(centres: np.ndarray, y_bot, y_top) -> np.ndarray:
+    """Mask of the slices whose centre is strictly between the walls' surfaces.
+
+    ``y_bot``, ``y_top`` scalars give a mask of shape (slices,); arrays of shape
+    (samples,) give (samples, slices)."""
+    c = np.asarray(centres, float)
+    return (c > np.asarray(y_bot, float)[..., None]) & (c < np.asarray(y_top, float)[..., None])
+
+
+def shear_rate(centres: np.ndarray, vx: np.ndarray) -> np.ndarray:
+    """d<vx>/dy on the slice centres, for a profile that may hold NaN slices (outside the
+    gouge, or empty).
+
+    Each contiguous run of finite slices is differentiated on its own (second-order
+    centred differences inside, one-sided at its ends), so no value is made up across a
+    NaN: a run of a single slice has NaN rate, as have the NaN slices."""
+    c = np.asarray(centres, float)
+    v = np.asarray(vx, float)
+    out = np.full(v.shape, np.nan)
+    ok = np.isfinite(v)
+    k = 0
+    while k < v.size:
+        if not ok[k]:
+            k += 1
+            continue
+        e = k
+        while e + 1 < v.size and ok[e + 1]:
+            e += 1
+        if e > k:
+            out[k:e + 1] = np.gradient(v[k:e + 1], c[k:e + 1])
+        k = e + 1
+    return out
+
+
+def displacement_velocity_profiles(xu: np.ndarray, y: np.ndarray, weights: np.ndarray, times: np.ndarray,
+                                   edges: np.ndarray, y_bot: np.ndarray, y_top: np.ndarray) -> np.ndarray:
+    """Horizontal velocity profile of each interval between consecutive samples, from the
+    grains' displacements: grain i moves (xu[k] - xu[k-1]) / (t[k] - t[k-1]) over interval k
+    (k = 1 .. samples-1), counted in the slice of its mean height (y[k-1] + y[k]) / 2 and
+    averaged with ``weights`` (the masses).  Unlike the dump velocities (one instant, with
+    the grains' rattling), this is the mean flow over the interval.  Slices outside the
+    gouge of the interval (its mean surfaces) are NaN.  Returns (samples-1, slices)."""
+    xu, y = np.asarray(xu, float), np.asarray(y, float)
+    n = xu.shape[0]
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    out = np.full((max(n - 1, 0), edges.size - 1), np.nan)
+    for k in range(1, n):
+        v = (xu[k] - xu[k - 1]) / (times[k] - times[k - 1])
+        prof = slice_mean(0.5 * (y[k] + y[k - 1]), v, weights, edges)
+        inside = in_gouge(centres, 0.5 * (y_bot[k] + y_bot[k - 1]), 0.5 * (y_top[k] + y_top[k - 1]))
+        out[k - 1] = np.where(inside, prof, np.nan)
+    return out
+
+
+def accommodation_zone(centres: np.ndarray, vx: np.ndarray, v_wall: float, y_bot: float, y_top: float,
+                       lo: float = 0.05, hi: float = 0.95) -> dict:
+    """Thickness over which a (plateau-averaged) velocity profile goes from ``lo`` V to
+    ``hi`` V: the accommodation zone of the reference study.
+
+    The profile is the finite slices of the gouge (centres strictly between the walls'
+    surfaces y_bot < y_top) closed by the walls themselves: vx = 0 at the lower surface,
+    vx = V at the upper one.  The zone starts where the profile first reaches lo V coming
+    up from the lower wall and ends where it last is at hi V coming down from the upper
+    wall (linear interpolation between slice centres), so that all the accommodation is in
+    it even for a profile that is not monotonic.  Returns lo_m, hi_m (heights) and width_m.
+    """
+    c = np.asarray(centres, float)
+    u = np.asarray(vx, float) / v_wall
+    sel = np.isfinite(u) & (c > y_bot) & (c < y_top)
+    yy = np.concatenate([[y_bot], c[sel], [y_top]])
+    uu = np.concatenate([[0.0], u[sel], [1.0]])
+    i = int(np.argmax(uu >= lo))                        # first point at or above lo (i >= 1)
+    y_lo = yy[i - 1] + (lo - uu[i - 1]) * (yy[i] - yy[i - 1]) / (uu[i] - uu[i - 1])
+    j = int(np.nonzero(uu <= hi)[0][-1])                 # last point at or below hi (j <= n-2)
+    y_hi = yy[j] + (hi - uu[j]) * (yy[j + 1] - yy[j]) / (uu[j + 1] - uu[j])
+    return {"lo_m": float(y_lo), "hi_m": float(y_hi), "width_m": float(y_hi - y_lo)}
+
+
+def instantaneous_bands(rates: np.ndarray, widths: np.ndarray, fraction: float = 0.5) -> dict:
+    """Per profile (rows of ``rates``, e.g. the displacement-based shear rate of each
+    interval between samples): the peak |rate| and the band width, the summed width
+    (``widths``: of each slice) of the slices where |rate| >= ``fraction`` x that profile's
+    peak (the band need not be one run of slices).  NaN slices do not count; a profile
+    with no finite slice gives NaN.  Returns arrays ``peak_per_s`` and ``width_m``."""
+    a = np.abs(np.atleast_2d(np.asarray(rates, float)))
+    w = np.asarray(widths, float)
+    finite = np.isfinite(a).any(axis=1)
+    peak = np.full(a.shape[0], np.nan)
+    width = np.full(a.shape[0], np.nan)
+    for k in np.nonzero(finite)[0]:
+        peak[k] = np.nanmax(a[k])
+        with np.errstate(invalid="ignore"):
+            width[k] = float(np.sum(w[a[k] >= fraction * peak[k]]))
+    return {"peak_per_s": peak, "width_m": width}
+
+
+def undeformed_fraction(y: np.ndarray, disp: np.ndarray, weights: np.ndarray, edges: np.ndarray,
+                        y_bot: float, y_top: float, slip: float, threshold: float = 0.05) -> float:
+    """Part of the gouge thickness whose grains moved less than ``threshold`` x ``slip``
+    relative to the lower wall.
+
+    ``disp``: each grain's x displacement relative to the lower wall over the run,
+    ``y`` its height at the end; per slice, the ``weights``-mean of disp; a slice whose
+    mean |displacement| is below threshold x slip counts with its width inside the gouge
+    [y_bot, y_top] (a slice cut by a surface counts its part inside).  Returns the summed
+    width of those slices over y_top - y_bot (empty slices count as deformed)."""
+    d = slice_mean(np.asarray(y, float), np.asarray(disp, float), np.asarray(weights, float), edges)
+    inner = np.clip(np.minimum(edges[1:], y_top) - np.maximum(edges[:-1], y_bot), 0.0, None)
+    with np.errstate(invalid="ignore"):
+        still = np.isfinite(d) & (np.abs(d) < threshold * abs(slip))
+    return float(np.sum(inner[still]) / (y_top - y_bot))

@@ -29,6 +29,70 @@ def hertz_elastic_energy(fn: np.ndarray, overlap: np.ndarray) -> float:
     return float(0.4 * np.sum(fn * overlap))
 
 
+HEAT_SOURCES = ("all", "coulomb")
+
+
+def grain_heat(wall: dict, heat: str, rows=None) -> np.ndarray:
+    """Cumulative heat the grains got, at each row of the wall series: the one place that
+    decides it.  ``heat`` = "all": every dissipation of the contact model, W_dissipated;
+    "coulomb": W_slide + W_roll (SPEC Eq. 1 and the rolling resistance at its limit).
+    "all" needs a finite W_dissipated_J (at ``rows`` if given, else everywhere): runs of the
+    first version lack the column."""
+    if heat not in HEAT_SOURCES:
+        raise ValueError(f"heat sources {heat!r}: expected 'all' or 'coulomb'")
+    if heat == "coulomb":
+        return np.asarray(wall["W_slide_J"], dtype=float) + np.asarray(wall["W_roll_J"], dtype=float)
+    dissipated = np.asarray(wall.get("W_dissipated_J", np.full(len(wall["W_slide_J"]), np.nan)), dtype=float)
+    check = dissipated if rows is None else dissipated[rows]
+    if not np.isfinite(check).all():
+        raise ValueError("heat sources 'all' but the wall series has no W_dissipated_J")
+    return dissipated
+
+
+def heat_sources_of_run(requested: str, wall: dict) -> str:
+    """The heat sources a run's grains actually got: ``requested`` (the scene's
+    material.heat_sources), but "coulomb" for a store without W_dissipated_J (a run of the
+    first version, whose heat fix gave the Coulomb heat only)."""
+    if requested == "all" and not np.isfinite(np.asarray(wall.get("W_dissipated_J", [np.nan]), dtype=float)).all():
+        return "coulomb"
+    return requested
+
+
+#: wall-series columns that are cumulative from 0 at step 0 (heat and contact-work totals)
+_CUMULATIVE = ("W_slide_J", "W_roll_J", "W_contacts_J", "W_damp_J", "W_dissipated_J")
+
+
+def with_start_row(wall: dict, ke_start: float = 0.0) -> dict:
+    """The wall series with a row for step 0 prepended (fix print writes none): every
+    cumulative total 0, the grains' kinetic energy ``ke_start`` (0 for a run starting from
+    rest), a block of 0 steps (so W_wall = 0 there)."""
+    if wall["step"][0] == 0:
+        return dict(wall)
+    out = {}
+    for k, v in wall.items():
+        v = np.asarray(v)
+        if k == "step":
+            first = 0
+        elif k == "ke_grains_J":
+            first = ke_start
+        elif k in _CUMULATIVE or k in ("erot_grains_J", "P_wall_mean_W"):
+            first = 0.0
+        else:
+            first = v[0]                      # positions, forces: not used by the audit
+        out[k] = np.concatenate([np.array([first], dtype=v.dtype), v])
+    return out
+
+
+def audit_whole_run(wall: dict, dt: float, e_el_start: float, e_el_end: float, heat: str = "coulomb",
+                    ke_start: float = 0.0) -> dict:
+    """The audit from the start of the run (step 0: no heat, wall work 0, kinetic energy
+    ``ke_start``) to the last row of the wall series; ``e_el_start`` is the Hertz elastic
+    energy of the contacts at step 0 (the compacted packing's, the store's first sample),
+    ``e_el_end`` that at the last row (the last sample)."""
+    full = with_start_row(wall, ke_start)
+    return audit(full, dt, np.ones(len(full["step"]), dtype=bool), e_el_start, e_el_end, heat=heat)
+
+
 def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el_end: float = 0.0,
           heat: str = "coulomb") -> dict:
     """Audit over the rows selected by ``rows`` (a boolean mask: an interval of the run).
@@ -39,8 +103,6 @@ def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el
     so it is not used in the balance.  ``heat`` ("all" or "coulomb") says which heat the run
     gave the grains; "all" needs the W_dissipated_J column (runs of the first version lack it).
     """
-    if heat not in ("all", "coulomb"):
-        raise ValueError(f"heat sources {heat!r}: expected 'all' or 'coulomb'")
     idx = np.nonzero(rows)[0]
     a, b = idx[0], idx[-1]
     ww = cumulative_wall_work(wall["step"], wall["P_wall_mean_W"], dt)
@@ -49,9 +111,7 @@ def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el
     nan = np.full(len(coulomb), np.nan)
     dissipated = np.asarray(wall.get("W_dissipated_J", nan), dtype=float)
     damp = np.asarray(wall.get("W_damp_J", nan), dtype=float)
-    if heat == "all" and not np.isfinite(dissipated[[a, b]]).all():
-        raise ValueError("heat sources 'all' but the wall series has no W_dissipated_J")
-    q = dissipated if heat == "all" else coulomb
+    q = grain_heat(wall, heat, rows=[a, b])
     w_wall = ww[b] - ww[a]
     d_ke = ke[b] - ke[a]
     d_el = e_el_end - e_el_start

@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import analysis as an, energy as en, stage
+from coupling import analysis as an, energy as en, material, stage
 from coupling.geometry import GRAIN, WALL_BOTTOM, WALL_TOP
 from coupling.store import Store
 
@@ -50,50 +50,93 @@ def run(args):
         edges = y_bot.min() + dy * np.arange(nsl + 1)
         centres = 0.5 * (edges[1:] + edges[:-1])
         ns = st.steps.size
+        # profiles stop at the walls' surfaces: a slice outside the gouge of a sample is NaN
+        gouge = an.in_gouge(centres, y_bot, y_top)                   # (samples, slices)
         vxp = np.full((ns, nsl), np.nan)
-        phip = np.zeros((ns, nsl))
+        phip = np.full((ns, nsl), np.nan)
         for k in range(ns):
-            vxp[k] = an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges)
-            phip[k] = an.solid_fraction_profile(y[k, g], r[g], edges, L)
-        rate = np.array([an.shear_rate(centres, np.nan_to_num(v, nan=0.0)) for v in vxp])
+            vxp[k] = np.where(gouge[k], an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges), np.nan)
+            phip[k] = np.where(gouge[k], an.solid_fraction_profile(y[k, g], r[g], edges, L), np.nan)
+        rate = np.array([an.shear_rate(centres, v) for v in vxp])
         v_top = st.attrs["velocity_m_per_s"]
         sample_slip = np.interp(st.steps, w["step"], slip)
         plateau = sample_slip >= A["plateau_from_um"] * UM
         if not plateau.any():
             raise stage.StageError(f"no sample at slip >= analysis.plateau_from_um = {A['plateau_from_um']}")
-        inside = (centres > np.mean(y_bot) + 0.5 * dy) & (centres < np.mean(y_top) - 0.5 * dy)
+        y_bot_p, y_top_p = float(y_bot[plateau].mean()), float(y_top[plateau].mean())
+        inside = an.in_gouge(centres, y_bot_p, y_top_p)             # gouge of the plateau mean
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)   # slices empty in every sample
-            vx_mean = np.nanmean(vxp[plateau], axis=0)
-        rate_mean = np.where(inside, an.shear_rate(centres, np.nan_to_num(vx_mean)), 0.0)
+            vx_mean = np.where(inside, np.nanmean(vxp[plateau], axis=0), np.nan)
+            phi_mean = np.where(inside, np.nanmean(phip[plateau], axis=0), np.nan)
+        rate_mean = an.shear_rate(centres, vx_mean)
         band = an.shear_band(centres, rate_mean, A["shear_band_fraction"])
         inertial = an.inertial_number(band["rate_mean_per_s"], d50, rho, sigma)
+        # -- accommodation zone (plateau-mean dump velocities, closed by the walls) ---------
+        zone = an.accommodation_zone(centres, vx_mean, v_top, y_bot_p, y_top_p)
+        # -- instantaneous band and peak rate: velocity from the displacements between samples
+        times = st.steps * st.attrs["timestep_s"]
+        vx_disp = an.displacement_velocity_profiles(xu[:, g], y[:, g], st.mass[g], times, edges, y_bot, y_top)
+        rate_disp = np.array([an.shear_rate(centres, v) for v in vx_disp]).reshape(vx_disp.shape)
+        inst = an.instantaneous_bands(rate_disp, np.diff(edges), A["shear_band_fraction"])
+        interval_slip = 0.5 * (sample_slip[1:] + sample_slip[:-1])
+        plateau_int = sample_slip[:-1] >= A["plateau_from_um"] * UM      # intervals starting on the plateau
+        if not plateau_int.any():
+            raise stage.StageError("no interval between two samples on the plateau "
+                                   f"(analysis.plateau_from_um = {A['plateau_from_um']})")
+        inst_band = float(np.nanmedian(inst["width_m"][plateau_int]))
+        inst_peak = float(np.nanmedian(inst["peak_per_s"][plateau_int]))
+        # -- grains that did not move with the shear: displacement relative to the lower wall
+        bottom, top = st.type == WALL_BOTTOM, st.type == WALL_TOP
+        d_bot = float(np.mean(xu[-1, bottom] - xu[0, bottom]))
+        slip_samples = float(np.mean(xu[-1, top] - xu[0, top])) - d_bot
         disp = xu[-1] - xu[0]
+        undeformed = an.undeformed_fraction(y[-1, g], disp[g] - d_bot, st.mass[g], edges,
+                                            float(y_bot[-1]), float(y_top[-1]), slip_samples)
         x_last = st.sample(ns - 1, "x")["x"]
         phi_local = an.local_solid_fraction(x_last, y[-1], r, L, mask=g)
         thickness = y_top - y_bot
         # -- heat created in the DEM run: energy audit and adiabatic temperatures ------------
         mat = scene["material"]
-        cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
+        cp = material.specific_heat(mat)
+        dt = st.attrs["timestep_s"]
         k_a, k_b = int(np.argmax(plateau)), ns - 1
-        e_el = [en.hertz_elastic_energy(c["fn"], c["overlap"]) for c in (st.contacts(k_a), st.contacts(k_b))]
+        e_el = {k: en.hertz_elastic_energy(c["fn"], c["overlap"])
+                for k, c in ((k_, st.contacts(k_)) for k_ in sorted({0, k_a, k_b}))}
         rows = w["step"] >= st.steps[k_a]
-        sources = mat.get("heat_sources", "coulomb")      # scene.json of the first version: coulomb
-        if sources == "all" and not np.isfinite(np.asarray(w["W_dissipated_J"])).all():
+        requested = mat.get("heat_sources", "coulomb")      # scene.json of the first version: coulomb
+        sources = en.heat_sources_of_run(requested, w)
+        if sources != requested:
             print("[analyse] the store has no W_dissipated_J (a run of the first version, whose grains "
                   "got the Coulomb heat only): auditing the 'coulomb' heat", file=sys.stderr)
-            sources = "coulomb"
-        aud = en.audit(w, st.attrs["timestep_s"], rows, e_el[0], e_el[1], heat=sources)
-        whole = en.audit(w, st.attrs["timestep_s"], np.ones_like(rows), heat=sources)
+        q_series = en.grain_heat(w, sources)
+        aud = en.audit(w, dt, rows, e_el[k_a], e_el[k_b], heat=sources)
+        if st.steps[0] == 0:
+            # from the start: the store's first sample is step 0 (the compacted packing, at rest)
+            s0 = st.sample(0, "vx", "vy", "omegaz")
+            ke0 = float(np.sum(0.5 * st.mass[g] * (s0["vx"][g] ** 2 + s0["vy"][g] ** 2)
+                               + 0.5 * material.inertia(st.mass[g], r[g]) * s0["omegaz"][g] ** 2))
+            whole = en.audit_whole_run(w, dt, e_el[0], e_el[k_b], heat=sources, ke_start=ke0)
+            whole_from = "step 0"
+        else:
+            print(f"[analyse] the store's first sample is at step {st.steps[0]}, not 0: the whole-run "
+                  "audit starts there", file=sys.stderr)
+            whole = en.audit(w, dt, w["step"] >= st.steps[0], e_el[0], e_el[k_b], heat=sources)
+            whole_from = f"step {int(st.steps[0])}"
         heat = st.field("heat_J")
         t_ad = en.adiabatic_temperature(heat[:, g], st.mass[g], cp, mat["initial_temperature_K"])
-        t_prof = np.array([an.slice_mean(y[k, g], t_ad[k], st.mass[g], edges) for k in range(ns)])
+        t_prof = np.array([np.where(gouge[k], an.slice_mean(y[k, g], t_ad[k], st.mass[g], edges), np.nan)
+                           for k in range(ns)])
         print(f"[analyse] energy audit over the plateau ({sources} heat): heat created Q = {aud['Q_J']:.4e} J "
               f"(sliding {aud['W_slide_J']:.4e}, rolling {aud['W_roll_J']:.4e}, normal damping "
               f"{aud['W_damp_J']:.4e}, other {aud['W_other_J']:.4e}); wall work "
               f"{aud['W_wall_J']:.4e} J, dKE {aud['dKE_J']:.3e}, dE_el {aud['dE_elastic_J']:.3e}; "
               f"relative error {aud['rel_error']:+.4f} (Eq. 1 + rolling alone: "
-              f"{aud['rel_error_coulomb']:+.4f})", file=sys.stderr)
+              f"{aud['rel_error_coulomb']:+.4f}); whole run from {whole_from}: {whole['rel_error']:+.2e}",
+              file=sys.stderr)
+        print(f"[analyse] accommodation zone {zone['width_m'] / UM:.3f} um, instantaneous band "
+              f"{inst_band / UM:.3f} um, peak rate {inst_peak:.3e} 1/s, undeformed fraction {undeformed:.3f}",
+              file=sys.stderr)
         with stage.atomic_file(Path(args.out)) as tmp, h5py.File(tmp, "w") as f:
             f.attrs.update(units="SI", mu_definition="shear stress / imposed normal stress on the upper wall")
             fg = f.create_group("friction")
@@ -104,9 +147,25 @@ def run(args):
             for k_, v_ in (("centres_m", centres), ("edges_m", edges), ("sample_slip_m", sample_slip),
                            ("vx_m_per_s", vxp), ("shear_rate_per_s", rate), ("solid_fraction", phip),
                            ("vx_plateau_m_per_s", vx_mean), ("shear_rate_plateau_per_s", rate_mean),
-                           ("solid_fraction_plateau", phip[plateau].mean(axis=0)),
-                           ("thickness_m", thickness)):
+                           ("solid_fraction_plateau", phi_mean),
+                           ("thickness_m", thickness), ("y_bottom_surface_m", y_bot), ("y_top_surface_m", y_top),
+                           ("interval_slip_m", interval_slip), ("vx_displacement_m_per_s", vx_disp),
+                           ("shear_rate_displacement_per_s", rate_disp),
+                           ("instantaneous_band_m", inst["width_m"]),
+                           ("instantaneous_peak_rate_per_s", inst["peak_per_s"]),
+                           ("interval_on_plateau", plateau_int)):
                 pg.create_dataset(k_, data=v_)
+            pg.attrs.update(
+                slices="horizontal slices of analysis.slice_thickness_d50 x d50; a slice whose centre is not "
+                       "strictly between the walls' surfaces (mean centre of each wall's atoms -/+ their mean "
+                       "radius) is NaN",
+                vx_displacement="per interval between consecutive samples: grains' x displacement / time, "
+                                "in the slice of their mean height",
+                y_bottom_plateau_m=y_bot_p, y_top_plateau_m=y_top_p, velocity_m_per_s=v_top,
+                accommodation_zone_lo_m=zone["lo_m"], accommodation_zone_hi_m=zone["hi_m"],
+                accommodation_zone_m=zone["width_m"], instantaneous_band_median_m=inst_band,
+                max_shear_rate_median_per_s=inst_peak, undeformed_fraction=undeformed,
+                scene=scene["name"])
             gg = f.create_group("grains")
             gg.create_dataset("displacement_x_m", data=disp)
             gg.create_dataset("local_solid_fraction", data=phi_local)
@@ -117,7 +176,8 @@ def run(args):
             for k_, v_ in aud.items():
                 eg.attrs[k_] = v_
             eg.create_dataset("W_wall_J", data=en.cumulative_wall_work(w["step"], w["P_wall_mean_W"], st.attrs["timestep_s"]))
-            eg.create_dataset("Q_J", data=w["W_slide_J"] + w["W_roll_J"])
+            eg.create_dataset("Q_J", data=q_series)          # the heat the grains got (heat_sources)
+            eg.attrs["heat_sources"] = sources
             eg.create_dataset("slip_m", data=slip)
             f.attrs["c_p_J_per_kgK"] = cp
             f.attrs.update(band_locus_m=band["locus_m"], band_width_m=band["width_m"])
@@ -130,17 +190,22 @@ def run(args):
         "shear_band_locus_um": round((band["locus_m"] - np.mean(y_bot)) / UM, 3),
         "shear_rate_band_per_s": round(band["rate_mean_per_s"], 1),
         "inertial_number": float(f"{inertial:.4g}"),
+        "accommodation_zone_um": round(zone["width_m"] / UM, 3),
+        "instantaneous_band_um": round(inst_band / UM, 3),
+        "max_shear_rate_per_s": float(f"{inst_peak:.4g}"),
+        "undeformed_fraction": round(undeformed, 4),
         "normal_stress_mean_MPa": round(float(np.mean(w["normal_stress_Pa"][plateau_rows])) / 1e6, 3),
         "dilation_final_um": round(float(an.dilation(w["y_top_m"])[-1]) / UM, 4),
         "thickness_plateau_um": round(float(thickness[plateau].mean()) / UM, 3),
-        "wall_velocity_check": round(float(np.nanmax(vxp[plateau][:, inside].mean(axis=0)) / v_top), 3),
+        "wall_velocity_check": round(float(np.nanmax(vx_mean) / v_top), 3),
         "grains": int(g.sum()), "length_um": round(L / UM, 3), "slip_um": round(float(slip[-1]) / UM, 3),
         "heat_sources": sources,
         "energy_audit_rel_error": round(aud["rel_error"], 5),
         "energy_audit_rel_error_coulomb": round(aud["rel_error_coulomb"], 5),
         "energy_audit": {k_: _num(v_) for k_, v_ in aud.items()},
         "energy_audit_whole_run": {k_: _num(v_) for k_, v_ in whole.items()},
-        "W_c_J_per_m": float(f"{(w['W_dissipated_J'][-1] if sources == 'all' else w['W_slide_J'][-1] + w['W_roll_J'][-1]) / t:.6g}"),
+        "energy_audit_whole_run_from": whole_from,
+        "W_c_J_per_m": float(f"{q_series[-1] / t:.6g}"),
         "W_c_coulomb_J_per_m": float(f"{(w['W_slide_J'][-1] + w['W_roll_J'][-1]) / t:.6g}"),
         "W_c_damping_J_per_m": _num(w["W_damp_J"][-1] / t),
         "W_c_sliding_J_per_m": float(f"{w['W_slide_J'][-1] / t:.6g}"),
