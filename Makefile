@@ -1,25 +1,33 @@
 # gouge-melt: every stage is a file target; `make help` lists the front door.
+# The rules of a scene's stages are written by `validate` from the table of stages
+# (coupling/pipeline.py) into results/<scene>/scene.mk, which this Makefile includes.
 SHELL       := /bin/bash
 .SHELLFLAGS := -o pipefail -c
 PY          := .venv/bin/python
 SCENE       ?= demo
 R            = results/$(SCENE)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
+REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test scene dry bench-dem bench-thermal bench-rock calibrate-angularity clean-scene
+.PHONY: help setup demo test test-fast scene dry reference-tables check-reference verify-rock dry-profiles \
+        bench-dem bench-thermal bench-rock calibrate-angularity clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
 help:
 	@echo "make demo                  run the small default scene (installs what is missing first)"
-	@echo "make test                  run the test suite"
+	@echo "make test                  run the whole test suite (make test-fast: without the slow tests)"
 	@echo "make scene SCENE=<name>    run workflow/scenes/<name>.toml -> results/<name>/summary.json"
-	@echo "make dry                   the four reference dry scenes ($(DRY_SCENES))"
+	@echo "make dry                   the four reference dry scenes ($(DRY_SCENES)); make -j 2 dry runs two at once"
+	@echo "make scene SCENE=kc_calibration / thermal_H45 / thermal_rock   calibration and second passes (need dry_H45)"
+	@echo "make check-reference SCENE=<name>   compare results/<name>/summary.json with reference/<name>/"
+	@echo "make reference-tables      README's result tables from reference/*/summary.json"
+	@echo "make verify-rock           the rock operators of thermal_rock against the erf half-space (rates in h, dt)"
+	@echo "make dry-profiles          velocity profiles and accommodation zones of the four dry scenes"
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
-	@echo "make bench-rock            coupled grains + rock step vs the bare dolfinx rock solve, 1 and 2 ranks"
-	@echo "make scene SCENE=kc_calibration / thermal_H45 / thermal_rock   calibration and second passes (need dry_H45)"
+	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
 
 setup: .venv/.setup-done build/gouge-liggghts
 .venv/.setup-done: workflow/setup.sh requirements.txt
@@ -34,53 +42,47 @@ demo: setup
 	$(MAKE) scene SCENE=demo
 	@echo "demo: results/demo/summary.json and results/demo/figures/"
 
+# the whole suite, then a check that it left the working tree as it found it
 test: setup
 	$(PY) -m pytest -q tests
+	@if git rev-parse --git-dir >/dev/null 2>&1 && [ -n "$$(git status --porcelain --untracked-files=all -- . ':!results' ':!.venv' ':!build')" ]; then \
+	  echo "make test left files in the working tree:"; git status --porcelain --untracked-files=all -- . ':!results' ':!.venv' ':!build'; exit 1; fi
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow" tests
 
 scene: setup
 	$(MAKE) $(R)/summary.json SCENE=$(SCENE)
 
+# each scene in its own make (its own scene.mk); -j 2 runs two scenes side by side
 dry: setup
-	for s in $(DRY_SCENES); do $(MAKE) scene SCENE=$$s || exit 1; done
+	$(MAKE) $(addprefix dry-scene-,$(DRY_SCENES))
+dry-scene-%:
+	$(MAKE) scene SCENE=$*
 
 # --- the stages of one scene ------------------------------------------------------------
-# validate first: scene.mk lists the files this scene's stages need (SUMMARY_DEPS)
-# dem.json: the scene's DEM sections alone, what pack, shear and store depend on
-results/%/scene.json results/%/scene.mk results/%/dem.json: workflow/scenes/%.toml coupling/scene.py | .venv/.setup-done
+# validate first: it writes the scene's rules (scene.mk) and the DEM sections (dem.json)
+results/%/scene.json results/%/scene.mk results/%/dem.json: workflow/scenes/%.toml coupling/scene.py coupling/pipeline.py workflow/stages/validate.py | .venv/.setup-done
 	$(PY) -m workflow.stages.validate $< --outdir results/$*
 
 ifneq ($(findstring results/,$(MAKECMDGOALS)),)
 -include results/$(SCENE)/scene.mk
 endif
 
-results/%/packing.h5: results/%/dem.json liggghts_inputs/pack.in liggghts_inputs/common.in
-	@mkdir -p results/$*/logs
-	$(PY) -m workflow.stages.pack --scene $< --out $@ 2>&1 | tee results/$*/logs/pack.txt
+# --- reference results --------------------------------------------------------------------
+check-reference:
+	$(PY) -m workflow.reference check --scene $(SCENE)
 
-results/%/shear/manifest.json: results/%/dem.json results/%/packing.h5 liggghts_inputs/shear.in liggghts_inputs/common.in build/gouge-liggghts
-	$(PY) -m workflow.stages.shear --scene $< --packing results/$*/packing.h5 --out results/$*/shear 2>&1 | tee results/$*/logs/shear.txt
+reference-tables:
+	$(PY) -m workflow.reference tables --readme README.md
 
-results/%/store.h5: results/%/dem.json results/%/shear/manifest.json
-	$(PY) -m workflow.stages.store --scene $< --shear results/$*/shear --out $@ 2>&1 | tee results/$*/logs/store.txt
+verify-rock: setup
+	@mkdir -p results/verify_rock
+	$(PY) -m fem.verify --out results/verify_rock/verify.json
 
-results/%/analysis.h5: results/%/scene.json results/%/store.h5
-	$(PY) -m workflow.stages.analyse --scene $< --store results/$*/store.h5 --out $@ 2>&1 | tee results/$*/logs/analyse.txt
-
-results/%/figures/index.json: results/%/scene.json results/%/store.h5 results/%/analysis.h5
-	$(PY) -m workflow.stages.render --scene $< --store results/$*/store.h5 --analysis results/$*/analysis.h5 --out $@ 2>&1 | tee results/$*/logs/render.txt
-
-# network stages read the store of another scene (SOURCE_<scene>, from scene.mk)
-results/%/kc_calibration.json: results/%/scene.json
-	$(PY) -m workflow.stages.kc_calibration --scene $< --store results/$(SOURCE_$*)/store.h5 --out $@ 2>&1 | tee results/$*/logs/kc_calibration.txt
-
-results/%/thermal.h5: results/%/scene.json
-	$(PY) -m workflow.stages.thermal --scene $< --store results/$(SOURCE_$*)/store.h5 --kc $(or $(KC_$*),results/kc_calibration/kc_calibration.json) --out $@ 2>&1 | tee results/$*/logs/thermal.txt
-
-results/%/thermal_rock.h5: results/%/scene.json
-	$(PY) -m workflow.stages.thermal_rock --scene $< --store results/$(SOURCE_$*)/store.h5 --kc $(or $(KC_$*),results/kc_calibration/kc_calibration.json) --out $@ 2>&1 | tee results/$*/logs/thermal_rock.txt
-
-results/$(SCENE)/summary.json: results/$(SCENE)/scene.json $(SUMMARY_DEPS)
-	$(PY) -m workflow.stages.summary --scene $< --out $@
+dry-profiles: setup
+	$(MAKE) dry
+	$(PY) -m workflow.dry_profiles --analyses $(foreach s,$(DRY_SCENES),results/$(s)/analysis.h5) --out results/dry_profiles/velocity_profiles.png
 
 # --- heavier, named targets ---------------------------------------------------------------
 calibrate-angularity: setup

@@ -16,7 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: LIGGGHTS atom types of the gouge (the decks' groups use the same numbers)
 GRAIN, WALL_BOTTOM, WALL_TOP = 1, 2, 3
+#: the wall kinds: a contact of the store has kind CONTACT_GRAINS (grain-grain) or the atom
+#: type of the wall it touches (WALL_BOTTOM, WALL_TOP)
+WALLS = (WALL_BOTTOM, WALL_TOP)
+CONTACT_GRAINS = 0
 
 
 @dataclass

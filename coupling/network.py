@@ -14,6 +14,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .geometry import CONTACT_GRAINS, WALLS
+
 
 @dataclass
 class Links:
@@ -33,14 +35,14 @@ def grain_links(id1, id2, kind, index_of: np.ndarray, k_c: float) -> tuple[Links
     """Split contacts into grain-grain links and grain-wall links.
 
     ``index_of`` maps an atom id to its node index (-1 for wall atoms).  Returns the
-    grain-grain links and, per wall kind (2 lower, 3 upper), the node index of each grain
+    grain-grain links and, per wall kind (geometry.WALLS), the node index of each grain
     touching that wall (one entry per contact).
     """
     kind = np.asarray(kind)
-    gg = kind == 0
+    gg = kind == CONTACT_GRAINS
     links = Links(index_of[np.asarray(id1)[gg]], index_of[np.asarray(id2)[gg]], k_c)
     walls = {}
-    for w in (2, 3):
+    for w in WALLS:
         sel = kind == w
         a, b = index_of[np.asarray(id1)[sel]], index_of[np.asarray(id2)[sel]]
         walls[w] = np.where(a >= 0, a, b)
@@ -139,3 +141,15 @@ def solve_refined(A: sp.spmatrix, b: np.ndarray, sweeps: int = 2) -> np.ndarray:
     for _ in range(sweeps):
         x = x + lu.solve(b - A @ x)
     return x
+
+
+def contact_conductance(network: dict, kc_file) -> float:
+    """k_c of a scene's network passes (W/K per contact of the slab): the scene's own
+    ``network.k_c_W_per_K``, or, when that is 0, the calibrated value of ``kc_file``
+    (kc_calibration.json of the kc_calibration stage)."""
+    if network["k_c_W_per_K"] > 0:
+        return float(network["k_c_W_per_K"])
+    from .scene import read_json
+    if kc_file is None or str(kc_file) == "none":
+        raise FileNotFoundError("network.k_c_W_per_K = 0 asks for the calibrated k_c, but no kc_calibration.json was given")
+    return float(read_json(kc_file)["k_c_W_per_K"])

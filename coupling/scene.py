@@ -12,12 +12,12 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-#: Stages a scene may ask for, in pipeline order.  The mechanical chain (pack to render)
-#: works on the scene's own run; the network stages read the store of another scene
-#: (``network.source_scene``), so that one DEM run serves many thermal passes.
-MECHANICS = ("pack", "shear", "store", "analyse", "render")
-NETWORK = ("kc_calibration", "thermal", "thermal_rock")
-STAGES = MECHANICS + NETWORK
+from .pipeline import MECHANICS, NAMES as STAGES, NETWORK
+
+#: Stages a scene may ask for (``STAGES``, in pipeline order), from the table of stages.
+#: The mechanical chain (pack to render) works on the scene's own run; the network stages
+#: read the store of another scene (``network.source_scene``), so that one DEM run serves
+#: many thermal passes.
 #: The sections the DEM runs (pack, shear) and the store read.  ``validate`` writes them
 #: apart (``dem.json``) so that these costly stages depend on them only: a change of an
 #: analysis or thermal key, or a new key of the schema there, does not rerun the DEM.

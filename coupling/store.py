@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 
 from .dem import read_text_dump
-from .geometry import GRAIN, WALL_BOTTOM, WALL_TOP
+from .geometry import CONTACT_GRAINS, GRAIN, WALL_BOTTOM, WALL_TOP
 
 LAYOUT_VERSION = 1
 #: A contact slides when LIGGGHTS clipped its tangential force to the Coulomb limit:
@@ -124,8 +124,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             fn = np.hypot(fn_vec[:, 0], fn_vec[:, 1])
             ft = np.hypot(ft_vec[:, 0], ft_vec[:, 1])
             t1, t2 = kinds[index_of[i1]], kinds[index_of[i2]]
-            # contact kind: 0 grain-grain, 2 grain-bottom wall, 3 grain-top wall
-            kind = np.where((t1 == GRAIN) & (t2 == GRAIN), 0, np.maximum(t1, t2))
+            # contact kind: CONTACT_GRAINS (grain-grain), or the type of the wall touched
+            kind = np.where((t1 == GRAIN) & (t2 == GRAIN), CONTACT_GRAINS, np.maximum(t1, t2))
             sliding = np.abs(ft - friction * fn) <= SLIDING_TOL * friction * fn
             for key, val in (("id1", i1), ("id2", i2), ("periodic", cc[:, 2].astype(np.int8)),
                              ("fn", fn), ("ft", ft), ("overlap", cc[:, 9]), ("cx", cc[:, 10]),

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import WALLS
 from .network import ImplicitNetwork, Links, grain_links
 from .store import Store
 
@@ -51,10 +52,10 @@ def load_samples(store: Store, points: bool = False) -> NetworkSamples:
         c = store.contacts(k)
         lk, wk = grain_links(c["id1"], c["id2"], c["kind"], idx, 1.0)
         links.append((lk.i, lk.j))
-        for w in (2, 3):
+        for w in WALLS:
             walls[k] += np.bincount(wk[w], minlength=n)
         if points:
-            wall_points.append({w: (wk[w], np.asarray(c["cx"])[np.asarray(c["kind"]) == w]) for w in (2, 3)})
+            wall_points.append({w: (wk[w], np.asarray(c["cx"])[np.asarray(c["kind"]) == w]) for w in WALLS})
     heat = store.field("heat_J")
     w = store.wall()
     slip = np.interp(store.steps, w["step"], w["slip_m"], left=0.0)
@@ -62,8 +63,8 @@ def load_samples(store: Store, points: bool = False) -> NetworkSamples:
     if points:
         x = store.field("x")
         extra = {"wall_points": wall_points,
-                 "wall_x": {kd: x[:, store.type == kd] for kd in (2, 3)},
-                 "wall_heat": {kd: heat[:, store.type == kd] for kd in (2, 3)}}
+                 "wall_x": {kd: x[:, store.type == kd] for kd in WALLS},
+                 "wall_heat": {kd: heat[:, store.type == kd] for kd in WALLS}}
     return NetworkSamples(slip=slip, links=links, wall_contacts=walls, heat=heat[:, g],
                           heat_walls=heat[:, ~g].sum(axis=1), y=store.field("y")[:, g], mass=store.mass[g],
                           **extra)

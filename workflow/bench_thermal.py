@@ -14,9 +14,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from coupling import thermal
+from coupling import material, network, thermal
 from coupling.network import laplacian
-from coupling.scene import read_json, write_json
+from coupling.scene import write_json
 from coupling.store import Store
 
 
@@ -29,8 +29,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     scene = json.loads(args.scene.read_text())
     th, mat = scene["thermal"], scene["material"]
-    k_c = scene["network"]["k_c_W_per_K"] or read_json(args.kc)["k_c_W_per_K"]
-    cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
+    k_c = network.contact_conductance(scene["network"], args.kc)
+    cp = material.specific_heat(mat)
     t0 = time.perf_counter()
     with Store(args.store) as st:
         ns = thermal.load_samples(st)

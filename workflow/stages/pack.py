@@ -83,7 +83,7 @@ def run(args):
         rw = g["wall_grain_diameter_um"] * um / 2
         h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
         if (kind == geo.GRAIN).sum() != s.n_grains:
-            raise stage.StageError(f"grains lost in compaction: {(kind == 1).sum()} of {s.n_grains}")
+            raise stage.StageError(f"grains lost in compaction: {(kind == geo.GRAIN).sum()} of {s.n_grains}")
         with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
             for name in ("id", "type", "x", "y", "radius", "mass"):
                 f.create_dataset(name, data=col[name].astype(int) if name in ("id", "type") else col[name])

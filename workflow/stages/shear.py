@@ -11,6 +11,7 @@ import numpy as np
 
 from coupling import dem, geometry as geo, liggghts, material, stage
 from coupling.scene import read_json, write_json
+from coupling.store import WALL_COLUMNS
 
 
 RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder holds
@@ -71,9 +72,11 @@ def run(args):
         v.update(datafile=work / "start.data", outdir=work)
         if previous:
             row = truncate_after(work, previous[2])
+            col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
+            # the heat fix's totals restart at zero: the deck's offsets carry them on
             v.update(resume=1, restartfile=work / "restart" / previous[1].name, wallmode="append",
-                     wc0=float(row[8]), wr0=float(row[9]), wk0=float(row[10]),
-                     wd0=float(row[14]) if len(row) > 14 else 0.0, wa0=float(row[15]) if len(row) > 15 else 0.0)
+                     wc0=col["W_slide_J"], wr0=col["W_roll_J"], wk0=col["W_contacts_J"],
+                     wd0=col["W_damp_J"], wa0=col["W_dissipated_J"])
             print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
                   file=sys.stderr, flush=True)
         else:

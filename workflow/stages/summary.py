@@ -6,15 +6,27 @@ import argparse
 import sys
 from pathlib import Path
 
+from coupling import material, pipeline
 from coupling.scene import read_json, write_json
 
-STAGE_ORDER = ("pack", "shear", "store", "analyse", "render", "kc_calibration", "thermal", "thermal_rock")
+
+def mass_convention(folder: Path, scene: dict) -> str:
+    """The mass convention of the DEM run this scene's numbers come from: its own store's,
+    or (network scenes) the source scene's; stores without the attribute hold spheres."""
+    import h5py
+    name = scene["name"] if "store" in scene["scene"]["stages"] else scene["network"]["source_scene"]
+    store = folder.parent / name / "store.h5"
+    if not store.exists():
+        return material.MASS_CONVENTION
+    with h5py.File(store) as f:
+        return str(f.attrs.get("mass_convention", material.LEGACY_MASS_CONVENTION))
 
 
 def collect(folder: Path, stages) -> dict:
     scene = read_json(folder / "scene.json")
-    out = {"scene": scene["name"], "units": "SI; quasi-2D slab of spheres, thickness d50 "
-           "(stresses = force / (L d50), masses of the spheres)", "wall_clock_s": {}}
+    out = {"scene": scene["name"], "units": "SI; quasi-2D slab of thickness d50 (stresses = force / (L d50); "
+           "energies and heat per slab, J per metre of depth = value / d50)",
+           "mass_convention": mass_convention(folder, scene), "wall_clock_s": {}}
     for st in stages:
         m = read_json(folder / f"{st}.json")
         out["wall_clock_s"][st] = m.pop("wall_clock_s")
@@ -32,7 +44,7 @@ def main(argv=None) -> int:
     folder = args.scene.parent
     stages = read_json(args.scene)["scene"]["stages"]
     try:
-        data = collect(folder, [s for s in STAGE_ORDER if s in stages])
+        data = collect(folder, [s for s in pipeline.NAMES if s in stages])
     except FileNotFoundError as exc:
         print(f"[summary] FAILED: missing stage metrics {exc.filename}", file=sys.stderr)
         return 1

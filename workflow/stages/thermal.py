@@ -11,9 +11,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import energy as en, stage, thermal
+from coupling import energy as en, material, network, stage, thermal
 from coupling.geometry import WALL_BOTTOM, WALL_TOP
-from coupling.scene import read_json, write_json
+from coupling.scene import write_json
 from coupling.store import Store
 
 UM = 1e-6
@@ -22,8 +22,8 @@ UM = 1e-6
 def run(args):
     scene = stage.load(args)
     net, th, mat = scene["network"], scene["thermal"], scene["material"]
-    k_c = net["k_c_W_per_K"] or read_json(args.kc)["k_c_W_per_K"]
-    cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
+    k_c = network.contact_conductance(net, args.kc)
+    cp = material.specific_heat(mat)
     t0 = mat["initial_temperature_K"]
     out = Path(args.out)
     figs = out.parent / "figures"

@@ -1,6 +1,6 @@
 """Stage `validate`: check a scene file against the schema before anything runs.
-workflow/scenes/<name>.toml -> results/<name>/scene.json and scene.mk (the files the
-Makefile must build for this scene's stages)."""
+workflow/scenes/<name>.toml -> results/<name>/scene.json, dem.json and scene.mk (the Make
+rules of this scene's stages, written from the table of stages, coupling/pipeline.py)."""
 from __future__ import annotations
 
 import argparse
@@ -8,41 +8,99 @@ import json
 import sys
 from pathlib import Path
 
+from coupling import pipeline
 from coupling.scene import SceneError, dem_part, load_scene, write_json
 
-#: File each stage leaves, relative to results/<scene>/.
-STAGE_FILES = {"pack": "packing.h5", "shear": "shear/manifest.json", "store": "store.h5",
-               "analyse": "analysis.h5", "render": "figures/index.json",
-               "kc_calibration": "kc_calibration.json", "thermal": "thermal.h5",
-               "thermal_rock": "thermal_rock.h5"}
 KC_SCENE = "kc_calibration"      # the scene whose k_c the thermal passes use by default
 
 
-def network_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
-    """Make lines tying the network stages to the store they read (another scene's)."""
+def _sources(scene: dict, scene_file: Path, res: str) -> tuple[list[str], str | None, list[str]]:
+    """(scenes whose rules this scene's rules need, the k_c file of its thermal passes or None,
+    extra Make lines)."""
     stages = scene["scene"]["stages"]
-    passes = [st for st in ("thermal", "thermal_rock") if st in stages]
-    if not any(st in ("kc_calibration", "thermal", "thermal_rock") for st in stages):
-        return ""
-    src = scene["network"]["source_scene"]
-    res = outdir.parent
-    lines = [f"SOURCE_{scene['name']} := {src}"]
-    if "kc_calibration" in stages:
-        lines.append(f"{outdir}/kc_calibration.json: {res}/{src}/store.h5")
+    if not any(st in pipeline.NETWORK for st in stages):
+        return [], None, []
+    others = [scene["network"]["source_scene"]]
+    passes = [st for st in stages if st in ("thermal", "thermal_rock")]
+    kc = None
     if passes:
-        deps = [f"{res}/{src}/store.h5"]
-        if "kc_calibration" in stages:           # calibrated in this very scene
-            deps.append(f"{outdir}/kc_calibration.json")
-            lines.append(f"KC_{scene['name']} := {outdir}/kc_calibration.json")
-        elif scene["network"]["k_c_W_per_K"] == 0.0:
-            kc = load_scene(scene_file.parent / f"{KC_SCENE}.toml")
-            kc_src = kc["network"]["source_scene"]
-            deps.append(f"{res}/{KC_SCENE}/kc_calibration.json")
-            lines += [f"SOURCE_{KC_SCENE} := {kc_src}", f"KC_{scene['name']} := {res}/{KC_SCENE}/kc_calibration.json",
-                      f"{res}/{KC_SCENE}/kc_calibration.json: {res}/{kc_src}/store.h5"]
-        for st in passes:
-            lines.append(f"{outdir}/{STAGE_FILES[st]}: {' '.join(deps)}")
-    return "\n".join(lines) + "\n"
+        if "kc_calibration" in stages:                  # calibrated in this very scene
+            kc = f"{res}/{scene['name']}/kc_calibration.json"
+        elif scene["network"]["k_c_W_per_K"] == 0.0:    # the kc_calibration scene's
+            load_scene(scene_file.parent / f"{KC_SCENE}.toml")
+            kc = f"{res}/{KC_SCENE}/kc_calibration.json"
+            others.append(KC_SCENE)
+        else:                                           # k_c given: no file needed
+            kc = None
+    return others, kc, []
+
+
+def _rule(target: str, prereqs: list[str], recipe: list[str]) -> str:
+    return f"{target}: {' '.join(prereqs)}\n" + "".join(f"\t{line}\n" for line in recipe)
+
+
+def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | None) -> str:
+    """Make rules of one stage of the scene whose results folder is ``r``."""
+    sc = f"{r}/{st.scene_file}"
+    fmt = {"r": r, "src": src, "kc": kc or "none"}
+    inputs = [i.format(**fmt) for i in st.inputs if kc is not None or "{kc}" not in i]
+    prereqs = [sc] + [f"{r}/{pipeline.BY_NAME[n].output}" for n in st.needs] + inputs
+    log = f"{r}/logs/{st.name}.txt"
+    if st.name == "thermal_rock":
+        return _thermal_rock_rules(scene, r, src, kc, prereqs)
+    cmd = f"$(PY) -m {st.cli} --scene {sc} {st.args.format(**fmt)} 2>&1 | tee {log}"
+    return _rule(f"{r}/{st.output}", prereqs, ["@mkdir -p " + f"{r}/logs", cmd])
+
+
+def _thermal_rock_rules(scene: dict, r: str, src: str, kc: str | None, prereqs: list[str]) -> str:
+    """thermal_rock as independent file targets: one pass per boundary and velocity, the
+    verification of the rock operators, then one gather step (so that make -j runs the
+    passes side by side)."""
+    from workflow.stages.thermal_rock import pass_files
+    sc = f"{r}/scene.json"
+    kc_arg = f" --kc {kc}" if kc else ""
+    log = f"{r}/logs/thermal_rock"
+    rules, files = [], []
+    for boundary, velocity, rel in pass_files(scene):
+        files.append(f"{r}/{rel}")
+        rules.append(_rule(files[-1], prereqs, [
+            f"@mkdir -p {r}/logs $(@D)",
+            f"$(PY) -m workflow.stages.thermal_rock pass --scene {sc} --store {src}/store.h5{kc_arg} "
+            f"--boundary {boundary} --velocity {velocity!r} --out $@ 2>&1 | tee {log}_{boundary}_{velocity!r}.txt"]))
+    verify = f"{r}/rock/verify.json"
+    rules.append(_rule(verify, [sc, "fem/verify.py", "fem/coupled.py", "fem/mesh.py"], [
+        f"@mkdir -p {r}/logs $(@D)",
+        f"$(PY) -m workflow.stages.thermal_rock verify --scene {sc} --out $@ 2>&1 | tee {log}_verify.txt"]))
+    rules.append(_rule(f"{r}/thermal_rock.h5", [sc, verify] + files, [
+        f"$(PY) -m workflow.stages.thermal_rock gather --scene {sc} --store {src}/store.h5{kc_arg} "
+        f"--verify {verify} --passes {' '.join(files)} --out $@ 2>&1 | tee {log}.txt"]))
+    return "".join(rules)
+
+
+def make_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
+    """The scene's scene.mk: one rule per stage it lists (from the table of stages), its
+    summary, and the inclusion of the scenes it reads from (a network scene's source store,
+    the kc_calibration scene), so that one ``make`` builds what is missing of those too."""
+    res = str(outdir.parent)
+    r = str(outdir)
+    name = scene["name"]
+    stages = [pipeline.BY_NAME[s] for s in scene["scene"]["stages"]]
+    others, kc, extra = _sources(scene, scene_file, res)
+    src = f"{res}/{scene['network']['source_scene']}" if others else r
+    guard = f"SCENE_MK_{name}"
+    out = [f"# written by workflow/stages/validate.py from {scene_file}: do not edit",
+           f"ifndef {guard}", f"{guard} := 1"]
+    out += [f"-include {res}/{o}/scene.mk" for o in others]
+    out += extra
+    outputs = []
+    for st in stages:
+        out.append(_stage_rules(st, scene, r, src, kc).rstrip("\n"))
+        outputs.append(f"{r}/{st.output}")
+    out.append(f"SUMMARY_DEPS_{name} := {' '.join(outputs)}")
+    out.append(_rule(f"{r}/summary.json", [f"{r}/scene.json", f"$(SUMMARY_DEPS_{name})"],
+                     [f"$(PY) -m workflow.stages.summary --scene {r}/scene.json --out $@"]).rstrip("\n"))
+    out.append("endif")
+    return "\n".join(out) + "\n"
 
 
 def main(argv=None) -> int:
@@ -52,7 +110,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         scene = load_scene(args.scene_file)
-        rules = network_rules(scene, args.scene_file, args.outdir)
+        rules = make_rules(scene, args.scene_file, args.outdir)
     except SceneError as exc:
         print(f"scene error: {exc}", file=sys.stderr)
         return 2
@@ -61,12 +119,11 @@ def main(argv=None) -> int:
     for target, data in ((args.outdir / "scene.json", scene), (args.outdir / "dem.json", dem_part(scene))):
         if not target.exists() or json.loads(target.read_text()) != data:
             write_json(target, data)
-    deps = " ".join(f"{args.outdir}/{STAGE_FILES[s]}" for s in scene["scene"]["stages"])
-    mk = f"# written by workflow/stages/validate.py from {args.scene_file}\nSUMMARY_DEPS := {deps}\n"
-    mk += rules
+    # scene.mk is written every time (Make remade it because the scene file is newer)
     mkfile = args.outdir / "scene.mk"
-    if not mkfile.exists() or mkfile.read_text() != mk:
-        mkfile.write_text(mk)
+    tmp = mkfile.with_name("scene.mk.tmp")
+    tmp.write_text(rules)
+    tmp.replace(mkfile)
     print(f"scene {scene['name']}: valid; stages {', '.join(scene['scene']['stages'])}", file=sys.stderr)
     return 0
 
