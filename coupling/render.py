@@ -75,7 +75,10 @@ def friction_curves(path, slip, mu, mu_ma, dilation, *, mu_steady, plateau_from,
     return Path(path)
 
 
-def plateau_profiles(path, centres, vx, rate, phi, band_lo, band_hi, *, title=""):
+def plateau_profiles(path, centres, vx, rate, phi, band_lo, band_hi, *, zone=None, surfaces=None, title=""):
+    """Plateau-averaged profiles (NaN slices, outside the gouge, left out); shaded: the shear
+    band; ``zone`` = (lo, hi): the accommodation zone, dashed; ``surfaces`` = (y_bot, y_top):
+    the walls' mean surfaces, dotted."""
     plt = _plt()
     fig, axs = plt.subplots(1, 3, figsize=(11, 5), sharey=True)
     y = centres / UM
@@ -83,28 +86,87 @@ def plateau_profiles(path, centres, vx, rate, phi, band_lo, band_hi, *, title=""
                        (axs[2], phi, "solid fraction")):
         ax.plot(v, y, "o-", ms=3)
         ax.axhspan(band_lo / UM, band_hi / UM, color="C1", alpha=0.2, lw=0)
+        for yy in (zone or ()):
+            ax.axhline(yy / UM, color="C3", ls="--", lw=1)
+        for yy in (surfaces or ()):
+            ax.axhline(yy / UM, color="0.3", ls=":", lw=1)
         ax.set_xlabel(lab)
     axs[0].set_ylabel("height (um)")
-    fig.suptitle(title + " (plateau average; shaded: shear band)")
+    extra = "; dashed: accommodation zone 5-95 % of V" if zone else ""
+    fig.suptitle(title + f" (plateau average; shaded: shear band{extra})")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
 
 
-def profile_maps(path, sample_slip, centres, fields: dict, *, title=""):
-    """One colour map per field: slice height versus slip."""
+def colour_limits(arr) -> tuple[float, float] | None:
+    """Colour limits of a map from its finite values only (the NaN slices outside the gouge
+    do not count); None if there is none."""
+    a = np.asarray(arr, float)
+    a = a[np.isfinite(a)]
+    return (float(a.min()), float(a.max())) if a.size else None
+
+
+def profile_maps(path, sample_slip, centres, fields: dict, *, surfaces=None, title=""):
+    """One colour map per field: slice height versus slip.  A field is (array, cmap) on
+    ``sample_slip``, or (array, cmap, slip) on its own slips (e.g. the intervals between
+    samples).  NaN slices (outside the gouge) are left blank and the colour scale is that of
+    the finite values; ``surfaces`` = (slip, y_bot, y_top) draws the walls' surfaces."""
     plt = _plt()
     fig, axs = plt.subplots(len(fields), 1, figsize=(9, 2.6 * len(fields)), sharex=True)
     axs = np.atleast_1d(axs)
-    for ax, (lab, (arr, cmap)) in zip(axs, fields.items()):
-        m = ax.pcolormesh(sample_slip / UM, centres / UM, np.asarray(arr).T, shading="nearest", cmap=cmap)
+    for ax, (lab, spec) in zip(axs, fields.items()):
+        arr, cmap = spec[0], spec[1]
+        xs = spec[2] if len(spec) > 2 else sample_slip
+        data = np.ma.masked_invalid(np.asarray(arr, float).T)
+        lim = colour_limits(arr)
+        m = ax.pcolormesh(np.asarray(xs) / UM, centres / UM, data, shading="nearest", cmap=cmap,
+                          vmin=lim[0] if lim else None, vmax=lim[1] if lim else None)
         fig.colorbar(m, ax=ax, label=lab)
+        if surfaces is not None:
+            ss, yb, yt = surfaces
+            ax.plot(np.asarray(ss) / UM, np.asarray(yb) / UM, color="w", lw=0.8)
+            ax.plot(np.asarray(ss) / UM, np.asarray(yt) / UM, color="w", lw=0.8)
         ax.set_ylabel("height (um)")
     axs[-1].set_xlabel("slip (um)")
     axs[0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def velocity_profiles(path, curves, *, title=""):
+    """Normalised velocity profiles of several runs in one figure: ``curves`` = list of
+    dicts with ``label``, ``xi`` (height across the gouge, 0 at the lower wall's surface, 1
+    at the upper one), ``u`` (vx / V) and ``zone`` = (xi_lo, xi_hi), the accommodation zone,
+    drawn as a band of the curve's colour at its side."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    n = max(len(curves), 1)
+    for k, c in enumerate(curves):
+        col = f"C{k}"
+        ax.plot(c["u"], c["xi"], "o-", ms=2.5, lw=1.2, color=col,
+                label=f"{c['label']}: zone {c.get('zone_um', float('nan')):.1f} um")
+        if len(c["u"]):      # the walls close the profile (vx = 0 and V at their surfaces), as in the zone
+            ax.plot([0.0, c["u"][0]], [0.0, c["xi"][0]], ls="--", lw=0.8, color=col)
+            ax.plot([c["u"][-1], 1.0], [c["xi"][-1], 1.0], ls="--", lw=0.8, color=col)
+        lo, hi = c["zone"]
+        x0 = 1.04 + 0.05 * k
+        ax.plot([x0, x0], [lo, hi], color=col, lw=5, solid_capstyle="butt")
+        ax.axhline(lo, color=col, ls=":", lw=0.8)
+        ax.axhline(hi, color=col, ls=":", lw=0.8)
+    ax.axvline(0.05, color="0.5", ls="--", lw=0.8)
+    ax.axvline(0.95, color="0.5", ls="--", lw=0.8)
+    ax.set_xlim(-0.1, 1.06 + 0.05 * n)
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xlabel("vx / V (plateau average)")
+    ax.set_ylabel("height across the gouge (0: lower wall surface, 1: upper)")
+    ax.set_title(title or "velocity profiles; bars: accommodation zones (5-95 % of V)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
 

@@ -48,16 +48,28 @@ def run(args):
                                             plateau_from=plateau_from, title=name))
         c = pr["centres_m"][()]
         locus, width = an.attrs["band_locus_m"], an.attrs["band_width_m"]
+        pa = pr.attrs
+        zone = (pa["accommodation_zone_lo_m"], pa["accommodation_zone_hi_m"]) if "accommodation_zone_lo_m" in pa else None
+        surf_p = (pa["y_bottom_plateau_m"], pa["y_top_plateau_m"]) if "y_top_plateau_m" in pa else None
         files.append(render.plateau_profiles(folder / "profiles.png", c, pr["vx_plateau_m_per_s"][()],
                                              pr["shear_rate_plateau_per_s"][()], pr["solid_fraction_plateau"][()],
-                                             locus - width / 2, locus + width / 2, title=name))
-        files.append(render.profile_maps(folder / "profiles_vs_slip.png", pr["sample_slip_m"][()], c, {
-            "vx (m/s)": (pr["vx_m_per_s"][()], "viridis"),
-            "shear rate (1/s)": (np.abs(pr["shear_rate_per_s"][()]), "magma"),
-            "solid fraction": (pr["solid_fraction"][()], "cividis")}, title=name))
+                                             locus - width / 2, locus + width / 2, zone=zone, surfaces=surf_p,
+                                             title=name))
+        sslip = pr["sample_slip_m"][()]
+        surfaces = (sslip, pr["y_bottom_surface_m"][()], pr["y_top_surface_m"][()]) if "y_top_surface_m" in pr else None
+        if "shear_rate_displacement_per_s" in pr:
+            # the rate of the mean flow between samples (the dump velocities' rate is that of
+            # the grains' rattling); the profiles stop at the walls' surfaces
+            rate_map = ("shear rate between samples (1/s)",
+                        (np.abs(pr["shear_rate_displacement_per_s"][()]), "magma", pr["interval_slip_m"][()]))
+        else:
+            rate_map = ("shear rate (1/s)", (np.abs(pr["shear_rate_per_s"][()]), "magma"))
+        files.append(render.profile_maps(folder / "profiles_vs_slip.png", sslip, c, dict([
+            ("vx (m/s)", (pr["vx_m_per_s"][()], "viridis")), rate_map,
+            ("solid fraction", (pr["solid_fraction"][()], "cividis"))]), surfaces=surfaces, title=name))
         if "T_adiabatic_K" in pr:
             files.append(render.profile_maps(folder / "T_adiabatic_vs_slip.png", pr["sample_slip_m"][()], c, {
-                "adiabatic T, slice mean (K)": (pr["T_adiabatic_K"][()], "inferno")}, title=name))
+                "adiabatic T, slice mean (K)": (pr["T_adiabatic_K"][()], "inferno")}, surfaces=surfaces, title=name))
     write_json(out, {"figures": [p.name for p in files]})
     return {"figures": len(files)}
 
