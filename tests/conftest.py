@@ -10,6 +10,20 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
 
+#: fixtures that run LIGGGHTS: a test that uses one is slow (make test-fast leaves it out)
+SLOW_FIXTURES = {"tiny"}
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: runs LIGGGHTS, mpirun or a convergence study (left out by make test-fast)")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker("slow")
+
+
 def run_stage(module, *args, check=True, env=None):
     """Run a stage CLI as the Makefile does; return the CompletedProcess."""
     proc = subprocess.run([sys.executable, "-m", f"workflow.stages.{module}", *map(str, args)],
