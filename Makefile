@@ -9,7 +9,7 @@ R            = results/$(SCENE)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry reference-tables check-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
         bench-dem bench-thermal bench-rock calibrate-angularity clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -21,6 +21,7 @@ help:
 	@echo "make dry                   the four reference dry scenes ($(DRY_SCENES)); make -j 2 dry runs two at once"
 	@echo "make scene SCENE=kc_calibration / thermal_H45 / thermal_rock   calibration and second passes (need dry_H45)"
 	@echo "make check-reference SCENE=<name>   compare results/<name>/summary.json with reference/<name>/"
+	@echo "make save-reference SCENE=<name>    adopt results/<name>/summary.json as reference/<name>/"
 	@echo "make reference-tables      README's result tables from reference/*/summary.json"
 	@echo "make verify-rock           the rock operators of thermal_rock against the erf half-space (rates in h, dt)"
 	@echo "make dry-profiles          velocity profiles and accommodation zones of the four dry scenes"
@@ -72,6 +73,10 @@ endif
 # --- reference results --------------------------------------------------------------------
 check-reference:
 	$(PY) -m workflow.reference check --scene $(SCENE)
+
+# adopt a fresh run as the reference (then make reference-tables, and commit reference/)
+save-reference:
+	$(PY) -m workflow.reference save --scene $(SCENE)
 
 reference-tables:
 	$(PY) -m workflow.reference tables --readme README.md
