@@ -219,3 +219,56 @@ class CoupledStep:
                   "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
                   "far_out_J": [dt * f for f in far]}
         return T_g_new, T_r_new, energy
+
+
+def surface_dofs(ops: RockOperators) -> np.ndarray:
+    """Free dofs on the interface y = 0 (every dof of a chain's surface node)."""
+    return np.nonzero(np.abs(ops.coords[:, 1]) <= 1e-12 * ops.depth)[0]
+
+
+class RockStep:
+    """One rock alone, stepped exactly as CoupledStep steps its rock block (backward Euler,
+    matrix M/dt + K of the lumped operators, far dofs eliminated, surface heat shared by the
+    P1 basis values), with the matrix factorised once: the bare rock solve of the
+    verification (fem/verify.py) and of bench-rock.  ``t_surface``: hold the interface dofs
+    at that temperature (they are eliminated) instead of a surface power."""
+
+    def __init__(self, ops: RockOperators, dt: float, t_surface: float | None = None):
+        self.ops, self.dt, self.t_surface = ops, float(dt), t_surface
+        n = ops.K.shape[0]
+        A = (sp.diags(ops.M / self.dt) + ops.K).tocsr()
+        fixed = surface_dofs(ops) if t_surface is not None else np.zeros(0, np.int64)
+        mask = np.ones(n, bool)
+        mask[fixed] = False
+        self.fixed, self.free = fixed, np.nonzero(mask)[0]
+        self.A = A
+        self.A_ff = A[self.free][:, self.free].tocsc()
+        self.A_fs = A[self.free][:, self.fixed].tocsr()
+        self.lu = spla.splu(self.A_ff)
+        self.far_rhs = -(ops.K_far @ np.full(ops.n_far, ops.t_far))
+
+    def step(self, T: np.ndarray, surface_power=None) -> np.ndarray:
+        """T at the end of one step from T; ``surface_power = (x, W)`` heats the surface at
+        the points x (rock frame) like CoupledStep's ``rock_sources``."""
+        rhs = self.ops.M / self.dt * T + self.far_rhs
+        if surface_power is not None and len(surface_power[0]):
+            xs, ps = surface_power
+            rhs = rhs + surface_interpolation(self.ops, xs).T @ np.asarray(ps, float)
+        out = np.array(T, float, copy=True)
+        if self.fixed.size:
+            out[self.fixed] = self.t_surface
+            rhs_f = rhs[self.free] - self.A_fs @ out[self.fixed]
+        else:
+            rhs_f = rhs
+        out[self.free] = self.lu.solve(rhs_f)
+        return out
+
+
+def uniform_surface_power(ops: RockOperators, flux: float) -> tuple[np.ndarray, np.ndarray]:
+    """A uniform flux (W/m2 into the rock) as surface power points (x, W): two Gauss points per
+    interface edge, each with half the edge's power, so that the P1 load is exact."""
+    x_lo, x_hi = ops.edges[0], ops.edges[1]
+    h = x_hi - x_lo
+    g = 0.5 / np.sqrt(3.0)
+    xs = np.concatenate([x_lo + (0.5 - g) * h, x_lo + (0.5 + g) * h])
+    return xs, np.concatenate([0.5 * flux * h, 0.5 * flux * h])

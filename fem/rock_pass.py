@@ -45,9 +45,10 @@ def build_rocks(scene: dict, size: dict, slab: float, kinds) -> tuple[dict, obje
     Returns ({kind: RockOperators}, the FEM RockMesh or None)."""
     from .coupled import chain_operators, rock_operators
     from .mesh import build_rock_mesh
+    from coupling.material import rho_cp as volumetric_heat_capacity
     mat = scene["material"]
     k = mat["conductivity_W_per_mK"] * slab
-    rho_cp = mat["conductivity_W_per_mK"] / mat["diffusivity_m2_per_s"] * slab
+    rho_cp = volumetric_heat_capacity(mat) * slab
     t_far = mat["initial_temperature_K"]
     ops, rock = {}, None
     if "fem" in kinds:

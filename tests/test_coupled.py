@@ -80,3 +80,24 @@ def test_coupled_step_conserves_energy_and_stays_in_bounds(ops):
         assert T_g.min() >= 300.0 - 1e-8 and T_g.max() <= 1300.0 + 1e-8
         assert T_r.min() >= 300.0 - 1e-8 and T_r.max() <= 1300.0 + 1e-8
     assert out_total > 0
+
+
+def test_rock_step_is_the_coupled_step_rock_block(ops):
+    """RockStep (the verified and benchmarked bare rock, matrix factorised once) steps the
+    rock exactly as CoupledStep does when no grain touches it: same temperatures and far
+    flux to round-off, with a surface power shared by the P1 basis values."""
+    from fem.coupled import RockStep
+    rng = np.random.default_rng(7)
+    T0 = 300.0 + 500.0 * rng.random(ops.K.shape[0])
+    xs, ps = rng.uniform(-5e-6, 15e-6, 20), rng.uniform(0.0, 1e-3, 20)
+    coupled = CoupledStep(np.zeros(0), ops)
+    T_r = [T0]
+    bare = RockStep(ops, 1e-8)
+    T = T0
+    for _ in range(3):
+        _, T_r, e = coupled.step(np.zeros(0), T_r, 1e-8, Links([], [], 0.0), 0.0, [(np.zeros(0, int), np.zeros(0))],
+                                 rock_sources=[(xs, ps)])
+        T = bare.step(T, (xs, ps))
+        assert np.abs(T - T_r[0]).max() < 1e-10 * 800.0
+    far = 1e-8 * float(np.sum(ops.K @ T) + np.sum(ops.K_far @ np.full(ops.n_far, 300.0)))
+    assert far == pytest.approx(e["far_out_J"][0], rel=1e-6, abs=1e-14 * np.sum(ops.M * T))

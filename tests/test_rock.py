@@ -1,8 +1,9 @@
-"""The wall rock: the 1D chain against exact answers, the dolfinx solver serial against two
-ranks, and the thermal_rock stage on the tiny scene's run (energy, bounds, outputs)."""
+"""The wall rock: the 1D chain against exact answers, the upper rock's moving frame, and the
+thermal_rock stage on the tiny scene's run through its pass / verify / gather file targets
+(energy, bounds, outputs, the same answer as the one-process run)."""
 import json
-import subprocess
-import sys
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ pytest.importorskip("dolfinx")
 
 from conftest import ROOT, run_stage
 from coupling.network import Links
-from fem.coupled import CoupledStep, chain_operators, surface_interpolation
+from fem.coupled import CoupledStep, chain_operators, rock_operators, surface_interpolation
 
 
 def test_chain_capacity_and_steady_flux_are_exact():
@@ -54,49 +55,106 @@ def test_coupled_step_with_a_chain_conserves_energy():
         assert abs(e["grains_J"] + sum(e["rocks_J"]) + out - e0) <= 1e-12 * e0
 
 
-SERIAL_VS_RANKS = """
-import sys
-from mpi4py import MPI
-from fem import verify
-s, err = verify.run(verify.DEPTH / 40, 20, sys.argv[1])
-energy = s.energy()                      # collective: every rank calls it
-if MPI.COMM_WORLD.rank == 0:
-    print(repr(err), repr(energy), MPI.COMM_WORLD.size)
-"""
-
-
-@pytest.mark.parametrize("case", ["dirichlet", "flux"])
-def test_rock_solver_serial_and_two_ranks_agree(tmp_path, case):
-    """The dolfinx rock (periodic constraint, MUMPS LU) on 1 and 2 ranks: same L2 error and
-    energy to the direct solver's round-off."""
-    from coupling.liggghts import clean_env, mpirun_prefix
-    script = tmp_path / "run.py"
-    script.write_text(SERIAL_VS_RANKS)
-    env = clean_env()
-    env["PYTHONPATH"] = str(ROOT)
-    got = []
-    for ranks in (1, 2):
-        cmd = [sys.executable, str(script), case]
-        if ranks > 1:
-            cmd = mpirun_prefix(2) + cmd
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=ROOT,
-                             timeout=600).stdout.split()
-        assert int(out[2]) == ranks
-        got.append((float(out[0]), float(out[1])))
-    assert got[1][0] == pytest.approx(got[0][0], rel=1e-8, abs=0)
-    assert got[1][1] == pytest.approx(got[0][1], rel=1e-12, abs=0)
+# -- the upper rock's moving frame -----------------------------------------------------------
+L_FRAME = 10e-6
 
 
 @pytest.fixture(scope="module")
-def rock_run(tiny, tmp_path_factory):
+def frame_ops():
+    from fem.mesh import build_rock_mesh
+    rock = build_rock_mesh(L_FRAME, 5e-6, 0.25e-6, 1e-6)
+    return rock_operators(rock, conductivity=2.9e-6, rho_cp=2.9, t_far=300.0)
+
+
+def _one_grain_run(ops, *, slip0, grain_x=None, atom_x=None):
+    """rock_pass over two samples (slip0 -> slip0 + 10 nm at 1 m/s) of one grain touching both
+    walls at ``grain_x`` (gouge frame) and heated, or (``atom_x``) of one heated atom of each
+    wall at those gouge-frame x and a grain touching nothing.  Returns the result."""
+    from coupling.thermal import NetworkSamples
+    from fem.rock_pass import rock_pass
+    slip = np.array([slip0, slip0 + 10e-9])
+    E = 1e-12                                                  # J
+    none = (np.zeros(0, np.int64), np.zeros(0))
+    if grain_x is not None:
+        pts = [{2: (np.array([0]), np.array([grain_x])), 3: (np.array([0]), np.array([grain_x]))}] * 2
+        heat, wall_heat = np.array([[0.0], [E]]), {2: np.zeros((2, 1)), 3: np.zeros((2, 1))}
+        wall_x = {2: np.zeros((2, 1)), 3: np.zeros((2, 1))}
+    else:
+        pts = [{2: none, 3: none}] * 2
+        heat, wall_heat = np.zeros((2, 1)), {2: np.array([[0.0], [E]]), 3: np.array([[0.0], [E]])}
+        wall_x = {2: np.full((2, 1), atom_x[0]), 3: np.full((2, 1), atom_x[1])}
+    ns = NetworkSamples(slip=slip, links=[(np.zeros(0, np.int64), np.zeros(0, np.int64))] * 2,
+                        wall_contacts=np.zeros((2, 1)), heat=heat, heat_walls=np.zeros(2), y=np.zeros((2, 1)),
+                        mass=np.array([1e-18]), wall_points=pts, wall_x=wall_x, wall_heat=wall_heat)
+    return rock_pass(ns, ops, ops, k_c=1e-6, cp=1000.0, velocity=1.0, substeps=4)
+
+
+def _heat_centre(ops, T, near):
+    """Where the heat of a rock is: the heat-weighted mean x, offsets wrapped around ``near``
+    (the rock is periodic)."""
+    w = ops.M * (T - 300.0)
+    off = np.mod(ops.coords[:, 0] - near + 0.5 * L_FRAME, L_FRAME) - 0.5 * L_FRAME
+    return near + float(np.sum(w * off) / np.sum(w)), float(np.sum(w))
+
+
+@pytest.mark.parametrize("source", ["grain contact", "wall atom"])
+def test_upper_rock_moves_with_the_upper_wall(frame_ops, source):
+    """A point x of the gouge frame is at x - slip (mod L) in the upper rock and at x in the
+    lower one.  Slip 13 um on L = 10 um: a hot grain at x = 7 um heats the upper rock at
+    4 um (x + slip would give 0 um), a hot wall atom at x = 2 um heats it at 9 um (x + slip:
+    5 um); the lower rock at 7 um and at its atom's 6 um."""
+    ops = frame_ops
+    if source == "grain contact":
+        res = _one_grain_run(ops, slip0=13e-6, grain_x=7e-6)
+        want_lower, want_upper = 7e-6, 7e-6 - 13.005e-6 + 2 * L_FRAME     # mean slip of the two samples
+    else:
+        res = _one_grain_run(ops, slip0=13e-6, atom_x=(6e-6, 2e-6))
+        want_lower, want_upper = 6e-6, 2e-6 - 13e-6 + 2 * L_FRAME          # the atoms' sample-k slip
+    lower, e_lo = _heat_centre(ops, res["T_rocks"][0], want_lower)
+    upper, e_up = _heat_centre(ops, res["T_rocks"][1], want_upper)
+    assert e_lo > 0 and e_up > 0 and abs(res["energy_rel_error"]) < 1e-9
+    assert abs(lower - want_lower) < 0.03e-6, lower
+    assert abs(upper - want_upper) < 0.03e-6, upper
+
+
+# -- the stage on the tiny scene -------------------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny_store(request):
+    """store.h5 of the tiny scene: $GOUGE_TINY_STORE when set (a store of an earlier run, to
+    spare a LIGGGHTS run), else the session's tiny run."""
+    p = os.environ.get("GOUGE_TINY_STORE")
+    return Path(p) if p else request.getfixturevalue("tiny") / "store.h5"
+
+
+@pytest.fixture(scope="module")
+def rock_run(tiny_store, tmp_path_factory):
+    """The stage as make runs it: every pass, the verification, then gather."""
+    from coupling.scene import read_json
+    from workflow.stages.thermal_rock import pass_files
     out = tmp_path_factory.mktemp("tiny_rock")
     run_stage("validate", ROOT / "tests/scenes/tiny_rock.toml", "--outdir", out)
-    run_stage("thermal_rock", "--scene", out / "scene.json", "--store", tiny / "store.h5", "--kc", out / "none.json",
-              "--out", out / "thermal_rock.h5")
+    sc = out / "scene.json"
+    files = []
+    for b, V, name in pass_files(read_json(sc)):
+        run_stage("thermal_rock", "pass", "--scene", sc, "--store", tiny_store, "--kc", out / "none.json",
+                  "--boundary", b, "--velocity", f"{V:g}", "--out", out / name)
+        files.append(out / name)
+    run_stage("thermal_rock", "verify", "--scene", sc, "--out", out / "rock/verify.json")
+    run_stage("thermal_rock", "gather", "--scene", sc, "--store", tiny_store, "--verify", out / "rock/verify.json",
+              "--passes", *files, "--out", out / "thermal_rock.h5")
     return out
 
 
+def test_pass_files_of_the_tiny_scene(rock_run):
+    from coupling.scene import read_json
+    from workflow.stages.thermal_rock import pass_files
+    assert pass_files(read_json(rock_run / "scene.json")) == [
+        ("fem", 0.3, "rock/fem_V0.3.h5"), ("fixed", 0.3, "rock/fixed_V0.3.h5"), ("chain", 0.3, "rock/chain_V0.3.h5"),
+        ("fem", 10.0, "rock/fem_V10.h5"), ("fixed", 10.0, "rock/fixed_V10.h5"), ("chain", 10.0, "rock/chain_V10.h5")]
+
+
 def test_thermal_rock_stage(rock_run):
+    import h5py
     s = json.loads((rock_run / "thermal_rock.json").read_text())
     assert s["V_m_per_s"] == [0.3, 10.0]
     assert s["coupled_energy_rel_error"] < 1e-12           # grains + rocks + far boundary
@@ -107,14 +165,59 @@ def test_thermal_rock_stage(rock_run):
     for Tm, Tf in zip(s["T_max_K"], s["T_max_K_fixed"]):
         assert Tm >= Tf - 1e-9
     assert s["fem_cells"] > 0 and s["fem_dofs"] > 0 and s["chain_nodes"] > 2
+    # the verification of the operators the passes use, as verify.json has it
+    ver = json.loads((rock_run / "rock/verify.json").read_text())
+    assert "rock_operators" in s["rock_verification_operators"] == ver["operators"]
+    assert s["erf_L2_rate_h"] == round(ver["cases"]["dirichlet"]["rate_h"][-1], 3)
+    assert s["erf_L2_rate_dt"] == round(ver["cases"]["dirichlet"]["rate_dt"][-1], 3)
+    assert s["ierfc_L2_rate_h"] == round(ver["cases"]["flux"]["rate_h"][-1], 3)
     assert 1.3 < s["erf_L2_rate_h"] < 2.5 and 0.8 < s["erf_L2_rate_dt"] < 1.3
+    # each pass's own wall-clock, as its file has it, and their sum
+    walls = []
+    for b in ("fem", "chain", "fixed"):
+        for i, V in enumerate(("0.3", "10")):
+            with h5py.File(rock_run / f"rock/{b}_V{V}.h5") as f:
+                assert f.attrs["boundary"] == b and f.attrs["velocity_m_per_s"] == float(V)
+                assert s["pass_wall_clock_s"][b][i] == round(float(f.attrs["wall_clock_s"]), 2)
+                walls.append(float(f.attrs["wall_clock_s"]))
+    assert s["pass_wall_clock_sum_s"] == round(sum(walls), 2)
     for name in ("rock_lower.xdmf", "rock_lower.h5", "rock_upper.xdmf", "thermal_rock.h5"):
         assert (rock_run / name).exists()
+    assert not list(rock_run.rglob("*.tmp*"))
     assert "rock_lower.h5" in (rock_run / "rock_lower.xdmf").read_text()
     figs = json.loads((rock_run / "figures" / "index_thermal_rock.json").read_text())["figures"]
     assert "rock_profiles.png" in figs and all((rock_run / "figures" / f).stat().st_size > 1000 for f in figs)
-    import h5py
     with h5py.File(rock_run / "thermal_rock.h5") as f:
         for V in ("V_0.3", "V_10"):
             assert f[f"fem/{V}/T_rock_lower_K"][()].min() >= 300.0 - 1e-9
             assert f[f"fem/{V}/T_final_K"][()].min() >= 300.0 - 1e-9
+        with h5py.File(rock_run / "rock/chain_V10.h5") as p:
+            assert np.array_equal(f["chain/V_10/T_rock_upper_K"][()], p["T_rock_upper_K"][()])
+
+
+def test_gather_refuses_a_missing_pass(rock_run, tiny_store, tmp_path):
+    files = sorted((rock_run / "rock").glob("*.h5"))
+    assert len(files) == 6
+    proc = run_stage("thermal_rock", "gather", "--scene", rock_run / "scene.json", "--store", tiny_store,
+                     "--verify", rock_run / "rock/verify.json", "--passes", *files[1:],
+                     "--out", tmp_path / "thermal_rock.h5", check=False)
+    assert proc.returncode == 1 and "passes missing" in proc.stderr and files[0].stem.split("_V")[0] in proc.stderr
+    assert not (tmp_path / "thermal_rock.h5").exists()
+
+
+def test_one_process_run_is_the_split_run(rock_run, tiny_store, tmp_path):
+    """Without a subcommand the stage runs passes, verification and gather in one process:
+    the same thermal_rock.h5 and the same metrics (but the wall-clocks)."""
+    import h5py
+    run_stage("validate", ROOT / "tests/scenes/tiny_rock.toml", "--outdir", tmp_path)
+    run_stage("thermal_rock", "--scene", tmp_path / "scene.json", "--store", tiny_store, "--kc", tmp_path / "none.json",
+              "--out", tmp_path / "thermal_rock.h5")
+    a = json.loads((rock_run / "thermal_rock.json").read_text())
+    b = json.loads((tmp_path / "thermal_rock.json").read_text())
+    clocks = {"wall_clock_s", "pass_wall_clock_s", "pass_wall_clock_sum_s", "pass_integration_s", "verify_wall_clock_s"}
+    assert set(a) == set(b) and {k: v for k, v in a.items() if k not in clocks} == \
+        {k: v for k, v in b.items() if k not in clocks}
+    with h5py.File(rock_run / "thermal_rock.h5") as fa, h5py.File(tmp_path / "thermal_rock.h5") as fb:
+        names = []
+        fa.visit(lambda n: names.append(n) if isinstance(fa[n], h5py.Dataset) else None)
+        assert names and all(np.array_equal(fa[n][()], fb[n][()]) for n in names)

@@ -3,13 +3,24 @@ the wall rock: grains touching a wall exchange heat with the rock surface at the
 points, the upper rock moving with the upper wall.  The rock is the 2D gmsh + dolfinx mesh
 (rock.boundary = "fem") or the reference study's 1D chain ("chain"); the same samples are
 run with the other boundaries of rock.compare (walls held at 300 K: "fixed") for comparison.
-It also reports the verification of the rock solver against the erf half-space solution.
-scene.json + <source>/store.h5 + kc_calibration.json -> thermal_rock.h5 + thermal_rock.json
-+ figures/ + rock_V*.xdmf."""
+It also reports the verification of the rock operators the passes use (fem/verify.py: the
+lumped P1 rock of fem.coupled against the erfc and ierfc half-space solutions).
+
+Independent file targets (``pass_files(scene)`` lists the passes), so that make runs them
+side by side:
+
+    thermal_rock pass --scene S --store SRC/store.h5 --kc KC --boundary B --velocity V --out rock/B_V<V>.h5
+    thermal_rock verify --scene S --out rock/verify.json
+    thermal_rock gather --scene S --store SRC/store.h5 --verify rock/verify.json --passes rock/*.h5 --out thermal_rock.h5
+
+(paths relative to results/<scene>/).  gather writes thermal_rock.h5 + thermal_rock.json +
+figures/ + rock_lower/upper.xdmf.  Without a subcommand (``--scene --store --kc --out``) the
+stage runs every pass, the verification and the gather in one process."""
 from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import h5py
@@ -20,10 +31,345 @@ import pyvista  # noqa: F401
 
 from coupling import stage, thermal
 from coupling.geometry import WALL_BOTTOM, WALL_TOP
-from coupling.scene import read_json, write_json
+from coupling.liggghts import LiggghtsError
+from coupling.material import specific_heat
+from coupling.scene import SceneError, read_json, write_json
+from coupling.stage import StageError
 from coupling.store import Store
 
 UM = 1e-6
+ROCK_DIR = "rock"                 # pass files and verify.json, under results/<scene>/
+VERIFY_FILE = f"{ROCK_DIR}/verify.json"
+
+
+def boundaries(scene: dict) -> list[str]:
+    """The main boundary first, then the others of rock.compare."""
+    rk = scene["rock"]
+    return [rk["boundary"]] + [b for b in rk["compare"] if b != rk["boundary"]]
+
+
+def pass_files(scene: dict) -> list[tuple[str, float, str]]:
+    """(boundary, velocity, file relative to results/<scene>/) of every independent pass."""
+    return [(b, float(V), f"{ROCK_DIR}/{b}_V{float(V):g}.h5")
+            for V in scene["thermal"]["velocities_m_per_s"] for b in boundaries(scene)]
+
+
+@contextmanager
+def _atomic_named(path: Path):
+    """Like stage.atomic_file, with the temporary name keeping the suffix (name.tmp.png), for
+    writers that choose the format from it."""
+    path = Path(path)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    tmp.unlink(missing_ok=True)
+    try:
+        yield tmp
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    tmp.replace(path)
+
+
+def _k_c(scene: dict, kc_path) -> float:
+    return scene["network"]["k_c_W_per_K"] or read_json(kc_path)["k_c_W_per_K"]
+
+
+def _load_samples(store_path) -> tuple:
+    """The network samples (with wall contact points) and the store's slab, d50, length."""
+    t1 = time.time()
+    with Store(store_path) as st:
+        ns = thermal.load_samples(st, points=True)
+        dims = {"slab": float(st.attrs["slab_thickness_m"]), "d50": float(st.attrs["d50_m"]),
+                "length": float(st.attrs["length_m"])}
+    print(f"[thermal_rock] {len(ns.slip)} samples of {store_path} read in {time.time() - t1:.1f} s",
+          file=sys.stderr, flush=True)
+    return ns, dims
+
+
+def _geometry(store_path, scene: dict) -> dict:
+    """What gather needs from the store: gouge and wall heights, slices, final grain x, y, r."""
+    with Store(store_path) as st:
+        d50 = float(st.attrs["d50_m"])
+        y_all = st.field("y")
+        r = st.radius
+        bot, top = st.type == WALL_BOTTOM, st.type == WALL_TOP
+        geo = {"slab": float(st.attrs["slab_thickness_m"]), "d50": d50, "length": float(st.attrs["length_m"]),
+               "y_bot": float(y_all[:, bot].mean() + r[bot].mean()),
+               "y_top": float(y_all[-1, top].mean() - r[top].mean()),
+               "y_wall_bot": float(y_all[:, bot].mean()), "y_wall_top": float(y_all[-1, top].mean()),
+               "x_last": st.sample(st.steps.size - 1, "x")["x"][st.grains], "y_last": y_all[-1][st.grains],
+               "r_g": r[st.grains], "samples": int(st.steps.size)}
+    dy = scene["analysis"]["slice_thickness_d50"] * d50
+    geo["edges"] = geo["y_bot"] + dy * np.arange(int(np.ceil((geo["y_top"] - geo["y_bot"]) / dy)) + 1)
+    return geo
+
+
+# -- one pass ---------------------------------------------------------------------------------
+def one_pass(scene: dict, ns, dims: dict, *, k_c: float, boundary: str, velocity: float, out: Path,
+             t_start: float | None = None) -> dict:
+    """One boundary at one velocity -> ``out`` (HDF5): final grain (and rock) temperatures, those
+    at the report slips, the energy terms and the pass's own wall-clock (from ``t_start``,
+    default now: store reading included when the caller passes its start time)."""
+    from fem.rock_pass import build_rocks, rock_pass, rock_size
+
+    t_start = time.time() if t_start is None else t_start
+    th, mat = scene["thermal"], scene["material"]
+    known = boundaries(scene)
+    if boundary not in known:
+        raise StageError(f"boundary {boundary!r} is not one of this scene's {known}")
+    if not any(np.isclose(velocity, v, rtol=1e-12, atol=0) for v in th["velocities_m_per_s"]):
+        raise StageError(f"velocity {velocity:g} m/s is not one of this scene's {th['velocities_m_per_s']}")
+    cp = specific_heat(mat)
+    t0 = mat["initial_temperature_K"]
+    report = [s * UM for s in th["report_slips_um"] if s * UM <= ns.slip[-1] + 1e-12]
+    size = rock_size(scene, length=dims["length"], d50=dims["d50"], slip=float(ns.slip[-1]))
+    ops = rock = None
+    if boundary != "fixed":
+        t1 = time.time()
+        ops, rock = build_rocks(scene, size, dims["slab"], [boundary])
+        ops = ops[boundary]
+        print(f"[thermal_rock] {boundary} rock: depth {size['depth'] / UM:.1f} um, h {size['h_i'] / UM:.3g} -> "
+              f"{size['h_far'] / UM:.3g} um, {ops.K.shape[0] + ops.n_far} dofs ({time.time() - t1:.1f} s)",
+              file=sys.stderr, flush=True)
+    t1 = time.time()
+    if boundary == "fixed":
+        res = thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=velocity, substeps=th["substeps_per_sample"],
+                                  t0=t0, t_wall=t0, report_slips=report)
+        res["heat_created_J"] = res["heat_created_J"] + (ns.heat_walls[-1] - ns.heat_walls[0])
+        res["rock_heat_fraction"] = float("nan")
+        res["far_out_J"] = float("nan")
+    else:
+        res = rock_pass(ns, ops, ops, k_c=k_c, cp=cp, velocity=velocity, substeps=th["substeps_per_sample"],
+                        t0=t0, report_slips=report)
+    integration = time.time() - t1
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update(boundary=boundary, velocity_m_per_s=float(velocity), k_c_W_per_K=float(k_c), c_p=cp,
+                       t0_K=t0, substeps_per_sample=int(th["substeps_per_sample"]),
+                       energy_rel_error=float(res["energy_rel_error"]), heat_created_J=float(res["heat_created_J"]),
+                       rock_heat_fraction=float(res["rock_heat_fraction"]), far_out_J=float(res["far_out_J"]),
+                       rock_depth_m=size["depth"], rock_h_interface_m=size["h_i"], rock_h_far_m=size["h_far"],
+                       integration_s=integration)
+        f.create_dataset("slip_m", data=ns.slip)
+        f.create_dataset("T_final_K", data=res["T"])
+        if ops is not None:
+            f.create_dataset("T_rock_lower_K", data=res["T_rocks"][0])
+            f.create_dataset("T_rock_upper_K", data=res["T_rocks"][1])
+            f.create_dataset("rock_coords_m", data=ops.coords)
+            if rock is not None:
+                f.attrs["fem_cells"] = int(rock.mesh.topology.index_map(2).size_local)
+        for s, val in res["reports"].items():
+            g = f.create_group(f"reports/slip_{s / UM:g}um")
+            if isinstance(val, tuple):
+                g.create_dataset("T_K", data=val[0])
+                g.create_dataset("T_rock_lower_K", data=val[1][0])
+                g.create_dataset("T_rock_upper_K", data=val[1][1])
+            else:
+                g.create_dataset("T_K", data=val)
+        f.attrs["wall_clock_s"] = time.time() - t_start        # last: everything of the pass
+    print(f"[thermal_rock] V = {velocity:g} m/s, {boundary}: T_max = {res['T'].max():.1f} K"
+          + (f", rock share {res['rock_heat_fraction']:.3f}" if boundary != "fixed" else "")
+          + f", energy {res['energy_rel_error']:+.1e} ({integration:.1f} s) -> {out}", file=sys.stderr, flush=True)
+    return res
+
+
+def run_pass(args):
+    t_start = time.time()
+    scene = stage.load(args)
+    k_c = _k_c(scene, args.kc)
+    ns, dims = _load_samples(args.store)
+    one_pass(scene, ns, dims, k_c=k_c, boundary=args.boundary, velocity=args.velocity, out=args.out,
+             t_start=t_start)
+
+
+# -- verification of the rock operators ---------------------------------------------------------
+def verify_rock(scene: dict, out: Path) -> dict:
+    """fem.verify on the operators the passes use (the scene's k and alpha, its divisions)."""
+    from fem import verify
+
+    rk, mat = scene["rock"], scene["material"]
+    hd, ts = [int(v) for v in rk["verify_h_divisions"]], [int(v) for v in rk["verify_dt_steps"]]
+    ver = verify.verification(hd, ts, h_steps=1000, dt_division=2 * hd[-1],
+                              conductivity=mat["conductivity_W_per_mK"], diffusivity=mat["diffusivity_m2_per_s"])
+    for case, r in ver["cases"].items():
+        print(f"[thermal_rock] rock operators against {case}: L2 rates in h {[round(x, 3) for x in r['rate_h']]}, "
+              f"in dt {[round(x, 3) for x in r['rate_dt']]}", file=sys.stderr, flush=True)
+    if not ver["passed"]:
+        print("[thermal_rock] WARNING, rock verification below its thresholds: " + "; ".join(ver["failures"]),
+              file=sys.stderr, flush=True)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, ver)
+    return ver
+
+
+def run_verify(args):
+    verify_rock(stage.load(args), args.out)
+
+
+# -- gather -----------------------------------------------------------------------------------
+def _read_pass(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        res = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        res["T"] = f["T_final_K"][()]
+        res["slip_m"] = f["slip_m"][()]
+        if "T_rock_lower_K" in f:
+            res["T_rocks"] = [f["T_rock_lower_K"][()], f["T_rock_upper_K"][()]]
+            res["rock_coords_m"] = f["rock_coords_m"][()]
+    return res
+
+
+def gather(scene: dict, *, store, verify_path, pass_paths, out: Path) -> dict:
+    from fem.rock_pass import build_rocks, rock_size
+
+    net, th, rk = scene["network"], scene["thermal"], scene["rock"]
+    out = Path(out)
+    base = out.parent
+    expected = {(b, V): base / name for b, V, name in pass_files(scene)}
+    pass_paths = [Path(p) for p in pass_paths] if pass_paths else list(expected.values())
+    results, main = {b: {} for b in boundaries(scene)}, rk["boundary"]
+    velocities = [float(V) for V in th["velocities_m_per_s"]]
+    seen = set()
+    for p in pass_paths:
+        if not p.exists():
+            raise StageError(f"pass file {p} is missing")
+        res = _read_pass(p)
+        key = (res["boundary"], float(res["velocity_m_per_s"]))
+        if key not in expected:
+            raise StageError(f"{p}: pass {key} is not one of this scene's passes {sorted(expected)}")
+        if key in seen:
+            raise StageError(f"{p}: pass {key} given twice")
+        seen.add(key)
+        results[key[0]][key[1]] = res
+    missing = sorted(set(expected) - seen)
+    if missing:
+        raise StageError(f"passes missing: {missing} (expected files {[str(expected[m]) for m in missing]})")
+    every = [r for per_v in results.values() for r in per_v.values()]
+    first = every[0]
+    for r in every:
+        if not (np.array_equal(r["slip_m"], first["slip_m"]) and r["k_c_W_per_K"] == first["k_c_W_per_K"]
+                and r["substeps_per_sample"] == first["substeps_per_sample"]):
+            raise StageError("the pass files disagree on the samples, k_c or substeps: rerun the passes")
+    k_c, cp, t0, slip = float(first["k_c_W_per_K"]), float(first["c_p"]), float(first["t0_K"]), first["slip_m"]
+    ver = read_json(verify_path)
+    geo = _geometry(store, scene)
+    if geo["samples"] != slip.size:
+        raise StageError(f"the store has {geo['samples']} samples, the passes {slip.size}: rerun the passes")
+    edges = geo["edges"]
+    for r in every:
+        r["T_std"] = float(thermal.slice_corrected(r["T"], geo["y_last"], edges).std())
+    size = rock_size(scene, length=geo["length"], d50=geo["d50"], slip=float(slip[-1]))
+    depth, h_i, h_far = size["depth"], size["h_i"], size["h_far"]
+    kinds = [b for b in results if b != "fixed"]
+    ops, rock = build_rocks(scene, size, geo["slab"], kinds)
+    for b in kinds:                                    # the rebuilt rock must be the passes' rock
+        for V, r in results[b].items():
+            if r["rock_coords_m"].shape != ops[b].coords.shape or not np.allclose(r["rock_coords_m"], ops[b].coords,
+                                                                                  rtol=0, atol=1e-12 * depth):
+                raise StageError(f"the {b} rock rebuilt by gather differs from the one of the V = {V:g} pass")
+    n_cells = n_dofs = None
+    if rock is not None:
+        n_cells = rock.mesh.topology.index_map(2).size_local
+        n_dofs = ops["fem"].K.shape[0] + ops["fem"].n_far
+    figs = base / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    xdmf = []
+    if rock is not None and rk["xdmf"]:
+        for side, idx in (("lower", 0), ("upper", 1)):
+            p = base / f"rock_{side}.xdmf"
+            _write_xdmf(p, rock, ops["fem"], {f"T_V{V:g}": results["fem"][V]["T_rocks"][idx] for V in velocities})
+            xdmf.append(p.name)
+    figures = _figures(figs, results, ops, rock, main, velocities, geo["y_last"], float(slip[-1]), edges, geo["y_bot"], geo["y_top"],
+                       geo["y_wall_bot"], geo["y_wall_top"], geo["x_last"], geo["r_g"], depth, t0)
+    write_json(figs / "index_thermal_rock.json", {"figures": figures, "xdmf": xdmf})
+    # the stage's target last: make sees it only when everything else is there
+    with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update(k_c_W_per_K=k_c, c_p=cp, source_scene=net["source_scene"], rock_depth_m=depth,
+                       boundary=main, slab_thickness_m=geo["slab"])
+        f.create_dataset("edges_m", data=edges)
+        f.create_dataset("slip_m", data=slip)
+        for b, per_v in results.items():
+            for V, res in per_v.items():
+                g = f.create_group(f"{b}/V_{V:g}")
+                g.create_dataset("T_final_K", data=res["T"])
+                if "T_rocks" in res:
+                    g.create_dataset("T_rock_lower_K", data=res["T_rocks"][0])
+                    g.create_dataset("T_rock_upper_K", data=res["T_rocks"][1])
+                    g.attrs.update(rock_heat_fraction=res["rock_heat_fraction"], far_out_J=res["far_out_J"])
+                g.attrs.update(energy_rel_error=res["energy_rel_error"], heat_created_J=res["heat_created_J"],
+                               wall_clock_s=res["wall_clock_s"])
+        if "fem" in ops:
+            f.create_dataset("fem/coords_m", data=ops["fem"].coords)
+        if "chain" in ops:
+            f.create_dataset("chain/depth_m", data=ops["chain"].coords[:, 1])
+
+    def per_v(b, key, nd=2):
+        return [round(float(results[b][V][key]), nd) for V in velocities]
+
+    rock_runs = [res for b in kinds for res in results[b].values()]
+    erf, ierf = ver["cases"].get("dirichlet"), ver["cases"].get("flux")
+    summary = {"source_scene": net["source_scene"], "k_c_W_per_K": k_c, "rock_boundary": main,
+               "rock_depth_um": round(depth / UM, 2), "rock_h_interface_um": round(h_i / UM, 4),
+               "rock_h_far_um": round(h_far / UM, 3),
+               "V_m_per_s": list(th["velocities_m_per_s"]),
+               "T_max_K": [round(float(results[main][V]["T"].max()), 2) for V in velocities],
+               "T_std_K": per_v(main, "T_std"),
+               "rock_heat_fraction": per_v(main, "rock_heat_fraction", 4) if main != "fixed" else None,
+               "coupled_energy_rel_error": float(f"{max(abs(r_['energy_rel_error']) for r_ in rock_runs):.3g}")
+               if rock_runs else None,
+               # the verification of the operators the rock passes use (fem.verify)
+               "erf_L2_rate_h": round(erf["rate_h"][-1], 3), "erf_L2_rate_dt": round(erf["rate_dt"][-1], 3),
+               "erf_verification": {k: (v if isinstance(v, str) else [float(f"{x:.4g}") for x in v])
+                                    for k, v in erf.items()},
+               "rock_verification_operators": ver["operators"], "rock_verification_passed": bool(ver["passed"]),
+               "slip_um": round(float(slip[-1]) / UM, 3), "thermal_samples": int(slip.size),
+               "thermal_substeps_per_sample": th["substeps_per_sample"]}
+    if ierf is not None:
+        summary.update(ierfc_L2_rate_h=round(ierf["rate_h"][-1], 3), ierfc_L2_rate_dt=round(ierf["rate_dt"][-1], 3))
+    if rock is not None:
+        summary.update(fem_cells=int(n_cells), fem_dofs=int(n_dofs), fem_cells_total=2 * int(n_cells),
+                       fem_dofs_total=2 * int(n_dofs))
+    if "chain" in ops:
+        summary["chain_nodes"] = int(ops["chain"].K.shape[0] + 1)
+    for b in results:
+        if b == main:
+            continue
+        summary[f"T_max_K_{b}"] = [round(float(results[b][V]["T"].max()), 2) for V in velocities]
+        summary[f"T_std_K_{b}"] = per_v(b, "T_std")
+        summary[f"T_max_minus_{b}_K"] = [round(float(results[main][V]["T"].max() - results[b][V]["T"].max()), 2)
+                                         for V in velocities]
+        if b != "fixed":
+            summary[f"rock_heat_fraction_{b}"] = per_v(b, "rock_heat_fraction", 4)
+    # each pass's own wall-clock (its process: store read, rock built, integration, file),
+    # their sum, and the integration alone
+    summary["pass_wall_clock_s"] = {b: per_v(b, "wall_clock_s") for b in results}
+    summary["pass_wall_clock_sum_s"] = round(sum(float(r["wall_clock_s"]) for r in every), 2)
+    summary["pass_integration_s"] = {b: per_v(b, "integration_s") for b in results}
+    summary["verify_wall_clock_s"] = ver.get("wall_clock_s")
+    return summary
+
+
+def run_gather(args):
+    scene = stage.load(args)
+    verify_path = args.verify or Path(args.out).parent / VERIFY_FILE
+    return gather(scene, store=args.store, verify_path=verify_path, pass_paths=args.passes, out=args.out)
+
+
+def run(args):
+    """Everything in one process: every pass (the samples read once), the verification, gather."""
+    scene = stage.load(args)
+    out = Path(args.out)
+    k_c = _k_c(scene, args.kc)
+    t_start = time.time()
+    ns, dims = _load_samples(args.store)
+    load_s = time.time() - t_start
+    paths = []
+    for b, V, name in pass_files(scene):
+        one_pass(scene, ns, dims, k_c=k_c, boundary=b, velocity=V, out=out.parent / name,
+                 t_start=time.time() - load_s)         # each pass is charged the store read, as alone
+        paths.append(out.parent / name)
+    verify_rock(scene, out.parent / VERIFY_FILE)
+    return gather(scene, store=args.store, verify_path=out.parent / VERIFY_FILE, pass_paths=paths, out=out)
 
 
 def _rock_grid(rock, ops, T_free, *, flip: bool, y0: float):
@@ -64,145 +410,8 @@ def _write_xdmf(path: Path, rock, ops, fields: dict):
         path.write_text(text)
 
 
-def run(args):
-    from fem import verify
-    from fem.rock_pass import build_rocks, rock_pass, rock_size
 
-    scene = stage.load(args)
-    net, th, mat, rk = scene["network"], scene["thermal"], scene["material"], scene["rock"]
-    k_c = net["k_c_W_per_K"] or read_json(args.kc)["k_c_W_per_K"]
-    cp = mat["conductivity_W_per_mK"] / (mat["density_kg_m3"] * mat["diffusivity_m2_per_s"])
-    t0 = mat["initial_temperature_K"]
-    out = Path(args.out)
-    figs = out.parent / "figures"
-    figs.mkdir(parents=True, exist_ok=True)
-    t_load = time.time()
-    with Store(args.store) as st:
-        ns = thermal.load_samples(st, points=True)
-        slab, d50, length = st.attrs["slab_thickness_m"], st.attrs["d50_m"], st.attrs["length_m"]
-        y_all = st.field("y")
-        r = st.radius
-        y_bot = float(y_all[:, st.type == WALL_BOTTOM].mean() + r[st.type == WALL_BOTTOM].mean())
-        y_top = float(y_all[-1, st.type == WALL_TOP].mean() - r[st.type == WALL_TOP].mean())
-        y_wall_bot = float(y_all[:, st.type == WALL_BOTTOM].mean())
-        y_wall_top = float(y_all[-1, st.type == WALL_TOP].mean())
-        x_last = st.sample(st.steps.size - 1, "x")["x"][st.grains]
-        r_g = r[st.grains]
-        dy = scene["analysis"]["slice_thickness_d50"] * d50
-        edges = y_bot + dy * np.arange(int(np.ceil((y_top - y_bot) / dy)) + 1)
-    print(f"[thermal_rock] {len(ns.slip)} samples of {args.store} read in {time.time() - t_load:.1f} s",
-          file=sys.stderr, flush=True)
-    velocities = th["velocities_m_per_s"]
-    size = rock_size(scene, length=length, d50=d50, slip=float(ns.slip[-1]))
-    depth, h_i, h_far = size["depth"], size["h_i"], size["h_far"]
-    boundaries = [rk["boundary"]] + [b for b in rk["compare"] if b != rk["boundary"]]
-    t1 = time.time()
-    ops, rock = build_rocks(scene, size, slab, boundaries)
-    if rock is not None:
-        n_cells = rock.mesh.topology.index_map(2).size_local
-        n_dofs = ops["fem"].K.shape[0] + ops["fem"].n_far
-    print(f"[thermal_rock] rock depth {depth / UM:.1f} um, h {h_i / UM:.3g} -> {h_far / UM:.3g} um"
-          + (f"; FEM: {n_cells} cells, {n_dofs} dofs per rock" if rock else "")
-          + (f"; chain: {ops['chain'].K.shape[0] + 1} nodes" if "chain" in ops else "")
-          + f" ({time.time() - t1:.1f} s)", file=sys.stderr, flush=True)
-    report = [s * UM for s in th["report_slips_um"] if s * UM <= ns.slip[-1] + 1e-12]
-    results = {b: {} for b in boundaries}
-    t_start, done, total = time.time(), 0, len(velocities) * len(boundaries)
-    for V in velocities:
-        for b in boundaries:
-            t1 = time.time()
-            if b == "fixed":
-                res = thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=th["substeps_per_sample"],
-                                          t0=t0, t_wall=t0, report_slips=report)
-                created = res["heat_created_J"] + (ns.heat_walls[-1] - ns.heat_walls[0])
-                res["rock_heat_fraction"] = float("nan")
-                res["heat_created_J"] = created
-            else:
-                res = rock_pass(ns, ops[b], ops[b], k_c=k_c, cp=cp, velocity=V, substeps=th["substeps_per_sample"],
-                                t0=t0, report_slips=report)
-            res["T_std"] = float(thermal.slice_corrected(res["T"], ns.y[-1], edges).std())
-            res["wall_clock_s"] = time.time() - t1
-            results[b][V] = res
-            done += 1
-            left = (time.time() - t_start) / done * (total - done)
-            print(f"[thermal_rock] V = {V:g} m/s, {b}: T_max = {res['T'].max():.1f} K, std = {res['T_std']:.1f} K"
-                  + (f", rock share {res['rock_heat_fraction']:.3f}" if b != "fixed" else "")
-                  + f", energy {res['energy_rel_error']:+.1e} ({res['wall_clock_s']:.1f} s; {done}/{total}, "
-                  f"{left:.0f} s left)", file=sys.stderr, flush=True)
-    main = rk["boundary"]
-    # -- verification of the rock solver (erf half-space), SPEC 5 / issue item 5 --------------
-    t1 = time.time()
-    hd, ts = [int(v) for v in rk["verify_h_divisions"]], [int(v) for v in rk["verify_dt_steps"]]
-    ver = verify.study("dirichlet", h_divisions=hd, h_steps=1000, dt_steps=ts, dt_division=2 * hd[-1])
-    print(f"[thermal_rock] erf half-space: L2 rates in h {ver['rate_h']}, in dt {ver['rate_dt']} "
-          f"({time.time() - t1:.1f} s)", file=sys.stderr, flush=True)
-    # -- outputs ----------------------------------------------------------------------------
-    with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs.update(k_c_W_per_K=k_c, c_p=cp, source_scene=net["source_scene"], rock_depth_m=depth,
-                       boundary=main, slab_thickness_m=slab)
-        f.create_dataset("edges_m", data=edges)
-        f.create_dataset("slip_m", data=ns.slip)
-        for b, per_v in results.items():
-            for V, res in per_v.items():
-                g = f.create_group(f"{b}/V_{V:g}")
-                g.create_dataset("T_final_K", data=res["T"])
-                if "T_rocks" in res:
-                    g.create_dataset("T_rock_lower_K", data=res["T_rocks"][0])
-                    g.create_dataset("T_rock_upper_K", data=res["T_rocks"][1])
-                    g.attrs.update(rock_heat_fraction=res["rock_heat_fraction"], far_out_J=res["far_out_J"])
-                g.attrs.update(energy_rel_error=res["energy_rel_error"], heat_created_J=res["heat_created_J"])
-        if "fem" in ops:
-            f.create_dataset("fem/coords_m", data=ops["fem"].coords)
-        if "chain" in ops:
-            f.create_dataset("chain/depth_m", data=ops["chain"].coords[:, 1])
-    xdmf = []
-    if rock is not None and rk["xdmf"]:
-        for side, idx in (("lower", 0), ("upper", 1)):
-            p = out.parent / f"rock_{side}.xdmf"
-            _write_xdmf(p, rock, ops["fem"], {f"T_V{V:g}": results["fem"][V]["T_rocks"][idx] for V in velocities})
-            xdmf.append(p.name)
-    figures = _figures(figs, results, ops, rock, main, velocities, ns, edges, y_bot, y_top, y_wall_bot,
-                       y_wall_top, x_last, r_g, depth, t0)
-    write_json(figs / "index_thermal_rock.json", {"figures": figures, "xdmf": xdmf})
-
-    def per_v(b, key):
-        return [round(float(results[b][V][key]), 2) if key != "rock_heat_fraction"
-                else round(float(results[b][V][key]), 4) for V in velocities]
-
-    rock_runs = [res for b in boundaries if b != "fixed" for res in results[b].values()]
-    summary = {"source_scene": net["source_scene"], "k_c_W_per_K": k_c, "rock_boundary": main,
-               "rock_depth_um": round(depth / UM, 2), "rock_h_interface_um": round(h_i / UM, 4),
-               "rock_h_far_um": round(h_far / UM, 3),
-               "V_m_per_s": list(velocities),
-               "T_max_K": [round(float(results[main][V]["T"].max()), 2) for V in velocities],
-               "T_std_K": per_v(main, "T_std"),
-               "rock_heat_fraction": per_v(main, "rock_heat_fraction") if main != "fixed" else None,
-               "coupled_energy_rel_error": float(f"{max(abs(r_['energy_rel_error']) for r_ in rock_runs):.3g}")
-               if rock_runs else None,
-               "erf_L2_rate_h": round(ver["rate_h"][-1], 3), "erf_L2_rate_dt": round(ver["rate_dt"][-1], 3),
-               "erf_verification": {k: (v if isinstance(v, str) else [float(f"{x:.4g}") for x in v]) for k, v in ver.items()},
-               "slip_um": round(float(ns.slip[-1]) / UM, 3), "thermal_samples": int(ns.slip.size),
-               "thermal_substeps_per_sample": th["substeps_per_sample"]}
-    if rock is not None:
-        summary.update(fem_cells=int(n_cells), fem_dofs=int(n_dofs), fem_cells_total=2 * int(n_cells),
-                       fem_dofs_total=2 * int(n_dofs))
-    if "chain" in ops:
-        summary["chain_nodes"] = int(ops["chain"].K.shape[0] + 1)
-    for b in boundaries:
-        if b == main:
-            continue
-        summary[f"T_max_K_{b}"] = [round(float(results[b][V]["T"].max()), 2) for V in velocities]
-        summary[f"T_std_K_{b}"] = per_v(b, "T_std")
-        summary[f"T_max_minus_{b}_K"] = [round(float(results[main][V]["T"].max() - results[b][V]["T"].max()), 2)
-                                         for V in velocities]
-        if b != "fixed":
-            summary[f"rock_heat_fraction_{b}"] = per_v(b, "rock_heat_fraction")
-    summary["pass_wall_clock_s"] = {b: [round(results[b][V]["wall_clock_s"], 2) for V in velocities] for b in boundaries}
-    write_json(out.with_suffix(".json"), summary)
-    return summary
-
-
-def _figures(figs, results, ops, rock, main, velocities, ns, edges, y_bot, y_top, y_wall_bot, y_wall_top,
+def _figures(figs, results, ops, rock, main, velocities, y_last, slip_last, edges, y_bot, y_top, y_wall_bot, y_wall_top,
              x_last, r_g, depth, t0) -> list:
     import matplotlib
     matplotlib.use("Agg")
@@ -217,7 +426,7 @@ def _figures(figs, results, ops, rock, main, velocities, ns, edges, y_bot, y_top
     show = min(depth, 20 * (y_top - y_bot))
     for V in velocities:
         res = results[main][V]
-        m, _ = thermal.slice_stats(res["T"], ns.y[-1], edges)
+        m, _ = thermal.slice_stats(res["T"], y_last, edges)
         line, = ax.plot(m, centres / UM, label=f"V = {V:g} m/s")
         if "T_rocks" in res:
             for idx, sign, y0 in ((0, -1, y_wall_bot), (1, 1, y_wall_top)):
@@ -229,7 +438,8 @@ def _figures(figs, results, ops, rock, main, velocities, ns, edges, y_bot, y_top
     ax.set_title(f"gouge + rock ({main})")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(figs / "rock_profiles.png", dpi=110)
+    with _atomic_named(figs / "rock_profiles.png") as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     names.append("rock_profiles.png")
     # the boundaries compared: T_max and std versus V
@@ -243,7 +453,8 @@ def _figures(figs, results, ops, rock, main, velocities, ns, edges, y_bot, y_top
         a.set_xlabel("sliding velocity (m/s)")
         a.legend()
     fig.tight_layout()
-    fig.savefig(figs / "rock_boundaries.png", dpi=110)
+    with _atomic_named(figs / "rock_boundaries.png") as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     names.append("rock_boundaries.png")
     # pyvista: rock fields + grains at the final slip, one picture per velocity (FEM rock)
@@ -258,9 +469,10 @@ def _figures(figs, results, ops, rock, main, velocities, ns, edges, y_bot, y_top
                 grids.append(g.clip_box([-1.0, 1.0, lo, hi, -1.0, 1.0], invert=False))
             clim = [t0, float(max(res["T"].max(), t0 + 1.0))]
             name = f"rock_field_V{V:g}.png"
-            render.rock_and_grains(figs / name, grids, (x_last, ns.y[-1], r_g, res["T"]), clim=clim,
-                                   title=f"V = {V:g} m/s, slip {ns.slip[-1] / UM:.0f} um: grains and rock "
-                                         f"(upper rock in its own frame)")
+            with _atomic_named(figs / name) as tmp:
+                render.rock_and_grains(tmp, grids, (x_last, y_last, r_g, res["T"]), clim=clim,
+                                       title=f"V = {V:g} m/s, slip {slip_last / UM:.0f} um: grains and rock "
+                                             f"(upper rock in its own frame)")
             names.append(name)
     return names
 
@@ -271,5 +483,52 @@ def add_args(p):
     p.add_argument("--out", required=True, help="thermal_rock.h5")
 
 
+def pass_args(p):
+    p.add_argument("--store", required=True, help="store.h5 of the source scene")
+    p.add_argument("--kc", required=True, help="kc_calibration.json (k_c, unless the scene sets it)")
+    p.add_argument("--boundary", required=True, choices=("fem", "chain", "fixed"))
+    p.add_argument("--velocity", required=True, type=float, help="m/s, one of thermal.velocities_m_per_s")
+    p.add_argument("--out", required=True, type=Path, help="rock/<boundary>_V<velocity>.h5")
+
+
+def verify_args(p):
+    p.add_argument("--out", required=True, type=Path, help="rock/verify.json")
+
+
+def gather_args(p):
+    p.add_argument("--store", required=True, help="store.h5 of the source scene")
+    p.add_argument("--verify", type=Path, help="verify.json (default: rock/verify.json beside --out)")
+    p.add_argument("--passes", nargs="+", type=Path,
+                   help="every pass file of the scene (default: those of pass_files beside --out)")
+    p.add_argument("--out", required=True, type=Path, help="thermal_rock.h5")
+
+
+def _sub_main(name: str, body, argv, add_args) -> int:
+    """pass / verify: parse, run, one clear message on the project's errors; no stage json
+    (that is gather's)."""
+    p = stage.parser(f"thermal_rock {name}")
+    add_args(p)
+    args = p.parse_args(argv)
+    t0 = time.time()
+    try:
+        body(args)
+    except (SceneError, LiggghtsError, StageError, FileNotFoundError) as exc:
+        print(f"[thermal_rock {name}] FAILED: {exc}", file=sys.stderr)
+        return 1
+    print(f"[thermal_rock {name}] done in {time.time() - t0:.1f} s", file=sys.stderr)
+    return 0
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "pass":
+        return _sub_main("pass", run_pass, argv[1:], pass_args)
+    if argv and argv[0] == "verify":
+        return _sub_main("verify", run_verify, argv[1:], verify_args)
+    if argv and argv[0] == "gather":
+        return stage.main("thermal_rock", run_gather, argv[1:], description=__doc__, add_args=gather_args)
+    return stage.main("thermal_rock", run, argv, description=__doc__, add_args=add_args)
+
+
 if __name__ == "__main__":
-    sys.exit(stage.main("thermal_rock", run, description=__doc__, add_args=add_args))
+    sys.exit(main())
