@@ -64,7 +64,7 @@ def test_effective_conductivity_of_a_square_lattice():
 def test_unconnected_grains_are_left_out_of_steady_state():
     links = Links([0, 1], [1, 2], 1.0)                 # node 3 has no contact
     T, _ = steady_state(links, 4, np.array([0, 2]), np.array([0.0, 10.0]))
-    assert T[1] == pytest.approx(5.0, rel=1e-6, abs=0) and np.isnan(T[3])
+    assert T[1] == pytest.approx(5.0, rel=1e-12, abs=0) and np.isnan(T[3])
 
 
 def _random_network(rng, n, m):
@@ -115,4 +115,4 @@ def test_heat_source_of_an_isolated_grain_is_all_kept():
     C = np.array([1e-12, 2e-12])
     net = ImplicitNetwork(C)
     T, _ = net.step(np.array([300.0, 300.0]), 1e-6, Links([], [], 1.0), source=np.array([1e-6, 0.0]))
-    assert T[0] == pytest.approx(300.0 + 1e-6 * 1e-6 / 1e-12, rel=1e-6, abs=0) and T[1] == 300.0
+    assert T[0] == pytest.approx(300.0 + 1e-6 * 1e-6 / 1e-12, rel=1e-12, abs=0) and T[1] == 300.0

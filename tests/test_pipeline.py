@@ -48,6 +48,100 @@ def test_energy_audit_closes_with_every_dissipation_as_heat(tiny):
     assert abs(a["W_contacts_J"] / (a["W_wall_J"] - a["dKE_J"]) - 1) < 1e-3
 
 
+def test_energy_datasets_and_whole_run_audit(tiny):
+    """energy/Q_J of analysis.h5 is the heat the grains got (here W_dissipated: heat
+    sources 'all'); the whole-run audit runs from step 0 (the store's first sample: no heat,
+    grains at rest) to the end and counts the change of Hertz elastic energy between the
+    first and the last contact samples (the compacted packing holds elastic energy)."""
+    from coupling import energy as en
+    s = json.loads((tiny / "summary.json").read_text())
+    with Store(tiny / "store.h5") as st, h5py.File(tiny / "analysis.h5") as f:
+        w = st.wall()
+        assert st.steps[0] == 0
+        q = f["energy/Q_J"][()]
+        assert np.array_equal(q, w["W_dissipated_J"])
+        assert f["energy"].attrs["heat_sources"] == "all"
+        a_row = int(np.argmax(w["step"] >= st.steps[np.argmax(np.interp(st.steps, w["step"], w["slip_m"]) >= 4e-6)]))
+        assert f["energy"].attrs["Q_J"] == pytest.approx(q[-1] - q[a_row], rel=1e-12, abs=0)
+        e_first = en.hertz_elastic_energy(st.contacts(0)["fn"], st.contacts(0)["overlap"])
+        e_last = en.hertz_elastic_energy(st.contacts(st.steps.size - 1)["fn"], st.contacts(st.steps.size - 1)["overlap"])
+        ww = en.cumulative_wall_work(w["step"], w["P_wall_mean_W"], st.attrs["timestep_s"])
+        g = st.grains
+        s0 = st.sample(0, "vx", "vy", "omegaz", "heat_J")
+        assert not s0["vx"][g].any() and not s0["vy"][g].any() and not s0["omegaz"][g].any()
+        assert not s0["heat_J"].any()
+    whole = s["energy_audit_whole_run"]
+    assert s["energy_audit_whole_run_from"] == "step 0"
+    # the json keeps 6 digits
+    assert whole["W_wall_J"] == pytest.approx(ww[-1], rel=1e-5, abs=0)
+    assert whole["Q_J"] == pytest.approx(w["W_dissipated_J"][-1], rel=1e-5, abs=0)
+    assert whole["dKE_J"] == pytest.approx(w["ke_grains_J"][-1] + w["erot_grains_J"][-1], rel=1e-5, abs=0)
+    assert whole["dE_elastic_J"] == pytest.approx(e_last - e_first, rel=1e-5, abs=0)
+    avail = ww[-1] - (w["ke_grains_J"][-1] + w["erot_grains_J"][-1]) - (e_last - e_first)
+    assert whole["rel_error"] == pytest.approx((w["W_dissipated_J"][-1] - avail) / avail, rel=1e-4, abs=1e-9)
+    # and it closes as the plateau's does (without the elastic term it would be off by
+    # dE_el / W, several per cent of the compacted packing's elastic energy)
+    assert abs(whole["rel_error"]) < 5e-3 < abs(whole["dE_elastic_J"] / whole["W_wall_J"])
+
+
+def test_profiles_stop_at_the_walls_and_accommodation_keys(tiny):
+    """Every profile is NaN outside the gouge of its sample (slice centre not strictly
+    between the walls' surfaces); the new keys are those of the stored profiles."""
+    from coupling import analysis as an
+    s = json.loads((tiny / "summary.json").read_text())
+    with Store(tiny / "store.h5") as st, h5py.File(tiny / "analysis.h5") as f:
+        p = f["profiles"]
+        c, e = p["centres_m"][()], p["edges_m"][()]
+        yb, yt = p["y_bottom_surface_m"][()], p["y_top_surface_m"][()]
+        y = st.field("y")
+        r = st.radius
+        assert np.allclose(yb, y[:, st.type == 2].mean(axis=1) + r[st.type == 2].mean(), rtol=1e-12, atol=0)
+        assert np.allclose(yt, y[:, st.type == 3].mean(axis=1) - r[st.type == 3].mean(), rtol=1e-12, atol=0)
+        outside = (c[None, :] <= yb[:, None]) | (c[None, :] >= yt[:, None])
+        assert outside.any()
+        for name in ("vx_m_per_s", "shear_rate_per_s", "solid_fraction", "T_adiabatic_K"):
+            assert np.isnan(p[name][()][outside]).all(), name
+        assert np.isfinite(p["solid_fraction"][()][~outside]).all()
+        # the displacement profile of one interval, grain by grain from the store
+        g = st.grains
+        xu = st.field("xu")
+        k = 5
+        dt = (st.steps[k] - st.steps[k - 1]) * st.attrs["timestep_s"]
+        ym = 0.5 * (y[k, g] + y[k - 1, g])
+        v = (xu[k, g] - xu[k - 1, g]) / dt
+        m = st.mass[g]
+        vd = p["vx_displacement_m_per_s"][()]
+        inside = (c > 0.5 * (yb[k] + yb[k - 1])) & (c < 0.5 * (yt[k] + yt[k - 1]))
+        for i in np.nonzero(inside)[0]:
+            sel = (ym >= e[i]) & (ym < e[i + 1])
+            assert vd[k - 1, i] == pytest.approx(np.sum(m[sel] * v[sel]) / np.sum(m[sel]), rel=1e-12, abs=0)
+        assert np.isnan(vd[k - 1, ~inside]).all()
+        on = p["interval_on_plateau"][()]
+        # the plateau intervals: those starting at a sample at or past plateau_from_um = 4
+        ss = p["sample_slip_m"][()]
+        assert ss[0] == 0.0 and np.allclose(np.diff(ss), 1e-6, rtol=1e-9, atol=0)     # 1 um apart from 0
+        assert np.array_equal(on, ss[:-1] >= 4e-6) and 0 < on.sum() < on.size
+        assert s["instantaneous_band_um"] == pytest.approx(np.median(p["instantaneous_band_m"][()][on]) / 1e-6, abs=1e-3)
+        assert s["max_shear_rate_per_s"] == pytest.approx(np.median(p["instantaneous_peak_rate_per_s"][()][on]), rel=1e-3, abs=0)
+        # the band of each interval is a whole number of slices of 1 d50
+        assert np.allclose(p["instantaneous_band_m"][()] / 1e-6, np.round(p["instantaneous_band_m"][()] / 1e-6), atol=1e-9)
+        z = an.accommodation_zone(c, p["vx_plateau_m_per_s"][()], 10.0, p.attrs["y_bottom_plateau_m"],
+                                  p.attrs["y_top_plateau_m"])
+        assert s["accommodation_zone_um"] == pytest.approx(z["width_m"] / 1e-6, abs=1e-3)
+        # undeformed: the slices (final heights) whose grains moved on average less than 5 %
+        # of the slip relative to the lower wall, by their width inside the final gouge
+        d = xu[-1] - xu[0]
+        bottom, top = st.type == 2, st.type == 3
+        slip = np.mean(d[top]) - np.mean(d[bottom])
+        d = d[g] - np.mean(d[bottom])
+        width = 0.0
+        for i in range(c.size):
+            sel = (y[-1, g] >= e[i]) & (y[-1, g] < e[i + 1])
+            if sel.any() and abs(np.sum(m[sel] * d[sel]) / np.sum(m[sel])) < 0.05 * slip:
+                width += max(0.0, min(e[i + 1], yt[-1]) - max(e[i], yb[-1]))
+    assert s["undeformed_fraction"] == pytest.approx(width / (yt[-1] - yb[-1]), abs=1e-4)
+
+
 def test_compaction_reached_a_dense_state(tiny):
     s = json.loads((tiny / "summary.json").read_text())
     assert 0.80 < s["solid_fraction_compacted"] < 0.95

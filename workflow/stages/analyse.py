@@ -59,7 +59,8 @@ def run(args):
             phip[k] = np.where(gouge[k], an.solid_fraction_profile(y[k, g], r[g], edges, L), np.nan)
         rate = np.array([an.shear_rate(centres, v) for v in vxp])
         v_top = st.attrs["velocity_m_per_s"]
-        sample_slip = np.interp(st.steps, w["step"], slip)
+        # slip of each sample (the wall series has no row at step 0, where the slip is 0)
+        sample_slip = np.interp(st.steps, np.concatenate([[0], w["step"]]), np.concatenate([[0.0], slip]))
         plateau = sample_slip >= A["plateau_from_um"] * UM
         if not plateau.any():
             raise stage.StageError(f"no sample at slip >= analysis.plateau_from_um = {A['plateau_from_um']}")
