@@ -136,11 +136,12 @@ def rock_run(tiny_store, tmp_path_factory):
     sc = out / "scene.json"
     files = []
     for b, V, name in pass_files(read_json(sc)):
-        run_stage("thermal_rock", "pass", "--scene", sc, "--store", tiny_store, "--kc", out / "none.json",
-                  "--boundary", b, "--velocity", f"{V:g}", "--out", out / name)
+        run_stage("thermal_rock", "pass", "--scene", sc, "--store", tiny_store,       # the scene sets k_c
+                  "--boundary", b, "--velocity", repr(V), "--out", out / name)
         files.append(out / name)
     run_stage("thermal_rock", "verify", "--scene", sc, "--out", out / "rock/verify.json")
-    run_stage("thermal_rock", "gather", "--scene", sc, "--store", tiny_store, "--verify", out / "rock/verify.json",
+    run_stage("thermal_rock", "gather", "--scene", sc, "--store", tiny_store, "--kc", out / "none.json",
+              "--verify", out / "rock/verify.json",
               "--passes", *files, "--out", out / "thermal_rock.h5")
     return out
 
@@ -193,6 +194,14 @@ def test_thermal_rock_stage(rock_run):
             assert f[f"fem/{V}/T_final_K"][()].min() >= 300.0 - 1e-9
         with h5py.File(rock_run / "rock/chain_V10.h5") as p:
             assert np.array_equal(f["chain/V_10/T_rock_upper_K"][()], p["T_rock_upper_K"][()])
+
+
+def test_pass_refuses_what_the_scene_does_not_run(rock_run, tiny_store, tmp_path):
+    for b, V, rc, why in (("fem", "1.0", 1, "velocity 1 m/s is not one of this scene's"),
+                          ("walls", "0.3", 2, "invalid choice: 'walls'")):
+        proc = run_stage("thermal_rock", "pass", "--scene", rock_run / "scene.json", "--store", tiny_store,
+                         "--boundary", b, "--velocity", V, "--out", tmp_path / "p.h5", check=False)
+        assert proc.returncode == rc and why in proc.stderr and not (tmp_path / "p.h5").exists()
 
 
 def test_gather_refuses_a_missing_pass(rock_run, tiny_store, tmp_path):

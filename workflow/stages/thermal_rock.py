@@ -70,7 +70,12 @@ def _atomic_named(path: Path):
 
 
 def _k_c(scene: dict, kc_path) -> float:
-    return scene["network"]["k_c_W_per_K"] or read_json(kc_path)["k_c_W_per_K"]
+    """The scene's k_c, or (network.k_c_W_per_K = 0) that of the kc_calibration file."""
+    if scene["network"]["k_c_W_per_K"]:
+        return scene["network"]["k_c_W_per_K"]
+    if not kc_path:
+        raise StageError("the scene sets no network.k_c_W_per_K: give --kc kc_calibration.json")
+    return read_json(kc_path)["k_c_W_per_K"]
 
 
 def _load_samples(store_path) -> tuple:
@@ -104,6 +109,17 @@ def _geometry(store_path, scene: dict) -> dict:
 
 
 # -- one pass ---------------------------------------------------------------------------------
+def _check_pass(scene: dict, boundary: str, velocity: float) -> float:
+    """The scene's own value of ``velocity`` if (boundary, velocity) is one of its passes."""
+    known = boundaries(scene)
+    if boundary not in known:
+        raise StageError(f"boundary {boundary!r} is not one of this scene's {known}")
+    for v in scene["thermal"]["velocities_m_per_s"]:
+        if np.isclose(velocity, v, rtol=1e-12, atol=0):
+            return float(v)
+    raise StageError(f"velocity {velocity:g} m/s is not one of this scene's {scene['thermal']['velocities_m_per_s']}")
+
+
 def one_pass(scene: dict, ns, dims: dict, *, k_c: float, boundary: str, velocity: float, out: Path,
              t_start: float | None = None) -> dict:
     """One boundary at one velocity -> ``out`` (HDF5): final grain (and rock) temperatures, those
@@ -113,11 +129,7 @@ def one_pass(scene: dict, ns, dims: dict, *, k_c: float, boundary: str, velocity
 
     t_start = time.time() if t_start is None else t_start
     th, mat = scene["thermal"], scene["material"]
-    known = boundaries(scene)
-    if boundary not in known:
-        raise StageError(f"boundary {boundary!r} is not one of this scene's {known}")
-    if not any(np.isclose(velocity, v, rtol=1e-12, atol=0) for v in th["velocities_m_per_s"]):
-        raise StageError(f"velocity {velocity:g} m/s is not one of this scene's {th['velocities_m_per_s']}")
+    velocity = _check_pass(scene, boundary, velocity)
     cp = specific_heat(mat)
     t0 = mat["initial_temperature_K"]
     report = [s * UM for s in th["report_slips_um"] if s * UM <= ns.slip[-1] + 1e-12]
@@ -176,6 +188,7 @@ def one_pass(scene: dict, ns, dims: dict, *, k_c: float, boundary: str, velocity
 def run_pass(args):
     t_start = time.time()
     scene = stage.load(args)
+    _check_pass(scene, args.boundary, args.velocity)
     k_c = _k_c(scene, args.kc)
     ns, dims = _load_samples(args.store)
     one_pass(scene, ns, dims, k_c=k_c, boundary=args.boundary, velocity=args.velocity, out=args.out,
@@ -219,7 +232,7 @@ def _read_pass(path: Path) -> dict:
     return res
 
 
-def gather(scene: dict, *, store, verify_path, pass_paths, out: Path) -> dict:
+def gather(scene: dict, *, store, verify_path, pass_paths, out: Path, kc_path=None) -> dict:
     from fem.rock_pass import build_rocks, rock_size
 
     net, th, rk = scene["network"], scene["thermal"], scene["rock"]
@@ -251,6 +264,9 @@ def gather(scene: dict, *, store, verify_path, pass_paths, out: Path) -> dict:
                 and r["substeps_per_sample"] == first["substeps_per_sample"]):
             raise StageError("the pass files disagree on the samples, k_c or substeps: rerun the passes")
     k_c, cp, t0, slip = float(first["k_c_W_per_K"]), float(first["c_p"]), float(first["t0_K"]), first["slip_m"]
+    if kc_path is not None and k_c != _k_c(scene, kc_path):
+        raise StageError(f"the passes ran with k_c = {k_c:g} W/K, the scene / {kc_path} give {_k_c(scene, kc_path):g}: "
+                         "rerun the passes")
     ver = read_json(verify_path)
     geo = _geometry(store, scene)
     if geo["samples"] != slip.size:
@@ -352,7 +368,8 @@ def gather(scene: dict, *, store, verify_path, pass_paths, out: Path) -> dict:
 def run_gather(args):
     scene = stage.load(args)
     verify_path = args.verify or Path(args.out).parent / VERIFY_FILE
-    return gather(scene, store=args.store, verify_path=verify_path, pass_paths=args.passes, out=args.out)
+    return gather(scene, store=args.store, verify_path=verify_path, pass_paths=args.passes, out=args.out,
+                  kc_path=args.kc)
 
 
 def run(args):
@@ -369,7 +386,8 @@ def run(args):
                  t_start=time.time() - load_s)         # each pass is charged the store read, as alone
         paths.append(out.parent / name)
     verify_rock(scene, out.parent / VERIFY_FILE)
-    return gather(scene, store=args.store, verify_path=out.parent / VERIFY_FILE, pass_paths=paths, out=out)
+    return gather(scene, store=args.store, verify_path=out.parent / VERIFY_FILE, pass_paths=paths, out=out,
+                  kc_path=args.kc)
 
 
 def _rock_grid(rock, ops, T_free, *, flip: bool, y0: float):
@@ -479,13 +497,13 @@ def _figures(figs, results, ops, rock, main, velocities, y_last, slip_last, edge
 
 def add_args(p):
     p.add_argument("--store", required=True, help="store.h5 of the source scene")
-    p.add_argument("--kc", required=True, help="kc_calibration.json (k_c, unless the scene sets it)")
+    p.add_argument("--kc", help="kc_calibration.json (k_c, unless the scene sets it)")
     p.add_argument("--out", required=True, help="thermal_rock.h5")
 
 
 def pass_args(p):
     p.add_argument("--store", required=True, help="store.h5 of the source scene")
-    p.add_argument("--kc", required=True, help="kc_calibration.json (k_c, unless the scene sets it)")
+    p.add_argument("--kc", help="kc_calibration.json (k_c, unless the scene sets it)")
     p.add_argument("--boundary", required=True, choices=("fem", "chain", "fixed"))
     p.add_argument("--velocity", required=True, type=float, help="m/s, one of thermal.velocities_m_per_s")
     p.add_argument("--out", required=True, type=Path, help="rock/<boundary>_V<velocity>.h5")
@@ -497,6 +515,7 @@ def verify_args(p):
 
 def gather_args(p):
     p.add_argument("--store", required=True, help="store.h5 of the source scene")
+    p.add_argument("--kc", help="kc_calibration.json: if given, the passes' k_c must be the one it (or the scene) gives")
     p.add_argument("--verify", type=Path, help="verify.json (default: rock/verify.json beside --out)")
     p.add_argument("--passes", nargs="+", type=Path,
                    help="every pass file of the scene (default: those of pass_files beside --out)")
