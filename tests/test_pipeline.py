@@ -266,3 +266,36 @@ def test_interrupted_shear_resumes_from_its_last_restart(tiny, tmp_path):
     assert np.all(np.diff(after[:, 8]) >= 0) and np.all(np.diff(after[:, 9]) >= 0)
     assert after[-1, 8] + after[-1, 9] == pytest.approx(before[-1, 8] + before[-1, 9], rel=0.2, abs=0)
     run_stage("store", "--scene", tiny / "scene.json", "--shear", tmp_path / "shear", "--out", tmp_path / "store.h5")
+
+
+def test_dry_profiles_figure(tiny, tmp_path):
+    """workflow/dry_profiles.py: the normalised plateau profiles of several runs (here the
+    tiny one twice) with their accommodation zones in one PNG; an analysis.h5 without the
+    zone fails with a message."""
+    import subprocess
+    import sys
+    from workflow import dry_profiles as dp
+    out = tmp_path / "dry_profiles.png"
+    a = tiny / "analysis.h5"
+    proc = subprocess.run([sys.executable, "-m", "workflow.dry_profiles", "--analyses", a, a, "--out", out],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    s = json.loads((tiny / "summary.json").read_text())
+    assert proc.stderr.count("accommodation zone") == 2
+    c = dp.curve(a)
+    with h5py.File(a) as f:
+        at = f["profiles"].attrs
+        yb, yt = at["y_bottom_plateau_m"], at["y_top_plateau_m"]
+        assert c["zone"][0] == pytest.approx((at["accommodation_zone_lo_m"] - yb) / (yt - yb), rel=1e-12, abs=0)
+        vx = f["profiles/vx_plateau_m_per_s"][()]
+        assert np.allclose(c["u"], vx[np.isfinite(vx)] / 10.0, rtol=1e-12, atol=0)
+    assert ((c["xi"] > 0) & (c["xi"] < 1)).all()
+    assert c["zone_um"] == pytest.approx(s["accommodation_zone_um"], abs=1e-3)
+    bad = tmp_path / "old.h5"
+    with h5py.File(bad, "w") as f:
+        f["profiles/centres_m"] = np.zeros(3)
+    proc = subprocess.run([sys.executable, "-m", "workflow.dry_profiles", "--analyses", bad, "--out", tmp_path / "x.png"],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 1 and "run analyse again" in proc.stderr and not (tmp_path / "x.png").exists()
