@@ -19,6 +19,10 @@ scheme would need sub-iterations whose convergence degrades with exactly that st
 while one sparse LU of the block system is stable at any dt and conserves energy to
 round-off: the coupling terms cancel in the sum of all equations because sum(phi_c) = 1.
 The upper rock moves with the upper wall: contact x maps to x - slip (mod L) in its frame.
+
+RockStep steps one rock alone exactly as CoupledStep steps its rock block, with the matrix
+factorised once: the discretisation fem/verify.py checks against exact solutions and the
+bare rock solve of bench-rock.
 """
 from __future__ import annotations
 
@@ -247,10 +251,18 @@ class RockStep:
         self.lu = spla.splu(self.A_ff)
         self.far_rhs = -(ops.K_far @ np.full(ops.n_far, ops.t_far))
 
-    def step(self, T: np.ndarray, surface_power=None) -> np.ndarray:
+    def load(self, surface_power) -> np.ndarray:
+        """The right-hand side vector (W per free dof) of ``surface_power = (x, W)``."""
+        xs, ps = surface_power
+        return surface_interpolation(self.ops, xs).T @ np.asarray(ps, float)
+
+    def step(self, T: np.ndarray, surface_power=None, load: np.ndarray | None = None) -> np.ndarray:
         """T at the end of one step from T; ``surface_power = (x, W)`` heats the surface at
-        the points x (rock frame) like CoupledStep's ``rock_sources``."""
+        the points x (rock frame) like CoupledStep's ``rock_sources``; or ``load``, that
+        vector computed once (``self.load``)."""
         rhs = self.ops.M / self.dt * T + self.far_rhs
+        if load is not None:
+            rhs = rhs + load
         if surface_power is not None and len(surface_power[0]):
             xs, ps = surface_power
             rhs = rhs + surface_interpolation(self.ops, xs).T @ np.asarray(ps, float)

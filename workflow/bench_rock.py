@@ -20,16 +20,17 @@ UM = 1e-6
 
 
 def bare(ops, steps: int, dt: float = 1e-6) -> dict:
-    """Time per step of the rock alone: RockStep on the pass's operators, a surface power
-    on the interface (the matrix factorised once, in the constructor)."""
+    """Time per step of the rock alone: RockStep on the pass's operators (the matrix
+    factorised once, in the constructor), a surface load computed once: per step only the
+    right-hand side and the triangular solves."""
     from fem.coupled import RockStep, uniform_surface_power
     s = RockStep(ops, dt)
-    power = uniform_surface_power(ops, 1e6) if ops.kind == "fem" else (np.zeros(1), np.array([1e-6]))
+    load = s.load(uniform_surface_power(ops, 1e6) if ops.kind == "fem" else (np.zeros(1), np.array([1e-6])))
     T = np.full(ops.K.shape[0], ops.t_far)
-    T = s.step(T, power)
+    T = s.step(T, load=load)
     t0 = time.perf_counter()
     for _ in range(steps):
-        T = s.step(T, power)
+        T = s.step(T, load=load)
     return {"s_per_step": (time.perf_counter() - t0) / steps, "unknowns": int(ops.K.shape[0])}
 
 
