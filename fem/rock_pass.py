@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from coupling.geometry import WALL_BOTTOM as LOWER, WALL_TOP as UPPER, WALLS   # wall kinds of the store
 from coupling.thermal import NetworkSamples, interpolated_links
 from .coupled import CoupledStep, RockOperators
-
-LOWER, UPPER = 2, 3      # wall kinds of the store
 
 
 UM = 1e-6
@@ -91,12 +90,12 @@ def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *,
             continue
         dt = ds / velocity / substeps
         power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)              # W per grain
-        wall_power = {w: (ns.wall_heat[w][k + 1] - ns.wall_heat[w][k]) / (ds / velocity) for w in (LOWER, UPPER)}
+        wall_power = {w: (ns.wall_heat[w][k + 1] - ns.wall_heat[w][k]) / (ds / velocity) for w in WALLS}
         for m in range(substeps):
             wgt = (m + 1.0) / substeps                                       # implicit: end of the sub-step
             links = interpolated_links(ns, k, wgt, k_c)
             contacts, sources = [], []
-            for w in (LOWER, UPPER):
+            for w in WALLS:
                 # each sample's contacts, weighted like the links (linear interpolation)
                 a, b = wall_contacts(ns, k, w, (1 - wgt) * k_c), wall_contacts(ns, k + 1, w, wgt * k_c)
                 contacts.append(tuple(np.concatenate([p, q]) for p, q in zip(a, b)))

@@ -5,7 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PKGS=(liggghts libliggghts-dev liggghts-doc python3-dolfinx python3-gmsh gmsh python3-meshio
       python3-mpi4py python3-h5py python3-scipy python3-matplotlib python3-pytest python3-venv
-      python3-dolfinx-mpc
       openmpi-bin g++ make)
 missing=()
 for p in "${PKGS[@]}"; do
