@@ -11,7 +11,7 @@ os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
 
 #: fixtures that run LIGGGHTS: a test that uses one is slow (make test-fast leaves it out)
-SLOW_FIXTURES = {"tiny"}
+SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run"}
 
 
 def pytest_configure(config):

@@ -50,6 +50,7 @@ def erfc_error(h, nsteps=400):
     return np.max(np.abs(T_r - exact))
 
 
+@pytest.mark.slow
 def test_lumped_rock_reproduces_erfc_and_converges():
     # dt small enough that the space error dominates (observed here: 1.77 K and 0.56 K,
     # max-norm order 1.67 for the lumped P1 rock; 2 asymptotically, 1.75 at dt / 4)

@@ -73,6 +73,7 @@ def test_uniform_surface_power_is_the_exact_p1_load(ops20):
     assert np.allclose(load, want, rtol=1e-12, atol=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["dirichlet", "flux"])
 def test_convergence_in_h_and_dt(case):
     """Measured here: dirichlet 2.22, 1.94 in h and 0.95, 0.97 in dt; flux 1.82, 2.02 and
@@ -100,6 +101,7 @@ def test_flux_energy_balance():
     assert abs(far) < 1e-6 * gained                          # the far boundary is out of reach
 
 
+@pytest.mark.slow
 def test_verify_rock_cli(tmp_path):
     out = tmp_path / "v" / "verify.json"
     cmd = [sys.executable, "-m", "fem.verify", "--out", str(out), "--h-divisions", "20", "40", "--dt-steps", "4", "8"]

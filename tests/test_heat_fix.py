@@ -10,6 +10,8 @@ import pytest
 
 from conftest import ROOT
 
+pytestmark = pytest.mark.slow          # every test here runs LIGGGHTS
+
 EXE = Path(os.environ.get("GOUGE_LIGGGHTS", ROOT / "build" / "gouge-liggghts"))
 DECK = ROOT / "tests" / "decks" / "two_grains_sliding.in"
 E, NU, R, GAP, DT = 7e10, 0.25, 0.5e-6, 0.96e-6, 5e-11
