@@ -64,3 +64,51 @@ def test_validate_cli_stops_before_any_stage(tmp_path):
     assert proc.returncode == 2
     assert "material.poisson_ratio" in proc.stderr and "0.7" in proc.stderr and "[0, 0.49]" in proc.stderr
     assert not (out / "scene.json").exists()
+
+
+def _rules(scene_file, outdir):
+    from workflow.stages.validate import make_rules
+    return make_rules(load_scene(scene_file), scene_file, outdir)
+
+
+def _targets(mk: str) -> dict:
+    """target -> prerequisites of the rules of a scene.mk."""
+    out = {}
+    for line in mk.splitlines():
+        if line and not line.startswith(("\t", "#", "-include", "ifndef", "endif", "SCENE_MK", "SUMMARY_DEPS")):
+            t, _, deps = line.partition(": ")
+            out[t] = deps.split()
+    return out
+
+
+def test_scene_rules_follow_the_table_of_stages(tmp_path):
+    """scene.mk has one rule per listed stage, on the files of the table; the DEM stages
+    depend on dem.json, not on the whole scene; the summary on every stage's output."""
+    from coupling import pipeline
+    scene_file = ROOT / "workflow/scenes/dry_H45.toml"
+    out = tmp_path / "dry_H45"
+    t = _targets(_rules(scene_file, out))
+    stages = load_scene(scene_file)["scene"]["stages"]
+    for name in stages:
+        st = pipeline.BY_NAME[name]
+        deps = t[f"{out}/{st.output}"]
+        assert f"{out}/{st.scene_file}" in deps
+        assert all(f"{out}/{pipeline.BY_NAME[n].output}" in deps for n in st.needs)
+    for name in ("pack", "shear", "store"):
+        deps = t[f"{out}/{pipeline.BY_NAME[name].output}"]
+        assert f"{out}/dem.json" in deps and f"{out}/scene.json" not in deps
+    assert set(t) == {f"{out}/{pipeline.BY_NAME[n].output}" for n in stages} | {f"{out}/summary.json"}
+
+
+def test_network_scene_rules_read_the_source_store_and_kc(tmp_path):
+    scene_file = ROOT / "workflow/scenes/thermal_rock.toml"
+    out = tmp_path / "thermal_rock"
+    mk = _rules(scene_file, out)
+    assert f"-include {tmp_path}/dry_H45/scene.mk" in mk and f"-include {tmp_path}/kc_calibration/scene.mk" in mk
+    t = _targets(mk)
+    from workflow.stages.thermal_rock import pass_files
+    passes = [f"{out}/{rel}" for _, _, rel in pass_files(load_scene(scene_file))]
+    assert len(passes) == 15                    # 3 boundaries x 5 velocities, each its own target
+    for p in passes:
+        assert {f"{tmp_path}/dry_H45/store.h5", f"{tmp_path}/kc_calibration/kc_calibration.json"} <= set(t[p])
+    assert set(passes) <= set(t[f"{out}/thermal_rock.h5"])
