@@ -44,6 +44,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     from coupling import thermal
     from coupling.material import specific_heat
+    from coupling.network import contact_conductance
     from coupling.scene import read_json
     from coupling.store import Store
     from fem.coupled import CoupledStep
@@ -64,7 +65,7 @@ def main(argv=None) -> int:
               f"{res[f'bare_{name}']['s_per_step'] * 1e3:.3f} ms per step ({res[f'bare_{name}']['unknowns']} unknowns)",
               file=sys.stderr, flush=True)
     # the coupled step on a sample of the source run
-    k_c = scene["network"]["k_c_W_per_K"] or read_json(args.kc)["k_c_W_per_K"]
+    k_c = contact_conductance(scene["network"], args.kc)
     cp = specific_heat(scene["material"])
     kk = len(ns.slip) // 2
     C = ns.mass * cp

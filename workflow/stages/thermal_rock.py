@@ -33,6 +33,7 @@ from coupling import stage, thermal
 from coupling.geometry import WALL_BOTTOM, WALL_TOP
 from coupling.liggghts import LiggghtsError
 from coupling.material import specific_heat
+from coupling.network import contact_conductance
 from coupling.scene import SceneError, read_json, write_json
 from coupling.stage import StageError
 from coupling.store import Store
@@ -71,11 +72,7 @@ def _atomic_named(path: Path):
 
 def _k_c(scene: dict, kc_path) -> float:
     """The scene's k_c, or (network.k_c_W_per_K = 0) that of the kc_calibration file."""
-    if scene["network"]["k_c_W_per_K"]:
-        return scene["network"]["k_c_W_per_K"]
-    if not kc_path:
-        raise StageError("the scene sets no network.k_c_W_per_K: give --kc kc_calibration.json")
-    return read_json(kc_path)["k_c_W_per_K"]
+    return contact_conductance(scene["network"], kc_path)
 
 
 def _load_samples(store_path) -> tuple:
