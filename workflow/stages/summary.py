@@ -30,6 +30,11 @@ def collect(folder: Path, stages) -> dict:
     for st in stages:
         m = read_json(folder / f"{st}.json")
         out["wall_clock_s"][st] = m.pop("wall_clock_s")
+        # a stage made of several file targets (thermal_rock: passes, verify, gather) says
+        # the time of its other parts; with make -j they overlap, so the total is CPU time
+        for part, sec in (m.pop("wall_clock_parts_s", None) or {}).items():
+            if sec is not None:
+                out["wall_clock_s"][f"{st}_{part}"] = sec
         for k, v in m.items():
             out.setdefault(k, v)
     out["wall_clock_s"]["total"] = round(sum(out["wall_clock_s"].values()), 2)

@@ -359,6 +359,9 @@ def gather(scene: dict, *, store, verify_path, pass_paths, out: Path, kc_path=No
     summary["pass_wall_clock_sum_s"] = round(sum(float(r["wall_clock_s"]) for r in every), 2)
     summary["pass_integration_s"] = {b: per_v(b, "integration_s") for b in results}
     summary["verify_wall_clock_s"] = ver.get("wall_clock_s")
+    # the stage's time is its passes' and verification's as well as the gather's (summary.json)
+    summary["wall_clock_parts_s"] = {"passes_sum": summary["pass_wall_clock_sum_s"],
+                                     "verify": summary["verify_wall_clock_s"]}
     return summary
 
 
