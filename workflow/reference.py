@@ -151,10 +151,11 @@ def tables() -> str:
         for s, d in dry:
             out.append(_row([s, d.get("grains"), f"{_f(d.get('thickness_um'), '{:.1f}')} / "
                              f"{_f(d.get('thickness_plateau_um'), '{:.1f}')}",
-                             _f(d.get("solid_fraction_compacted")), _f(d.get("mu_peak")), _f(d.get("mu_steady")),
+                             _f(d.get("solid_fraction_compacted"), "{:.3f}"), _f(d.get("mu_peak"), "{:.3f}"),
+                             _f(d.get("mu_steady"), "{:.3f}"),
                              f"{_f(d.get('mu_steady_std'), '{:.3f}')} / {_f(d.get('mu_steady_std_moving_average'), '{:.3f}')}",
-                             _f(d.get("shear_band_width_um")), _f(d.get("accommodation_zone_um")),
-                             _f(d.get("instantaneous_band_um")), _f(d.get("max_shear_rate_per_s"), "{:.2e}"),
+                             _f(d.get("shear_band_width_um"), "{:.1f}"), _f(d.get("accommodation_zone_um"), "{:.1f}"),
+                             _f(d.get("instantaneous_band_um"), "{:.1f}"), _f(d.get("max_shear_rate_per_s"), "{:.2e}"),
                              _f(d.get("undeformed_fraction"), "{:.2f}"), _f(d.get("inertial_number"), "{:.2e}"),
                              _f(d.get("max_overlap_over_d50"), "{:.2f}"),
                              _f(d.get("energy_audit_rel_error"), "{:+.1e}"),
