@@ -93,17 +93,17 @@ def _last_step(log: Path) -> int | None:
     return None
 
 
-def deck_copies(cwd: Path, deck: str) -> Path:
+def deck_copies(cwd: Path, deck: str, keep: bool = False) -> Path:
     """The decks a run reads: copies in ``<cwd>/decks`` of ``deck`` and ``common.in``.
 
     LIGGGHTS reads its input line by line while it runs, so a run never reads
-    ``liggghts_inputs/`` itself: editing a deck cannot change a run under way, and a run
-    resumed in the same folder reads the decks it started with (copies already there are
-    kept)."""
+    ``liggghts_inputs/`` itself: editing a deck cannot change a run under way.  ``keep``
+    (a resumed run) keeps the copies already there, so that the run reads the decks it
+    started with; otherwise they are copied afresh."""
     folder = Path(cwd) / "decks"
     folder.mkdir(parents=True, exist_ok=True)
     for name in (deck, "common.in"):
-        if not (folder / name).exists():
+        if not (keep and (folder / name).exists()):
             tmp = folder / (name + ".tmp")
             shutil.copyfile(DECKS / name, tmp)
             tmp.replace(folder / name)
@@ -112,16 +112,18 @@ def deck_copies(cwd: Path, deck: str) -> Path:
 
 def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: int | None = None,
         label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0,
-        project: bool = False) -> float:
+        project: bool = False, resume: bool = False) -> float:
     """Run a deck; print progress (steps, rate, time left); raise with the log tail on failure.
 
     The run's working folder is ``cwd`` (default: the log's folder), never the caller's:
     what LIGGGHTS drops there (``log.liggghts``, ``restart_forced_*`` on a signal) stays
-    beside the run's other outputs.  Returns the wall-clock time in seconds.
+    beside the run's other outputs; ``resume``: the run continues one that started in
+    ``cwd`` and reads the copies of the decks it started with.  Returns the wall-clock
+    time in seconds.
     """
     log = Path(log).resolve()
     cwd = Path(cwd).resolve() if cwd is not None else log.parent
-    cmd = command(deck, variables, log, ranks, project, decks=deck_copies(cwd, deck))
+    cmd = command(deck, variables, log, ranks, project, decks=deck_copies(cwd, deck, keep=resume))
     t0 = time.time()
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:

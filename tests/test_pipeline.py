@@ -299,3 +299,13 @@ def test_dry_profiles_figure(tiny, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "workflow.dry_profiles", "--analyses", bad, "--out", tmp_path / "x.png"],
                           cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 1 and "run analyse again" in proc.stderr and not (tmp_path / "x.png").exists()
+
+
+def test_liggghts_ran_in_the_stage_work_folders(tiny):
+    """LIGGGHTS ran in each stage's work folder on copies of the decks, and left nothing in
+    the folder the stage was called from (the repository, as the Makefile calls them)."""
+    from coupling.liggghts import DECKS
+    for folder, deck in ((tiny / "shear", "shear.in"), (tiny / "pack_work", "pack.in")):
+        assert (folder / "decks" / deck).read_text() == (DECKS / deck).read_text()
+    assert not (ROOT / "log.liggghts").exists()
+    assert not list(ROOT.glob("restart_forced_*"))

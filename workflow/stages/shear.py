@@ -86,7 +86,8 @@ def run(args):
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
                                 title=f"{scene['name']} compacted")
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
-                            total_steps=s.nsteps, label="shear", project=True, cwd=work)
+                            total_steps=s.nsteps, label="shear", project=True, cwd=work,
+                            resume=previous is not None)
         write_json(work / "manifest.json", {
             "dem_steps": s.nsteps, "sample_every_steps": s.nsample, "thermo_every_steps": s.nthermo,
             "restart_every_steps": s.nrestart, "timestep_s": s.dt, "velocity_m_per_s": s.velocity,

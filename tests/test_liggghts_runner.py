@@ -1,0 +1,27 @@
+"""coupling.liggghts: a run reads copies of the decks in its own work folder."""
+from coupling import liggghts
+
+
+def test_deck_copies_fresh_unless_resumed(tmp_path):
+    folder = liggghts.deck_copies(tmp_path, "shear.in")
+    for name in ("shear.in", "common.in"):
+        assert (folder / name).read_text() == (liggghts.DECKS / name).read_text()
+    (folder / "shear.in").write_text("# the deck this run started with\n")
+    kept = liggghts.deck_copies(tmp_path, "shear.in", keep=True)        # a resumed run
+    assert (kept / "shear.in").read_text() == "# the deck this run started with\n"
+    again = liggghts.deck_copies(tmp_path, "shear.in")                   # a new run in the same folder
+    assert (again / "shear.in").read_text() == (liggghts.DECKS / "shear.in").read_text()
+    assert not list(folder.glob("*.tmp"))
+
+
+def test_command_reads_the_copies_with_absolute_paths(tmp_path, monkeypatch):
+    from pathlib import Path
+    monkeypatch.setattr(liggghts, "liggghts_binary", lambda project=False: "liggghts")
+    monkeypatch.chdir(tmp_path)
+    folder = liggghts.deck_copies(tmp_path / "work", "pack.in")
+    cmd = liggghts.command("pack.in", {"datafile": Path("rel/init.data"), "dt": 5e-11}, tmp_path / "log",
+                           decks=folder)
+    assert cmd[cmd.index("-in") + 1] == str(folder / "pack.in")
+    assert cmd[cmd.index("common") + 1] == str(folder / "common.in")
+    assert cmd[cmd.index("datafile") + 1] == str(tmp_path / "rel" / "init.data")
+    assert cmd[cmd.index("dt") + 1] == "5.0000000000000002e-11"
