@@ -268,6 +268,19 @@ def test_interrupted_shear_resumes_from_its_last_restart(tiny, tmp_path):
     run_stage("store", "--scene", tiny / "scene.json", "--shear", tmp_path / "shear", "--out", tmp_path / "store.h5")
 
 
+def test_interrupted_run_without_its_decks_is_not_resumed(tiny, tmp_path):
+    """A work folder without the copies of the decks it read (a run of an earlier version)
+    cannot be continued on the decks it started with: the stage starts afresh."""
+    from workflow.stages.shear import interrupted_run
+    shutil.copytree(tiny / "shear", tmp_path / "shear.failed")
+    (tmp_path / "shear.failed/manifest.json").unlink()
+    v = {k: v for k, v in json.loads((tiny / "shear/run.json").read_text()).items()}
+    found = interrupted_run(tmp_path / "shear", v)
+    assert found is not None and found[2] == 24000
+    shutil.rmtree(tmp_path / "shear.failed/decks")
+    assert interrupted_run(tmp_path / "shear", v) is None
+
+
 def test_dry_profiles_figure(tiny, tmp_path):
     """workflow/dry_profiles.py: the normalised plateau profiles of several runs (here the
     tiny one twice) with their accommodation zones in one PNG; an analysis.h5 without the

@@ -20,10 +20,14 @@ PATH_VARS = ("datafile", "outdir")
 
 def interrupted_run(out: Path, variables: dict):
     """An interrupted run of the same parameters (``<out>.failed`` or ``<out>.tmp`` with
-    restart files and the same LIGGGHTS variables): (folder, restart file, its step)."""
+    restart files, the same LIGGGHTS variables and the copies of the decks it read, which
+    the resumed run reads too; folders of versions without those copies, e.g. of the
+    sphere-mass runs, are not resumed): (folder, restart file, its step)."""
     want = {k: str(v) for k, v in variables.items() if k not in PATH_VARS}
     for cand in (out.with_name(out.name + ".failed"), out.with_name(out.name + ".tmp")):
         if not (cand / RUN_FILE).exists() or not (cand / "wall.txt").exists():
+            continue
+        if not all((cand / "decks" / name).exists() for name in ("shear.in", "common.in")):
             continue
         if read_json(cand / RUN_FILE) != want:
             continue
