@@ -134,12 +134,17 @@ def test_profiles_stop_at_the_walls_and_accommodation_keys(tiny):
         bottom, top = st.type == 2, st.type == 3
         slip = np.mean(d[top]) - np.mean(d[bottom])
         d = d[g] - np.mean(d[bottom])
-        width = 0.0
+        width = {"lower": 0.0, "upper": 0.0}          # moved with the lower / the upper wall
         for i in range(c.size):
             sel = (y[-1, g] >= e[i]) & (y[-1, g] < e[i + 1])
-            if sel.any() and abs(np.sum(m[sel] * d[sel]) / np.sum(m[sel])) < 0.05 * slip:
-                width += max(0.0, min(e[i + 1], yt[-1]) - max(e[i], yb[-1]))
-    assert s["undeformed_fraction"] == pytest.approx(width / (yt[-1] - yb[-1]), abs=1e-4)
+            if not sel.any():
+                continue
+            mean = np.sum(m[sel] * d[sel]) / np.sum(m[sel])
+            for wall, ref in (("lower", 0.0), ("upper", slip)):
+                if abs(mean - ref) < 0.05 * slip:
+                    width[wall] += max(0.0, min(e[i + 1], yt[-1]) - max(e[i], yb[-1]))
+    assert s["undeformed_fraction"] == pytest.approx(width["lower"] / (yt[-1] - yb[-1]), abs=1e-4)
+    assert s["undeformed_fraction_upper"] == pytest.approx(width["upper"] / (yt[-1] - yb[-1]), abs=1e-4)
 
 
 def test_compaction_reached_a_dense_state(tiny):

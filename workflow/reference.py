@@ -36,6 +36,7 @@ TOLERANCES = {
     "instantaneous_band_um": ("rel", 0.3, "median over the plateau samples"),
     "max_shear_rate_per_s": ("rel", 0.3, "median over the plateau samples"),
     "undeformed_fraction": ("abs", 0.1, "final displacement field"),
+    "undeformed_fraction_upper": ("abs", 0.15, "final displacement field; the band wanders over the run"),
     "inertial_number": ("rel", 0.3, "from the band's mean rate"),
     "max_overlap_over_d50": ("rel", 0.25, "the largest overlap of the run is one event"),
     "normal_stress_mean_MPa": ("abs", 1.0, "imposed 200 MPa"),
@@ -145,7 +146,7 @@ def tables() -> str:
                 + ", ".join(sorted({d.get('mass_convention', 'sphere') for _, d in dry})) + ".", "",
                 _row(["scene", "grains", "H compacted / sheared (um)", "solid fraction", "mu_peak", "mu_steady",
                       "std raw / moving avg", "band width (um)", "accommodation zone (um)",
-                      "instantaneous band (um)", "max shear rate (1/s)", "undeformed fraction", "inertial number",
+                      "instantaneous band (um)", "max shear rate (1/s)", "undeformed fraction (lower / upper wall)", "inertial number",
                       "max overlap / d50", "energy audit", "shear wall-clock (s)"]),
                 _row(["---"] * 16)]
         for s, d in dry:
@@ -156,7 +157,8 @@ def tables() -> str:
                              f"{_f(d.get('mu_steady_std'), '{:.3f}')} / {_f(d.get('mu_steady_std_moving_average'), '{:.3f}')}",
                              _f(d.get("shear_band_width_um"), "{:.1f}"), _f(d.get("accommodation_zone_um"), "{:.1f}"),
                              _f(d.get("instantaneous_band_um"), "{:.1f}"), _f(d.get("max_shear_rate_per_s"), "{:.2e}"),
-                             _f(d.get("undeformed_fraction"), "{:.2f}"), _f(d.get("inertial_number"), "{:.2e}"),
+                             f"{_f(d.get('undeformed_fraction'), '{:.2f}')} / {_f(d.get('undeformed_fraction_upper'), '{:.2f}')}",
+                             _f(d.get("inertial_number"), "{:.2e}"),
                              _f(d.get("max_overlap_over_d50"), "{:.2f}"),
                              _f(d.get("energy_audit_rel_error"), "{:+.1e}"),
                              _f(d.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))

@@ -94,6 +94,9 @@ def run(args):
         disp = xu[-1] - xu[0]
         undeformed = an.undeformed_fraction(y[-1, g], disp[g] - d_bot, st.mass[g], edges,
                                             float(y_bot[-1]), float(y_top[-1]), slip_samples)
+        # the same measure relative to the upper wall: the part of the gouge carried with it
+        undeformed_upper = an.undeformed_fraction(y[-1, g], disp[g] - d_bot - slip_samples, st.mass[g], edges,
+                                                  float(y_bot[-1]), float(y_top[-1]), slip_samples)
         x_last = st.sample(ns - 1, "x")["x"]
         phi_local = an.local_solid_fraction(x_last, y[-1], r, L, mask=g)
         thickness = y_top - y_bot
@@ -166,6 +169,7 @@ def run(args):
                 accommodation_zone_lo_m=zone["lo_m"], accommodation_zone_hi_m=zone["hi_m"],
                 accommodation_zone_m=zone["width_m"], instantaneous_band_median_m=inst_band,
                 max_shear_rate_median_per_s=inst_peak, undeformed_fraction=undeformed,
+                undeformed_fraction_upper=undeformed_upper,
                 scene=scene["name"])
             gg = f.create_group("grains")
             gg.create_dataset("displacement_x_m", data=disp)
@@ -195,6 +199,7 @@ def run(args):
         "instantaneous_band_um": round(inst_band / UM, 3),
         "max_shear_rate_per_s": float(f"{inst_peak:.4g}"),
         "undeformed_fraction": round(undeformed, 4),
+        "undeformed_fraction_upper": round(undeformed_upper, 4),
         "normal_stress_mean_MPa": round(float(np.mean(w["normal_stress_Pa"][plateau_rows])) / 1e6, 3),
         "dilation_final_um": round(float(an.dilation(w["y_top_m"])[-1]) / UM, 4),
         "thickness_plateau_um": round(float(thickness[plateau].mean()) / UM, 3),
