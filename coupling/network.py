@@ -153,3 +153,128 @@ def contact_conductance(network: dict, kc_file) -> float:
     if kc_file is None or str(kc_file) == "none":
         raise FileNotFoundError("network.k_c_W_per_K = 0 asks for the calibrated k_c, but no kc_calibration.json was given")
     return float(read_json(kc_file)["k_c_W_per_K"])
+
+
+# -- one sparsity pattern per pair of samples, a Cholesky factorisation reused ---------------------
+def pair_pattern(i0, j0, i1, j1, n: int) -> dict:
+    """The union pattern (CSR, sorted, full symmetric, diagonal included) of the Laplacians of
+    two link sets, and each Laplacian's values on it (unit conductance per link; a link listed
+    twice counts twice, as in ``laplacian``): ``indptr, indices, diag`` (position of each
+    diagonal entry) and ``lap0, lap1`` (aligned with ``indices``).  Built once per pair of
+    samples; every matrix a0 (1 - w) + a1 w of the interpolated network lives on it."""
+    i0, j0, i1, j1 = (np.asarray(a, dtype=np.int64) for a in (i0, j0, i1, j1))
+    m0, m1 = i0.size, i1.size
+    d = np.arange(n, dtype=np.int64)
+    rows = np.concatenate([i0, j0, i1, j1, d])
+    cols = np.concatenate([j0, i0, j1, i1, d])
+    one0 = np.zeros(rows.size)
+    one0[: 2 * m0] = -1.0
+    one1 = np.zeros(rows.size)
+    one1[2 * m0: 2 * (m0 + m1)] = -1.0
+    # the same rows/cols give the same canonical order; explicit zeros are kept (the union)
+    p0 = sp.coo_matrix((one0, (rows, cols)), shape=(n, n)).tocsr()
+    p1 = sp.coo_matrix((one1, (rows, cols)), shape=(n, n)).tocsr()
+    p0.sum_duplicates()
+    p1.sum_duplicates()
+    if not (np.array_equal(p0.indptr, p1.indptr) and np.array_equal(p0.indices, p1.indices)):
+        raise RuntimeError("pair_pattern: the two value arrays did not land on one pattern")
+    indptr, indices = p0.indptr.astype(np.int32), p0.indices.astype(np.int32)
+    row_of = np.repeat(np.arange(n), np.diff(indptr))
+    diag = np.nonzero(indices == row_of)[0]
+    if diag.size != n:
+        raise RuntimeError("pair_pattern: a diagonal entry is missing")
+    lap0, lap1 = p0.data.copy(), p1.data.copy()
+    lap0[diag] = 0.0
+    lap1[diag] = 0.0
+    lap0[diag] = -np.bincount(row_of, weights=lap0, minlength=n)
+    lap1[diag] = -np.bincount(row_of, weights=lap1, minlength=n)
+    return {"indptr": indptr, "indices": indices, "diag": diag, "lap0": lap0, "lap1": lap1}
+
+
+class CholeskySolver:
+    """Solves with a symmetric positive-definite matrix whose values change on a fixed CSR
+    pattern: ``data`` (the matrix values, aligned with ``indices``) is written in place by the
+    caller, ``refactor()`` asks for a new numeric factorisation that reuses the symbolic
+    analysis (ordering, elimination tree) made on the first solve.
+
+    backend "cholmod" (PETSc's interface to SuiteSparse CHOLMOD) or "petsc" (PETSc's own
+    Cholesky, AMD ordering), both through petsc4py on COMM_SELF with the matrix sharing
+    ``data``; "splu" (scipy's LU, factorised afresh each time) when petsc4py is absent.
+    ``solve`` adds ``sweeps`` steps of iterative refinement (residual b - A x with the same
+    values): the residual's sum is the energy error of a network step."""
+
+    def __init__(self, indptr, indices, data=None, backend: str = "cholmod"):
+        self.indptr = np.ascontiguousarray(indptr, dtype=np.int32)
+        self.indices = np.ascontiguousarray(indices, dtype=np.int32)
+        self.n = self.indptr.size - 1
+        self.data = np.zeros(self.indices.size) if data is None else np.ascontiguousarray(data, dtype=float)
+        self.A = sp.csr_matrix((self.data, self.indices, self.indptr), shape=(self.n, self.n), copy=False)
+        self.data = self.A.data                  # (the very array scipy holds)
+        if not np.shares_memory(self.A.data, self.data):      # scipy must share the values array
+            raise RuntimeError("CholeskySolver: scipy copied the values")
+        self.backend = backend
+        self._fresh = False
+        if backend == "splu":
+            self._lu = None
+            return
+        from petsc4py import PETSc
+        self._petsc = PETSc
+        self.M = PETSc.Mat().createAIJWithArrays((self.n, self.n), (self.indptr, self.indices, self.data),
+                                                 comm=PETSc.COMM_SELF)
+        self.M.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        self.M.setOption(PETSc.Mat.Option.SPD, True)
+        self.ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+        self.ksp.setOperators(self.M)
+        self.ksp.setType("preonly")
+        pc = self.ksp.getPC()
+        pc.setType("cholesky")
+        if backend == "cholmod":
+            pc.setFactorSolverType("cholmod")
+        elif backend == "petsc":
+            pc.setFactorSolverType("petsc")
+            pc.setFactorOrdering("amd")
+        else:
+            raise ValueError(f"unknown backend {backend!r}")
+        self._x = PETSc.Vec().createSeq(self.n, comm=PETSc.COMM_SELF)
+        self._b = PETSc.Vec().createSeq(self.n, comm=PETSc.COMM_SELF)
+        self._fresh = True                       # the first solve factorises
+
+    def refactor(self):
+        """The values changed (in ``data``): factorise again (numerically) before the next solve."""
+        if self.backend == "splu":
+            self._lu = None
+            return
+        self.M.stateIncrease()
+        self.ksp.setOperators(self.M)
+
+    def _solve1(self, b):
+        if self.backend == "splu":
+            if self._lu is None:
+                self._lu = spla.splu(self.A.tocsc())
+            return self._lu.solve(b)
+        self._b.setArray(b)
+        self.ksp.solve(self._b, self._x)
+        return self._x.getArray().copy()
+
+    def solve(self, b: np.ndarray, sweeps: int = 1) -> np.ndarray:
+        b = np.asarray(b, float)
+        x = self._solve1(b)
+        for _ in range(sweeps):
+            x += self._solve1(b - self.A @ x)
+        return x
+
+    def destroy(self):
+        if self.backend != "splu":
+            self.ksp.destroy()
+            self.M.destroy()
+            self._x.destroy()
+            self._b.destroy()
+
+
+def default_backend() -> str:
+    """"cholmod" when petsc4py (with CHOLMOD) imports, else "splu"."""
+    try:
+        import petsc4py.PETSc  # noqa: F401
+    except ImportError:
+        return "splu"
+    return "cholmod"

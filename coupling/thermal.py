@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import WALLS
-from .network import ImplicitNetwork, Links, grain_links
+from .network import CholeskySolver, ImplicitNetwork, Links, default_backend, grain_links, pair_pattern
 from .store import Store
 
 
@@ -80,8 +80,79 @@ def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float) -> Link
 
 
 def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
-                t0: float = 300.0, t_wall: float = 300.0, report_slips=()) -> dict:
+                t0: float = 300.0, t_wall: float = 300.0, report_slips=(), method: str = "pattern",
+                backend: str | None = None, sweeps: int = 1) -> dict:
     """Integrate the network temperatures over the whole run for one physical velocity.
+
+    Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
+    Returns the final temperatures, those at the report slips, and the energy balance:
+    heat created in the grains = stored + lost to the walls (``energy_rel_error``).
+
+    method "pattern": per sample, one sparsity pattern (the union of the links of the two
+    samples it interpolates between, ``network.pair_pattern``) serves all its sub-steps; each
+    sub-step fills the values a0 (1 - w) + a1 w and refactorises a Cholesky factorisation
+    whose symbolic analysis is made once per sample (``network.CholeskySolver``, ``backend``),
+    with ``sweeps`` steps of iterative refinement.  method "lu": the former path (the links
+    rebuilt, a matrix assembled and a sparse LU per sub-step, ``ImplicitNetwork.step``), kept
+    as the reference of the tests and the "before" of bench-thermal.  Both solve the same
+    systems; the answers agree to round-off.
+    """
+    if method == "lu":
+        return _second_pass_lu(ns, k_c=k_c, cp=cp, velocity=velocity, substeps=substeps, t0=t0,
+                               t_wall=t_wall, report_slips=report_slips)
+    if method != "pattern":
+        raise ValueError(f"unknown method {method!r}")
+    backend = backend or default_backend()
+    n = ns.mass.size
+    C = ns.mass * cp
+    T = np.full(n, t0)
+    theta = T - t_wall                       # solved for T - t_wall (the boundary heat keeps its digits)
+    to_walls = 0.0
+    reports = {}
+    want = sorted(report_slips)
+    created = 0.0
+    last = len(ns.links) - 1
+    for k in range(len(ns.slip) - 1):
+        ds = ns.slip[k + 1] - ns.slip[k]
+        if ds <= 0:
+            continue
+        dt = ds / velocity / substeps
+        power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)   # W, uniform between samples
+        (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, last)]
+        pat = pair_pattern(i0, j0, i1, j1, n)
+        diag = pat["diag"]
+        wc0, wc1 = ns.wall_contacts[k], ns.wall_contacts[k + 1]
+        a0 = k_c * pat["lap0"]
+        a0[diag] += C / dt + k_c * wc0
+        a1 = k_c * pat["lap1"]
+        a1[diag] += C / dt + k_c * wc1
+        solver = CholeskySolver(pat["indptr"], pat["indices"], backend=backend)
+        data = solver.data
+        try:
+            for m in range(substeps):
+                w = (m + 1.0) / substeps                           # implicit: end of the sub-step
+                np.multiply(a0, 1.0 - w, out=data)                 # the values: one axpy on the pattern
+                data += w * a1
+                solver.refactor()
+                D = k_c * ((1 - w) * wc0 + w * wc1)
+                theta = solver.solve(C / dt * theta + power, sweeps=sweeps)
+                to_walls += float(np.sum(D * theta) * dt)
+                created += power.sum() * dt
+        finally:
+            solver.destroy()
+        T = theta + t_wall
+        while want and ns.slip[k + 1] >= want[0] - 1e-12:
+            reports[want.pop(0)] = T.copy()
+    T = theta + t_wall
+    stored = float(np.sum(C * (T - t0)))
+    return {"T": T, "reports": reports, "heat_created_J": created, "stored_J": stored,
+            "to_walls_J": to_walls,
+            "energy_rel_error": (stored + to_walls - created) / created if created else 0.0}
+
+
+def _second_pass_lu(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
+                    t0: float = 300.0, t_wall: float = 300.0, report_slips=()) -> dict:
+    """second_pass(method="lu"): the former path, links and an LU per sub-step.
 
     Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
     Returns the final temperatures, those at the report slips, and the energy balance:
