@@ -169,8 +169,157 @@ def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
                          shape=(x.size, ops.K.shape[0]))
 
 
+class _RockFactor:
+    """What CoupledStep keeps of one rock for one dt: the rock block R0 = M/dt + K factorised
+    (LU, like RockStep), its interface dofs s (surface_dofs: the only dofs a contact or a wall
+    atom reaches) and the Schur complement of the rock on them, S = ((R0^-1)_ss)^-1 (dense,
+    symmetric positive definite)."""
+
+    def __init__(self, r: RockOperators, dt: float):
+        n = r.K.shape[0]
+        self.lu = spla.splu((sp.diags(r.M / dt) + r.K).tocsc())
+        self.s = surface_dofs(r)
+        self.pos = np.full(n, -1, dtype=np.int64)
+        self.pos[self.s] = np.arange(self.s.size)
+        E = np.zeros((n, self.s.size))
+        E[self.s, np.arange(self.s.size)] = 1.0
+        X = self.lu.solve(E)[self.s]                          # (R0^-1)_ss
+        X = 0.5 * (X + X.T)
+        S = np.linalg.inv(X)
+        self.S = 0.5 * (S + S.T)
+        self.far_rhs = -(r.K_far @ np.full(r.n_far, r.t_far))
+
+    def on_surface(self, phi: sp.spmatrix) -> sp.csr_matrix:
+        """The columns of phi (rows of P1 values at interface points) on the interface dofs."""
+        phi = phi.tocoo()
+        cols = self.pos[phi.col]
+        if np.any(cols < 0):
+            raise ValueError("an interface point has a basis value at a dof off the interface")
+        return sp.csr_matrix((phi.data, (phi.row, cols)), shape=(phi.shape[0], self.s.size))
+
+
 class CoupledStep:
-    """Backward-Euler steps of grains + the two rocks (lower, upper) in one sparse system."""
+    """Backward-Euler steps of grains + the two rocks (lower, upper), the monolithic system
+    solved by a Schur complement on the rock interface dofs.
+
+    The rock blocks R0 = M/dt + K (with the far terms) do not change from step to step: they
+    are factorised once per dt (``_RockFactor``, kept for the last two dt), with the dense
+    Schur complement S of each rock on its interface dofs s.  A step then solves only the
+    grains and the interface dofs,
+
+        [ C/dt + L_g + D      -B_s^T     ] [T_g]   [ C/dt T_g^n + S_g ]
+        [ -B_s            S + B_r,ss     ] [T_s] = [ S (R0^-1 b_r)_s  ]
+
+    (one sparse Cholesky, ``coupling.network.CholeskySolver``, with one refinement step),
+    and the rock with the interface flux q = B_s T_g - B_r,ss T_s now known: R0 T_r = b_r + q
+    (a triangular solve pair).  This is the monolithic system's answer (MonolithicStep) to
+    round-off; the heat the grains lose through the contacts is, term for term, the q the
+    rocks receive, so energy is conserved to round-off whatever the accuracy of S."""
+
+    def __init__(self, capacity: np.ndarray, lower: RockOperators, upper: RockOperators | None = None,
+                 backend: str | None = None, sweeps: int = 1):
+        from coupling.network import default_backend
+        self.C = np.asarray(capacity, float)
+        self.rocks = [r for r in (lower, upper) if r is not None]
+        self.ng = self.C.size
+        self.sizes = [self.ng] + [r.K.shape[0] for r in self.rocks]
+        self.offsets = np.cumsum([0] + self.sizes)
+        self.backend = backend or default_backend()
+        self.sweeps = sweeps
+        self._factors = {}                                    # dt -> [_RockFactor per rock]
+
+    def factors(self, dt: float) -> list:
+        f = self._factors.get(dt)
+        if f is None:
+            f = [_RockFactor(r, dt) for r in self.rocks]
+            if len(self._factors) >= 2:                       # keep the last two dt
+                self._factors.pop(next(iter(self._factors)))
+            self._factors[dt] = f
+        return f
+
+    def step(self, T_g, T_rocks, dt, links: Links, k_c, contacts, source=None, rock_sources=None):
+        """One step.  ``contacts[r] = (grain_index, x_in_rock_frame)`` for each rock r, with
+        conductance ``k_c`` (one value, or one per contact when ``contacts[r]`` has a third
+        item, the conductances); ``source`` (W) heats the grains, ``rock_sources[r] =
+        (x_in_rock_frame, W)`` heats rock r at its surface (shared by the P1 basis values).
+        Returns (T_g, [T_r...], energy terms dict)."""
+        from coupling.network import CholeskySolver
+        ng = self.ng
+        fac = self.factors(dt)
+        ns_ = [f.s.size for f in fac]
+        off = np.cumsum([ng] + ns_)                           # reduced system: grains, then each interface
+        N = int(off[-1])
+        rhs_g = self.C / dt * np.asarray(T_g, float)
+        if source is not None:
+            rhs_g = rhs_g + source
+        diag_g = self.C / dt
+        blocks_rows, blocks_cols, blocks_vals = [], [], []    # couplings of the reduced system (COO)
+        b_r, rhs_s, couple = [], [], []
+        for r_i, (r, f, cont) in enumerate(zip(self.rocks, fac, contacts)):
+            b = r.M / dt * np.asarray(T_rocks[r_i], float) + f.far_rhs
+            if rock_sources is not None and rock_sources[r_i] is not None:
+                xs, ps = rock_sources[r_i]
+                if len(xs):
+                    b = b + surface_interpolation(r, xs).T @ np.asarray(ps, float)
+            b_r.append(b)
+            rhs_s.append(f.S @ f.lu.solve(b)[f.s])
+            # the dense Schur block
+            ii, jj = np.meshgrid(np.arange(f.s.size), np.arange(f.s.size), indexing="ij")
+            blocks_rows.append(off[r_i] + ii.ravel())
+            blocks_cols.append(off[r_i] + jj.ravel())
+            blocks_vals.append(f.S.ravel())
+            gi = np.asarray(cont[0], dtype=np.int64)
+            if gi.size == 0:
+                couple.append(None)
+                continue
+            kc = np.broadcast_to(np.asarray(cont[2] if len(cont) > 2 else k_c, float), gi.shape)
+            phi = f.on_surface(surface_interpolation(r, cont[1]))        # (m, n_s)
+            diag_g = diag_g + np.bincount(gi, weights=kc, minlength=ng)
+            pc = phi.tocoo()
+            # grain-interface: -k_c phi_c (both triangles); interface-interface: k_c phi phi^T
+            blocks_rows += [gi[pc.row], off[r_i] + pc.col]
+            blocks_cols += [off[r_i] + pc.col, gi[pc.row]]
+            v = -kc[pc.row] * pc.data
+            blocks_vals += [v, v]
+            Br = (phi.T @ sp.diags(kc) @ phi).tocoo()
+            blocks_rows.append(off[r_i] + Br.row)
+            blocks_cols.append(off[r_i] + Br.col)
+            blocks_vals.append(Br.data)
+            couple.append((gi, kc, phi))
+        Lg = laplacian(links, ng).tocoo()
+        rows = np.concatenate([Lg.row, np.arange(ng)] + blocks_rows)
+        cols = np.concatenate([Lg.col, np.arange(ng)] + blocks_cols)
+        vals = np.concatenate([Lg.data, diag_g] + blocks_vals)
+        A = sp.coo_matrix((vals, (rows, cols)), shape=(N, N)).tocsr()
+        A.sum_duplicates()
+        A.sort_indices()
+        solver = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
+        try:
+            X = solver.solve(np.concatenate([rhs_g] + rhs_s), sweeps=self.sweeps)
+        finally:
+            solver.destroy()
+        T_g_new = X[:ng]
+        T_r_new = []
+        for r_i, (r, f) in enumerate(zip(self.rocks, fac)):
+            b = b_r[r_i]
+            if couple[r_i] is not None:
+                gi, kc, phi = couple[r_i]
+                T_s = X[off[r_i]: off[r_i + 1]]
+                flux = kc * (T_g_new[gi] - phi @ T_s)             # W through each contact, into the rock
+                b = b.copy()
+                b[f.s] += phi.T @ flux
+            T_r_new.append(f.lu.solve(b))
+        far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]
+        energy = {"grains_J": float(np.sum(self.C * T_g_new)),
+                  "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
+                  "far_out_J": [dt * f for f in far]}
+        return T_g_new, T_r_new, energy
+
+
+class MonolithicStep:
+    """The former CoupledStep: grains + the two rocks (lower, upper) assembled into one sparse
+    system and factorised (LU) at every step.  Kept as the reference of the tests (CoupledStep
+    gives its answer to round-off) and the "before" of bench-rock."""
 
     def __init__(self, capacity: np.ndarray, lower: RockOperators, upper: RockOperators | None = None):
         self.C = np.asarray(capacity, float)
