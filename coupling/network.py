@@ -210,7 +210,7 @@ class CholeskySolver:
         self.data = np.zeros(self.indices.size) if data is None else np.ascontiguousarray(data, dtype=float)
         self.A = sp.csr_matrix((self.data, self.indices, self.indptr), shape=(self.n, self.n), copy=False)
         self.data = self.A.data                  # (the very array scipy holds)
-        if not np.shares_memory(self.A.data, self.data):      # scipy must share the values array
+        if self.data.size and not np.shares_memory(self.A.data, self.data):      # scipy must share the values array
             raise RuntimeError("CholeskySolver: scipy copied the values")
         self.backend = backend
         self._fresh = False

@@ -172,8 +172,8 @@ def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
 class _RockFactor:
     """What CoupledStep keeps of one rock for one dt: the rock block R0 = M/dt + K factorised
     (LU, like RockStep), its interface dofs s (surface_dofs: the only dofs a contact or a wall
-    atom reaches) and the Schur complement of the rock on them, S = ((R0^-1)_ss)^-1 (dense,
-    symmetric positive definite)."""
+    atom reaches) and X = (R0^-1)_ss, the interface block of its inverse (dense, symmetric
+    positive definite: the rock's response at the interface to a unit surface power)."""
 
     def __init__(self, r: RockOperators, dt: float):
         n = r.K.shape[0]
@@ -183,10 +183,8 @@ class _RockFactor:
         self.pos[self.s] = np.arange(self.s.size)
         E = np.zeros((n, self.s.size))
         E[self.s, np.arange(self.s.size)] = 1.0
-        X = self.lu.solve(E)[self.s]                          # (R0^-1)_ss
-        X = 0.5 * (X + X.T)
-        S = np.linalg.inv(X)
-        self.S = 0.5 * (S + S.T)
+        X = self.lu.solve(E)[self.s]
+        self.X = 0.5 * (X + X.T)
         self.far_rhs = -(r.K_far @ np.full(r.n_far, r.t_far))
 
     def on_surface(self, phi: sp.spmatrix) -> sp.csr_matrix:
@@ -199,22 +197,25 @@ class _RockFactor:
 
 
 class CoupledStep:
-    """Backward-Euler steps of grains + the two rocks (lower, upper), the monolithic system
-    solved by a Schur complement on the rock interface dofs.
+    """Backward-Euler steps of grains + the two rocks (lower, upper): the monolithic system
+    (MonolithicStep) solved with the rock blocks factorised once per dt.
 
-    The rock blocks R0 = M/dt + K (with the far terms) do not change from step to step: they
-    are factorised once per dt (``_RockFactor``, kept for the last two dt), with the dense
-    Schur complement S of each rock on its interface dofs s.  A step then solves only the
-    grains and the interface dofs,
+    For a given dt the rock blocks R0 = M/dt + K (far terms eliminated) do not change: each is
+    factorised once (``_RockFactor``, kept for the last two dt) with X = (R0^-1)_ss on its
+    interface dofs.  A step eliminates the rocks exactly: with y = R0^-1 b_r the rock alone,
+    W = phi X phi^T the rock's reply at the contact points to unit contact powers, the
+    contact powers are Q = H (T_g[contact grain] - phi y), H = (K_c^-1 + W)^-1 (computed as
+    K_c^1/2 (I + K_c^1/2 W K_c^1/2)^-1 K_c^1/2, so that a contact of zero conductance is
+    allowed), and the grains solve
 
-        [ C/dt + L_g + D      -B_s^T     ] [T_g]   [ C/dt T_g^n + S_g ]
-        [ -B_s            S + B_r,ss     ] [T_s] = [ S (R0^-1 b_r)_s  ]
+        (C/dt + L_g + G^T H G) T_g = C/dt T_g^n + S_g + G^T H phi y
 
-    (one sparse Cholesky, ``coupling.network.CholeskySolver``, with one refinement step),
-    and the rock with the interface flux q = B_s T_g - B_r,ss T_s now known: R0 T_r = b_r + q
-    (a triangular solve pair).  This is the monolithic system's answer (MonolithicStep) to
-    round-off; the heat the grains lose through the contacts is, term for term, the q the
-    rocks receive, so energy is conserved to round-off whatever the accuracy of S."""
+    (the grain network plus one dense block on the grains touching each rock: one sparse
+    Cholesky, ``coupling.network.CholeskySolver``, its symbolic analysis reused while the
+    pattern stays the same, with one refinement step); then each rock R0 T_r = b_r + phi^T Q
+    (a triangular solve pair).  The answer is the monolithic system's to round-off; the
+    powers Q the grains lose are those the rocks receive, so the energy is conserved to the
+    round-off of the solves."""
 
     def __init__(self, capacity: np.ndarray, lower: RockOperators, upper: RockOperators | None = None,
                  backend: str | None = None, sweeps: int = 1):
@@ -227,6 +228,7 @@ class CoupledStep:
         self.backend = backend or default_backend()
         self.sweeps = sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
+        self._solver = None                                   # the grain system's, while its pattern holds
 
     def factors(self, dt: float) -> list:
         f = self._factors.get(dt)
@@ -237,24 +239,42 @@ class CoupledStep:
             self._factors[dt] = f
         return f
 
+    def _grain_solver(self, A: sp.csr_matrix):
+        """A CholeskySolver for A: the previous one with its values refilled when A has its
+        pattern (its symbolic analysis reused), else a new one."""
+        from coupling.network import CholeskySolver
+        s = self._solver
+        if s is not None and s.indices.size == A.indices.size and np.array_equal(s.indptr, A.indptr) \
+                and np.array_equal(s.indices, A.indices):
+            s.data[:] = A.data
+            s.refactor()
+            return s
+        if s is not None:
+            s.destroy()
+        self._solver = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
+        return self._solver
+
+    def __del__(self):
+        if getattr(self, "_solver", None) is not None:
+            try:
+                self._solver.destroy()
+            except Exception:
+                pass
+
     def step(self, T_g, T_rocks, dt, links: Links, k_c, contacts, source=None, rock_sources=None):
         """One step.  ``contacts[r] = (grain_index, x_in_rock_frame)`` for each rock r, with
         conductance ``k_c`` (one value, or one per contact when ``contacts[r]`` has a third
         item, the conductances); ``source`` (W) heats the grains, ``rock_sources[r] =
         (x_in_rock_frame, W)`` heats rock r at its surface (shared by the P1 basis values).
         Returns (T_g, [T_r...], energy terms dict)."""
-        from coupling.network import CholeskySolver
+        from scipy.linalg import cho_factor, cho_solve
         ng = self.ng
         fac = self.factors(dt)
-        ns_ = [f.s.size for f in fac]
-        off = np.cumsum([ng] + ns_)                           # reduced system: grains, then each interface
-        N = int(off[-1])
         rhs_g = self.C / dt * np.asarray(T_g, float)
         if source is not None:
             rhs_g = rhs_g + source
-        diag_g = self.C / dt
-        blocks_rows, blocks_cols, blocks_vals = [], [], []    # couplings of the reduced system (COO)
-        b_r, rhs_s, couple = [], [], []
+        rows, cols, vals = [], [], []                         # dense blocks G^T H G (COO)
+        b_r, couple = [], []
         for r_i, (r, f, cont) in enumerate(zip(self.rocks, fac, contacts)):
             b = r.M / dt * np.asarray(T_rocks[r_i], float) + f.far_rhs
             if rock_sources is not None and rock_sources[r_i] is not None:
@@ -262,52 +282,45 @@ class CoupledStep:
                 if len(xs):
                     b = b + surface_interpolation(r, xs).T @ np.asarray(ps, float)
             b_r.append(b)
-            rhs_s.append(f.S @ f.lu.solve(b)[f.s])
-            # the dense Schur block
-            ii, jj = np.meshgrid(np.arange(f.s.size), np.arange(f.s.size), indexing="ij")
-            blocks_rows.append(off[r_i] + ii.ravel())
-            blocks_cols.append(off[r_i] + jj.ravel())
-            blocks_vals.append(f.S.ravel())
             gi = np.asarray(cont[0], dtype=np.int64)
             if gi.size == 0:
                 couple.append(None)
                 continue
             kc = np.broadcast_to(np.asarray(cont[2] if len(cont) > 2 else k_c, float), gi.shape)
             phi = f.on_surface(surface_interpolation(r, cont[1]))        # (m, n_s)
-            diag_g = diag_g + np.bincount(gi, weights=kc, minlength=ng)
-            pc = phi.tocoo()
-            # grain-interface: -k_c phi_c (both triangles); interface-interface: k_c phi phi^T
-            blocks_rows += [gi[pc.row], off[r_i] + pc.col]
-            blocks_cols += [off[r_i] + pc.col, gi[pc.row]]
-            v = -kc[pc.row] * pc.data
-            blocks_vals += [v, v]
-            Br = (phi.T @ sp.diags(kc) @ phi).tocoo()
-            blocks_rows.append(off[r_i] + Br.row)
-            blocks_cols.append(off[r_i] + Br.col)
-            blocks_vals.append(Br.data)
-            couple.append((gi, kc, phi))
+            y = f.lu.solve(b)
+            yc = phi @ y[f.s]                                 # contact-point temperatures of the rock alone
+            PX = phi @ f.X                                    # (m, n_s)
+            W = np.asarray((phi @ PX.T).T)
+            W = 0.5 * (W + W.T)
+            sq = np.sqrt(kc)
+            Mx = np.eye(gi.size) + sq[:, None] * W * sq[None, :]
+            H = sq[:, None] * cho_solve(cho_factor(Mx), np.diag(sq))
+            H = 0.5 * (H + H.T)
+            u, ui = np.unique(gi, return_inverse=True)        # grains touching this rock
+            Gu = sp.csr_matrix((np.ones(gi.size), (np.arange(gi.size), ui)), shape=(gi.size, u.size))
+            Hg = np.asarray((Gu.T @ (Gu.T @ H).T).T)          # G^T H G on those grains
+            rhs_g[u] += Gu.T @ (H @ yc)
+            rr, cc = np.meshgrid(u, u, indexing="ij")
+            rows.append(rr.ravel())
+            cols.append(cc.ravel())
+            vals.append(Hg.ravel())
+            couple.append((gi, H, yc, phi))
         Lg = laplacian(links, ng).tocoo()
-        rows = np.concatenate([Lg.row, np.arange(ng)] + blocks_rows)
-        cols = np.concatenate([Lg.col, np.arange(ng)] + blocks_cols)
-        vals = np.concatenate([Lg.data, diag_g] + blocks_vals)
-        A = sp.coo_matrix((vals, (rows, cols)), shape=(N, N)).tocsr()
+        A = sp.coo_matrix((np.concatenate([Lg.data, self.C / dt] + vals),
+                           (np.concatenate([Lg.row, np.arange(ng)] + rows),
+                            np.concatenate([Lg.col, np.arange(ng)] + cols))), shape=(ng, ng)).tocsr()
         A.sum_duplicates()
         A.sort_indices()
-        solver = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
-        try:
-            X = solver.solve(np.concatenate([rhs_g] + rhs_s), sweeps=self.sweeps)
-        finally:
-            solver.destroy()
-        T_g_new = X[:ng]
+        T_g_new = self._grain_solver(A).solve(rhs_g, sweeps=self.sweeps) if ng else np.zeros(0)
         T_r_new = []
         for r_i, (r, f) in enumerate(zip(self.rocks, fac)):
             b = b_r[r_i]
             if couple[r_i] is not None:
-                gi, kc, phi = couple[r_i]
-                T_s = X[off[r_i]: off[r_i + 1]]
-                flux = kc * (T_g_new[gi] - phi @ T_s)             # W through each contact, into the rock
+                gi, H, yc, phi = couple[r_i]
+                Q = H @ (T_g_new[gi] - yc)                    # W through each contact, into the rock
                 b = b.copy()
-                b[f.s] += phi.T @ flux
+                b[f.s] += phi.T @ Q
             T_r_new.append(f.lu.solve(b))
         far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]
         energy = {"grains_J": float(np.sum(self.C * T_g_new)),

@@ -1,13 +1,19 @@
 """Benchmark `make bench-rock`: one coupled step of the thermal_rock pass (grain network of a
-dry_H45 sample + the two rocks, one monolithic sparse solve assembled and factorised each
-step) against the bare solve of the same rock: the lumped operators of that very pass
+dry_H45 sample + the two rocks: fem.coupled.CoupledStep, the rock blocks factorised once per
+dt and a Schur complement on their interface dofs, grains + interface solved each step) against
+the bare solve of the same rock: the lumped operators of that very pass
 (fem.coupled.rock_operators, or the 1D chain) stepped alone by fem.coupled.RockStep, their
 matrix M/dt + K factorised once, so that only the right-hand side and the triangular solves
-count per step (the discretisation fem/verify.py checks).  Serial, like the pass.  Prints
-seconds per step and ratios; writes results/bench_rock/bench_rock.json."""
+count per step (the discretisation fem/verify.py checks).  Serial, like the pass.  The former
+step (fem.coupled.MonolithicStep: grains + rocks assembled and LU-factorised every step) is
+timed in the same run as the "before" (``--no-baseline-old`` skips it), and the two answers
+compared.  Prints seconds per step and ratios; writes results/bench_rock/bench_rock.json and
+summary.json (``ratio_coupled_fem``: the coupled step with two FEM rocks over one bare FEM
+rock step; ``--profile`` prints where the coupled step's time goes)."""
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import sys
 import time
@@ -41,13 +47,16 @@ def main(argv=None) -> int:
     p.add_argument("--kc", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--baseline-old", dest="baseline_old", action=argparse.BooleanOptionalAction, default=True,
+                   help="also time the former monolithic step (MonolithicStep), the 'before'")
+    p.add_argument("--profile", action="store_true", help="cProfile of the coupled FEM steps")
     args = p.parse_args(argv)
     from coupling import thermal
     from coupling.material import specific_heat
     from coupling.network import contact_conductance
     from coupling.scene import read_json
     from coupling.store import Store
-    from fem.coupled import CoupledStep
+    from fem.coupled import CoupledStep, MonolithicStep
     from fem.rock_pass import LOWER, UPPER, build_rocks, rock_size, wall_contacts
     scene = read_json(args.scene)
     with Store(args.store) as st:
@@ -72,22 +81,60 @@ def main(argv=None) -> int:
     links = thermal.interpolated_links(ns, kk, 0.5, k_c)
     contacts = [wall_contacts(ns, kk, w, k_c) for w in (LOWER, UPPER)]
     power = np.full(C.size, 1e-6)
-    for name, o in ops.items():
-        step = CoupledStep(C, o, o)
+    def timed(cls, o, label, profile=False):
+        step = cls(C, o, o)
         T, T_r = np.full(C.size, 300.0), [np.full(o.K.shape[0], 300.0)] * 2
-        T, T_r, _ = step.step(T, T_r, 1e-6, links, k_c, contacts, source=power)
+        T, T_r, _ = step.step(T, T_r, 1e-6, links, k_c, contacts, source=power)    # (factorises the rocks)
+        prof = None
+        if profile:
+            import cProfile
+            prof = cProfile.Profile()
+            prof.enable()
         t0 = time.perf_counter()
         for _ in range(args.steps):
             T, T_r, _ = step.step(T, T_r, 1e-6, links, k_c, contacts, source=power)
-        res[f"coupled_{name}"] = {"s_per_step": (time.perf_counter() - t0) / args.steps,
-                                  "unknowns": int(C.size + 2 * o.K.shape[0]), "grains": int(C.size)}
-        print(f"[bench-rock] coupled step, grains + 2 rocks ({name}): {res[f'coupled_{name}']['s_per_step'] * 1e3:.1f} ms "
+        dt_step = (time.perf_counter() - t0) / args.steps
+        if prof is not None:
+            import pstats
+            prof.disable()
+            print(f"[bench-rock] profile of {args.steps} coupled steps ({label}):", file=sys.stderr)
+            pstats.Stats(prof, stream=sys.stderr).sort_stats(os.environ.get("SORT", "tottime")).print_stats(int(os.environ.get("NPROF", "12")))
+        return dt_step, T, T_r
+
+    for name, o in ops.items():
+        t_new, T, T_r = timed(CoupledStep, o, name, profile=args.profile)
+        res[f"coupled_{name}"] = {"s_per_step": t_new, "unknowns": int(C.size + 2 * o.K.shape[0]), "grains": int(C.size)}
+        print(f"[bench-rock] coupled step, grains + 2 rocks ({name}): {t_new * 1e3:.2f} ms "
               f"({res[f'coupled_{name}']['unknowns']} unknowns)", file=sys.stderr, flush=True)
+        if args.baseline_old:
+            t_old, T_o, T_ro = timed(MonolithicStep, o, name + " monolithic")
+            scale = max(float(np.max(T)) - 300.0, 1e-300)
+            diff = max(float(np.abs(T - T_o).max()), max(float(np.abs(a - b).max()) for a, b in zip(T_r, T_ro)))
+            res[f"coupled_{name}_monolithic_old"] = {"s_per_step": t_old,
+                                                     "max_abs_diff_K_after_steps": diff,
+                                                     "max_rel_diff_to_rise": diff / scale}
+            print(f"[bench-rock] before: monolithic LU step ({name}): {t_old * 1e3:.2f} ms; speed-up "
+                  f"{t_old / t_new:.1f}; answers differ by {diff:.2e} K after {args.steps + 1} steps "
+                  f"(rise {scale:.3g} K)", file=sys.stderr, flush=True)
     for name in ops:
         # the coupled step against two bare rocks of the same kind (it solves both)
         res[f"ratio_coupled_{name}_over_two_bare_rocks"] = res[f"coupled_{name}"]["s_per_step"] / (2 * res[f"bare_{name}"]["s_per_step"])
     print(f"ratio coupled step (FEM rocks) / 2 bare FEM rock steps = {res['ratio_coupled_fem_over_two_bare_rocks']:.1f}; "
           f"coupled (chains) / 2 bare chain steps = {res['ratio_coupled_chain_over_two_bare_rocks']:.1f}")
+    summary = {"ratio_coupled_fem": res["coupled_fem"]["s_per_step"] / res["bare_fem"]["s_per_step"],
+               "coupled_fem_ms": res["coupled_fem"]["s_per_step"] * 1e3,
+               "bare_fem_ms": res["bare_fem"]["s_per_step"] * 1e3,
+               "ratio_coupled_chain": res["coupled_chain"]["s_per_step"] / res["bare_chain"]["s_per_step"],
+               "coupled_chain_ms": res["coupled_chain"]["s_per_step"] * 1e3,
+               "grains": int(C.size), "fem_rock_unknowns": res["bare_fem"]["unknowns"], "steps": args.steps}
+    if args.baseline_old:
+        summary.update({"before_coupled_fem_ms": res["coupled_fem_monolithic_old"]["s_per_step"] * 1e3,
+                        "before_ratio_coupled_fem": res["coupled_fem_monolithic_old"]["s_per_step"] / res["bare_fem"]["s_per_step"],
+                        "before_coupled_chain_ms": res["coupled_chain_monolithic_old"]["s_per_step"] * 1e3,
+                        "speedup_coupled_fem": res["coupled_fem_monolithic_old"]["s_per_step"] / res["coupled_fem"]["s_per_step"],
+                        "max_rel_diff_to_monolithic": max(res[f"coupled_{n}_monolithic_old"]["max_rel_diff_to_rise"] for n in ops)})
+    print(f"ratio_coupled_fem = {summary['ratio_coupled_fem']:.2f} (coupled step with two FEM rocks / one bare FEM rock step)")
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
     (args.out / "bench_rock.json").write_text(json.dumps(res, indent=1, sort_keys=True))
     return 0
 
