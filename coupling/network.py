@@ -197,9 +197,10 @@ class CholeskySolver:
     caller, ``refactor()`` asks for a new numeric factorisation that reuses the symbolic
     analysis (ordering, elimination tree) made on the first solve.
 
-    backend "cholmod" (PETSc's interface to SuiteSparse CHOLMOD) or "petsc" (PETSc's own
-    Cholesky, AMD ordering), both through petsc4py on COMM_SELF with the matrix sharing
-    ``data``; "splu" (scipy's LU, factorised afresh each time) when petsc4py is absent.
+    backend "cholmod" (PETSc's interface to SuiteSparse CHOLMOD), "petsc" (PETSc's own
+    Cholesky, AMD ordering) or "petsc-natural" (PETSc's own on a matrix already in a
+    fill-reducing order, ``fill_reducing_order``), through petsc4py on COMM_SELF with the
+    matrix sharing ``data``; "splu" (scipy's LU, factorised afresh each time) when petsc4py is absent.
     ``solve`` adds ``sweeps`` steps of iterative refinement (residual b - A x with the same
     values): the residual's sum is the energy error of a network step."""
 
@@ -233,6 +234,9 @@ class CholeskySolver:
         elif backend == "petsc":
             pc.setFactorSolverType("petsc")
             pc.setFactorOrdering("amd")
+        elif backend == "petsc-natural":         # the matrix comes ordered (fill_reducing_order)
+            pc.setFactorSolverType("petsc")
+            pc.setFactorOrdering("natural")
         else:
             raise ValueError(f"unknown backend {backend!r}")
         self._x = PETSc.Vec().createSeq(self.n, comm=PETSc.COMM_SELF)
@@ -269,6 +273,45 @@ class CholeskySolver:
             self.M.destroy()
             self._x.destroy()
             self._b.destroy()
+
+
+def fill_reducing_order(indptr, indices) -> np.ndarray:
+    """An approximate-minimum-degree ordering of a symmetric CSR pattern (PETSc's AMD; the
+    identity without petsc4py): perm[new] = old."""
+    n = len(indptr) - 1
+    try:
+        from petsc4py import PETSc
+    except ImportError:
+        return np.arange(n)
+    indptr = np.ascontiguousarray(indptr, dtype=PETSc.IntType)
+    indices = np.ascontiguousarray(indices, dtype=PETSc.IntType)
+    M = PETSc.Mat().createAIJWithArrays((n, n), (indptr, indices, np.ones(indices.size)), comm=PETSc.COMM_SELF)
+    rp, cp = M.getOrdering("amd")
+    perm = rp.getIndices().astype(np.int64)
+    rp.destroy()
+    cp.destroy()
+    M.destroy()
+    return perm
+
+
+def permute_pattern(pat: dict, perm: np.ndarray) -> dict:
+    """pair_pattern ``pat`` with rows and columns in the order ``perm`` (perm[new] = old):
+    the same keys, values moved with their entries, and ``perm``."""
+    n = len(pat["indptr"]) - 1
+    nnz = pat["indices"].size
+    tag = sp.csr_matrix((np.arange(1, nnz + 1, dtype=float), pat["indices"], pat["indptr"]), shape=(n, n))
+    tp = tag[perm][:, perm].tocsr()
+    tp.sort_indices()
+    src = tp.data.astype(np.int64) - 1
+    if src.size != nnz or np.any(src < 0):
+        raise RuntimeError("permute_pattern: entries lost")
+    indptr, indices = tp.indptr.astype(np.int32), tp.indices.astype(np.int32)
+    row_of = np.repeat(np.arange(n), np.diff(indptr))
+    diag = np.nonzero(indices == row_of)[0]
+    out = {"indptr": indptr, "indices": indices, "diag": diag, "perm": np.asarray(perm, np.int64)}
+    for key in ("lap0", "lap1"):
+        out[key] = pat[key][src]
+    return out
 
 
 def default_backend() -> str:

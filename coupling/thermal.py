@@ -7,12 +7,13 @@ same, only the time allowed for diffusion changes.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .geometry import WALLS
-from .network import CholeskySolver, ImplicitNetwork, Links, default_backend, grain_links, pair_pattern
+from .network import (CholeskySolver, ImplicitNetwork, Links, default_backend, fill_reducing_order, grain_links,
+                      pair_pattern, permute_pattern)
 from .store import Store
 
 
@@ -33,6 +34,9 @@ class NetworkSamples:
     wall_points: list | None = None
     wall_x: dict | None = None
     wall_heat: dict | None = None
+    # the union pattern of samples k, k + 1 (network.pair_pattern), made on first use and kept
+    # for every velocity of a pass over these samples (see pair_pattern_of)
+    pairs: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def index_of_grains(store: Store) -> np.ndarray:
@@ -79,9 +83,34 @@ def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float) -> Link
                  np.concatenate([np.full(i0.size, (1 - w) * k_c), np.full(i1.size, w * k_c)]))
 
 
+def pair_pattern_of(ns: NetworkSamples, k: int, ordered: bool = False) -> dict:
+    """network.pair_pattern of samples k and k + 1 (the last sample with itself), built once
+    and kept in ``ns.pairs``: every velocity's pass reuses it.  The Laplacian values are link
+    counts, kept as int32 (exact).  ``ordered``: the same in a fill-reducing order
+    (network.fill_reducing_order, network.permute_pattern; ``perm[new] = old``), also kept."""
+    key = (k, ordered)
+    pat = ns.pairs.get(key)
+    if pat is None:
+        if ordered:
+            base = pair_pattern_of(ns, k)
+            pat = permute_pattern(base, fill_reducing_order(base["indptr"], base["indices"]))
+            ns.pairs.pop((k, False), None)           # only the ordered one is used from now on
+        else:
+            (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, len(ns.links) - 1)]
+            pat = pair_pattern(i0, j0, i1, j1, ns.mass.size)
+        for name in ("lap0", "lap1"):
+            v = pat[name].astype(np.int32)
+            if not np.array_equal(v, pat[name]):
+                raise RuntimeError("pair_pattern_of: link counts are not integers")
+            pat[name] = v
+        pat["diag"] = pat["diag"].astype(np.int32)
+        ns.pairs[key] = pat
+    return pat
+
+
 def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
                 t0: float = 300.0, t_wall: float = 300.0, report_slips=(), method: str = "pattern",
-                backend: str | None = None, sweeps: int = 1) -> dict:
+                backend: str | None = None, sweeps: int = 1, keep_factors: bool = True) -> dict:
     """Integrate the network temperatures over the whole run for one physical velocity.
 
     Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
@@ -91,8 +120,11 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     method "pattern": per sample, one sparsity pattern (the union of the links of the two
     samples it interpolates between, ``network.pair_pattern``) serves all its sub-steps; each
     sub-step fills the values a0 (1 - w) + a1 w and refactorises a Cholesky factorisation
-    whose symbolic analysis is made once per sample (``network.CholeskySolver``, ``backend``),
-    with ``sweeps`` steps of iterative refinement.  method "lu": the former path (the links
+    whose symbolic analysis is made once per sample (``network.CholeskySolver``, ``backend``;
+    by default PETSc's Cholesky on the pattern put once in an AMD order), with ``sweeps``
+    steps of iterative refinement.  The patterns, their orderings and (``keep_factors``) the
+    factorisations are kept in ``ns.pairs``: the passes of the other velocities only
+    refactorise numerically.  method "lu": the former path (the links
     rebuilt, a matrix assembled and a sparse LU per sub-step, ``ImplicitNetwork.step``), kept
     as the reference of the tests and the "before" of bench-thermal.  Both solve the same
     systems; the answers agree to round-off.
@@ -102,7 +134,8 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
                                t_wall=t_wall, report_slips=report_slips)
     if method != "pattern":
         raise ValueError(f"unknown method {method!r}")
-    backend = backend or default_backend()
+    backend = backend or ("petsc-natural" if default_backend() == "cholmod" else "splu")
+    ordered = backend == "petsc-natural"
     n = ns.mass.size
     C = ns.mass * cp
     T = np.full(n, t0)
@@ -111,23 +144,27 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     reports = {}
     want = sorted(report_slips)
     created = 0.0
-    last = len(ns.links) - 1
     for k in range(len(ns.slip) - 1):
         ds = ns.slip[k + 1] - ns.slip[k]
         if ds <= 0:
             continue
         dt = ds / velocity / substeps
         power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)   # W, uniform between samples
-        (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, last)]
-        pat = pair_pattern(i0, j0, i1, j1, n)
+        pat = pair_pattern_of(ns, k, ordered=ordered)
+        perm = pat.get("perm", slice(None))                         # unknowns in the pattern's order
         diag = pat["diag"]
-        wc0, wc1 = ns.wall_contacts[k], ns.wall_contacts[k + 1]
+        Cp, wc0, wc1 = C[perm], ns.wall_contacts[k][perm], ns.wall_contacts[k + 1][perm]
         a0 = k_c * pat["lap0"]
-        a0[diag] += C / dt + k_c * wc0
+        a0[diag] += Cp / dt + k_c * wc0
         a1 = k_c * pat["lap1"]
-        a1[diag] += C / dt + k_c * wc1
-        solver = CholeskySolver(pat["indptr"], pat["indices"], backend=backend)
+        a1[diag] += Cp / dt + k_c * wc1
+        solver = pat.get(("solver", backend)) if keep_factors else None
+        if solver is None:
+            solver = CholeskySolver(pat["indptr"], pat["indices"], backend=backend)
+            if keep_factors:
+                pat[("solver", backend)] = solver               # its symbolic analysis serves every velocity
         data = solver.data
+        th, src = theta[perm], power[perm]
         try:
             for m in range(substeps):
                 w = (m + 1.0) / substeps                           # implicit: end of the sub-step
@@ -135,11 +172,14 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
                 data += w * a1
                 solver.refactor()
                 D = k_c * ((1 - w) * wc0 + w * wc1)
-                theta = solver.solve(C / dt * theta + power, sweeps=sweeps)
-                to_walls += float(np.sum(D * theta) * dt)
+                th = solver.solve(Cp / dt * th + src, sweeps=sweeps)
+                to_walls += float(np.sum(D * th) * dt)
                 created += power.sum() * dt
         finally:
-            solver.destroy()
+            if not keep_factors:
+                solver.destroy()
+        theta = np.empty(n)
+        theta[perm] = th
         T = theta + t_wall
         while want and ns.slip[k + 1] >= want[0] - 1e-12:
             reports[want.pop(0)] = T.copy()
