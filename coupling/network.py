@@ -231,12 +231,13 @@ class CholeskySolver:
         pc.setType("cholesky")
         if backend == "cholmod":
             pc.setFactorSolverType("cholmod")
-        elif backend == "petsc":
+        elif backend in ("petsc", "petsc-natural"):
             pc.setFactorSolverType("petsc")
-            pc.setFactorOrdering("amd")
-        elif backend == "petsc-natural":         # the matrix comes ordered (fill_reducing_order)
-            pc.setFactorSolverType("petsc")
-            pc.setFactorOrdering("natural")
+            # "petsc-natural": the matrix comes ordered (fill_reducing_order)
+            pc.setFactorOrdering("amd" if backend == "petsc" else "natural")
+            # PETSc's own factorisation takes pivots below 1e-12 for zero; an isolated grain's
+            # pivot is C/dt, which may be far below that (stiff cases): accept every positive one
+            pc.setFactorPivot(zeropivot=1e-300)
         else:
             raise ValueError(f"unknown backend {backend!r}")
         self._x = PETSc.Vec().createSeq(self.n, comm=PETSc.COMM_SELF)

@@ -1,0 +1,123 @@
+"""The second pass on one pattern per sample (coupling.network.pair_pattern, CholeskySolver;
+coupling.thermal.second_pass): the same systems as the former LU path, solved to round-off;
+energy balance to round-off; the maximum principle on stiff cases."""
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from coupling.network import (CholeskySolver, Links, fill_reducing_order, laplacian, pair_pattern,
+                              permute_pattern)
+from coupling.thermal import NetworkSamples, second_pass
+
+BACKENDS = ["petsc-natural", "cholmod", "petsc", "splu"]
+
+
+def _links(rng, n, m):
+    i, j = rng.integers(0, n, m), rng.integers(0, n, m)
+    keep = i != j
+    return i[keep], j[keep]
+
+
+def _dense(pat, values):
+    n = len(pat["indptr"]) - 1
+    return sp.csr_matrix((values, pat["indices"], pat["indptr"]), shape=(n, n)).toarray()
+
+
+def test_pair_pattern_holds_both_laplacians_exactly():
+    rng = np.random.default_rng(11)
+    n = 60
+    (i0, j0), (i1, j1) = _links(rng, n, 150), _links(rng, n, 150)
+    i0, j0 = np.r_[i0, i0[:5]], np.r_[j0, j0[:5]]             # a link listed twice counts twice
+    pat = pair_pattern(i0, j0, i1, j1, n)
+    L0 = laplacian(Links(i0, j0, 1.0), n).toarray()
+    L1 = laplacian(Links(i1, j1, 1.0), n).toarray()
+    assert np.array_equal(_dense(pat, pat["lap0"]), L0)
+    assert np.array_equal(_dense(pat, pat["lap1"]), L1)
+    # the pattern is the union (and the diagonal), nothing more
+    union = (np.abs(L0) + np.abs(L1) + np.eye(n)) > 0
+    assert pat["indices"].size == union.sum()
+    assert np.array_equal(pat["indices"][pat["diag"]], np.arange(n))
+    # in a fill-reducing order: the same matrices, rows and columns permuted
+    perm = fill_reducing_order(pat["indptr"], pat["indices"])
+    assert np.array_equal(np.sort(perm), np.arange(n))
+    pp = permute_pattern(pat, perm)
+    assert np.array_equal(_dense(pp, pp["lap0"]), L0[np.ix_(perm, perm)])
+    assert np.array_equal(_dense(pp, pp["lap1"]), L1[np.ix_(perm, perm)])
+    assert np.array_equal(pp["indices"][pp["diag"]], np.arange(n))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_cholesky_solver_refactorises_when_the_values_change(backend):
+    rng = np.random.default_rng(12)
+    n = 200
+    pat = pair_pattern(*_links(rng, n, 500), *_links(rng, n, 500), n)
+    s = CholeskySolver(pat["indptr"], pat["indices"], backend=backend)
+    for w in (0.0, 0.3, 1.0):
+        s.data[:] = (1 - w) * pat["lap0"] + w * pat["lap1"]
+        s.data[pat["diag"]] += rng.uniform(0.01, 1.0, n)
+        s.refactor()
+        A = _dense(pat, s.data)
+        b = rng.normal(size=n)
+        x = s.solve(b, sweeps=1)
+        assert np.abs(A @ x - b).max() <= 64 * np.finfo(float).eps * np.abs(A).sum(axis=1).max() * np.abs(x).max()
+        assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-11, atol=0)
+    s.destroy()
+
+
+def _samples(rng, n=300, ns=6, m=700, wall=20):
+    """A made-up run: ns samples of changing random links, wall contacts and growing heat."""
+    links = [_links(rng, n, m) for _ in range(ns)]
+    walls = np.zeros((ns, n))
+    for k in range(ns):
+        np.add.at(walls[k], rng.integers(0, n, wall), 1.0)
+    heat = np.cumsum(rng.uniform(0, 1e-12, (ns, n)), axis=0)
+    heat[0] = 0.0
+    return NetworkSamples(slip=np.linspace(0.0, 5e-6 * (ns - 1), ns), links=links, wall_contacts=walls, heat=heat,
+                          heat_walls=np.zeros(ns), y=np.zeros((ns, n)), mass=rng.uniform(1e-15, 4e-15, n))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("velocity", [0.01, 10.0])
+def test_pattern_pass_is_the_lu_pass(backend, velocity):
+    """Same temperatures as the former path (links and an LU per sub-step) to round-off, at a
+    slow velocity (C/dt << k_c: stiff) and a fast one; heat created = stored + to the walls to
+    round-off; sources only heat (T >= t_wall)."""
+    rng = np.random.default_rng(13)
+    ns = _samples(rng)
+    kw = dict(k_c=1.5e-6, cp=800.0, velocity=velocity, substeps=4, t0=300.0, t_wall=300.0,
+              report_slips=[10e-6])
+    old = second_pass(ns, method="lu", **kw)
+    new = second_pass(ns, backend=backend, **kw)
+    rise = old["T"].max() - 300.0
+    assert rise > 0.1
+    assert np.abs(new["T"] - old["T"]).max() <= 1e-12 * rise
+    assert np.abs(new["reports"][10e-6] - old["reports"][10e-6]).max() <= 1e-12 * rise
+    assert abs(new["energy_rel_error"]) < 1e-13 and abs(old["energy_rel_error"]) < 1e-13
+    assert new["heat_created_J"] == pytest.approx(old["heat_created_J"], rel=1e-14, abs=0)
+    assert new["T"].min() >= 300.0 - 1e-9
+    # a second velocity on the same samples reuses the kept patterns and factorisations
+    again = second_pass(ns, backend=backend, **kw)
+    assert np.array_equal(again["T"], new["T"])
+
+
+@pytest.mark.parametrize("backend", ["petsc-natural", "cholmod"])
+def test_pattern_pass_stiff_cooling_stays_in_bounds_and_balances(backend):
+    """No sources, grains at 1300 K, walls at 300 K, tiny capacities and huge steps (dt up to
+    1e6 C / k_c): every temperature stays in [300, 1300] K, never rises (the scheme is an
+    M-matrix), and the heat lost to the walls is the heat the grains lost to round-off."""
+    rng = np.random.default_rng(14)
+    ns = _samples(rng, n=400, wall=40)
+    ns.heat[:] = 0.0
+    ns.mass = rng.uniform(1e-21, 1e-18, 400)
+    C = ns.mass * 800.0
+    prev = None
+    for velocity in (1e-3, 1e-6, 1e-9):
+        res = second_pass(ns, k_c=1e-3, cp=800.0, velocity=velocity, substeps=4, t0=1300.0, t_wall=300.0,
+                          backend=backend)
+        T = res["T"]
+        assert T.min() >= 300.0 - 1e-9 and T.max() <= 1300.0 + 1e-9
+        lost = float(np.sum(C * (1300.0 - T)))
+        assert res["to_walls_J"] == pytest.approx(lost, rel=1e-12, abs=64 * np.finfo(float).eps * C.sum() * 1300.0)
+        if prev is not None:                       # a slower run has cooled more
+            assert np.all(T <= prev + 1e-9)
+        prev = T
