@@ -177,7 +177,8 @@ class _RockFactor:
 
     def __init__(self, r: RockOperators, dt: float):
         n = r.K.shape[0]
-        self.lu = spla.splu((sp.diags(r.M / dt) + r.K).tocsc())
+        self.R0 = (sp.diags(r.M / dt) + r.K).tocsr()
+        self.lu = spla.splu(self.R0.tocsc())
         self.s = surface_dofs(r)
         self.pos = np.full(n, -1, dtype=np.int64)
         self.pos[self.s] = np.arange(self.s.size)
@@ -213,7 +214,7 @@ class CoupledStep:
     (the grain network plus one dense block on the grains touching each rock: one sparse
     Cholesky, ``coupling.network.CholeskySolver``, its symbolic analysis reused while the
     pattern stays the same, with one refinement step); then each rock R0 T_r = b_r + phi^T Q
-    (a triangular solve pair).  The answer is the monolithic system's to round-off; the
+    (a triangular solve pair, and one of refinement).  The answer is the monolithic system's to round-off; the
     powers Q the grains lose are those the rocks receive, so the energy is conserved to the
     round-off of the solves."""
 
@@ -321,7 +322,10 @@ class CoupledStep:
                 Q = H @ (T_g_new[gi] - yc)                    # W through each contact, into the rock
                 b = b.copy()
                 b[f.s] += phi.T @ Q
-            T_r_new.append(f.lu.solve(b))
+            T = f.lu.solve(b)
+            for _ in range(self.sweeps):                      # the rock's residual is its energy error
+                T += f.lu.solve(b - f.R0 @ T)
+            T_r_new.append(T)
         far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]
         energy = {"grains_J": float(np.sum(self.C * T_g_new)),
                   "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
@@ -342,11 +346,22 @@ class MonolithicStep:
         self.offsets = np.cumsum([0] + self.sizes)
 
     def step(self, T_g, T_rocks, dt, links: Links, k_c, contacts, source=None, rock_sources=None):
-        """One step.  ``contacts[r] = (grain_index, x_in_rock_frame)`` for each rock r, with
-        conductance ``k_c`` (one value, or one per contact when ``contacts[r]`` has a third
-        item, the conductances); ``source`` (W) heats the grains, ``rock_sources[r] =
-        (x_in_rock_frame, W)`` heats rock r at its surface (shared by the P1 basis values).
-        Returns (T_g, [T_r...], energy terms dict)."""
+        """One step, the arguments and the answer of CoupledStep.step."""
+        A, rhs = self.system(T_g, T_rocks, dt, links, k_c, contacts, source, rock_sources)
+        X = solve_refined(A.tocsc(), rhs)
+        T_g_new = X[: self.ng]
+        T_r_new = [X[self.offsets[i + 1]: self.offsets[i + 2]] for i in range(len(self.rocks))]
+        # heat leaving each rock through its far boundary: the net conduction of the free
+        # rows into the far dofs (K has zero row sums, so this is what the far rows receive)
+        far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]
+        energy = {"grains_J": float(np.sum(self.C * T_g_new)),
+                  "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
+                  "far_out_J": [dt * f for f in far]}
+        return T_g_new, T_r_new, energy
+
+    def system(self, T_g, T_rocks, dt, links: Links, k_c, contacts, source=None, rock_sources=None):
+        """The monolithic matrix and right-hand side of one step (unknowns: grains, then each
+        rock's free dofs)."""
         n = self.offsets[-1]
         blocks_diag = [self.C / dt] + [r.M / dt for r in self.rocks]
         A = sp.diags(np.concatenate(blocks_diag)).tocsr()
@@ -375,16 +390,7 @@ class MonolithicStep:
             idx = np.r_[np.arange(self.ng), off + np.arange(r.K.shape[0])]
             blk = sp.bmat(Z, format="coo")
             A = A + sp.csr_matrix((blk.data, (idx[blk.row], idx[blk.col])), shape=(n, n))
-        X = solve_refined(A.tocsc(), rhs)
-        T_g_new = X[: self.ng]
-        T_r_new = [X[self.offsets[i + 1]: self.offsets[i + 2]] for i in range(len(self.rocks))]
-        # heat leaving each rock through its far boundary: the net conduction of the free
-        # rows into the far dofs (K has zero row sums, so this is what the far rows receive)
-        far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]
-        energy = {"grains_J": float(np.sum(self.C * T_g_new)),
-                  "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
-                  "far_out_J": [dt * f for f in far]}
-        return T_g_new, T_r_new, energy
+        return A.tocsr(), rhs
 
 
 def surface_dofs(ops: RockOperators) -> np.ndarray:

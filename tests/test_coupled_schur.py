@@ -1,0 +1,114 @@
+"""CoupledStep (rock blocks factorised once per dt, rocks eliminated through the contact
+points, grains solved by Cholesky) against MonolithicStep (the former one-matrix LU step):
+the same temperatures and energy terms to round-off, energy conserved to round-off, bounds on
+stiff cases, the per-dt factorisations and the grain pattern reused."""
+import numpy as np
+import pytest
+
+pytest.importorskip("dolfinx")
+
+from coupling.network import Links
+from fem.coupled import CoupledStep, MonolithicStep, chain_operators, rock_operators
+from fem.mesh import build_rock_mesh
+
+K, RHO_CP = 2.9e-6, 2.9e6 * 1e-6          # per slab of 1 um
+
+
+@pytest.fixture(scope="module")
+def fem_ops():
+    return rock_operators(build_rock_mesh(10e-6, 20e-6, 0.5e-6, 3e-6), conductivity=K, rho_cp=RHO_CP, t_far=300.0)
+
+
+@pytest.fixture(scope="module")
+def chain_ops():
+    return chain_operators(length=10e-6, depth=20e-6, h_interface=0.5e-6, h_far=3e-6, conductivity=K,
+                           rho_cp=RHO_CP, t_far=300.0)
+
+
+def _case(rng, ng, kc):
+    i, j = rng.integers(0, ng, 2 * ng), rng.integers(0, ng, 2 * ng)
+    keep = i != j
+    links = Links(i[keep], j[keep], kc)
+    contacts = []
+    for _ in range(2):
+        g = rng.choice(ng, 25, replace=True)                  # some grains with several contacts
+        w = rng.uniform(0.0, 1.0, 25)
+        w[:3] = 0.0                                           # contacts of zero conductance (weight 0)
+        contacts.append((g, rng.uniform(-10e-6, 20e-6, 25), kc * w))
+    sources = [(rng.uniform(0, 10e-6, 4), rng.uniform(0, 1e-9, 4)), None]
+    return links, contacts, sources
+
+
+@pytest.mark.parametrize("kind", ["fem", "chain"])
+def test_coupled_step_is_the_monolithic_step(kind, fem_ops, chain_ops):
+    ops = fem_ops if kind == "fem" else chain_ops
+    rng = np.random.default_rng(21)
+    ng = 150
+    C = rng.uniform(1e-15, 5e-15, ng)
+    kc = 1.5e-6
+    new, old = CoupledStep(C, ops, ops), MonolithicStep(C, ops, ops)
+    T0 = rng.uniform(300.0, 1300.0, ng)
+    Tn, Rn = T0, [np.full(ops.K.shape[0], 300.0)] * 2
+    for dt in (1e-10, 1e-8, 1e-6, 1e-6, 1e-4):
+        links, contacts, sources = _case(rng, ng, kc)
+        src = rng.uniform(0, 1e-6, ng)
+        a = new.step(Tn, Rn, dt, links, kc, contacts, source=src, rock_sources=sources)
+        b = old.step(Tn, Rn, dt, links, kc, contacts, source=src, rock_sources=sources)
+        scale = 1000.0
+        assert np.abs(a[0] - b[0]).max() <= 1e-11 * scale
+        for ra, rb in zip(a[1], b[1]):
+            assert np.abs(ra - rb).max() <= 1e-11 * scale
+        e_before = np.sum(C * Tn) + sum(np.sum(ops.M * t) for t in Rn)
+        e_in = dt * (src.sum() + sources[0][1].sum())
+        e_after = a[2]["grains_J"] + sum(a[2]["rocks_J"]) + sum(a[2]["far_out_J"])
+        assert abs(e_after - e_before - e_in) <= 1e-13 * e_before
+        for x, y in zip(a[2]["far_out_J"], b[2]["far_out_J"]):
+            assert x == pytest.approx(y, rel=1e-8, abs=1e-14 * e_before)
+        Tn, Rn = a[0], a[1]
+
+
+def test_coupled_step_stiff_solves_the_monolithic_system_to_round_off(fem_ops):
+    """Tiny grains and a strong k_c (C/dt down to 1e-15 k_c), steps from far below to far
+    above every time scale: the answer may differ from the LU's by cond x eps, but it solves
+    the monolithic system (MonolithicStep.system) to round-off, the energy balances to
+    round-off (the former step's: at dt = 1e-3 both lose 2e-11 of the energy, a balance of
+    far fluxes of terms 1e6 times larger) and the grains stay within [300, 1300] K.  (The rock itself may undershoot
+    300 K by a little, as the former step did: a contact between two interface dofs adds a
+    positive off-diagonal k_c phi_a phi_b to the rock block.)"""
+    rng = np.random.default_rng(22)
+    ng = 200
+    C = rng.uniform(1e-18, 5e-18, ng)
+    step, mono = CoupledStep(C, fem_ops), MonolithicStep(C, fem_ops)
+    T_g, T_r = rng.uniform(300.0, 1300.0, ng), [np.full(fem_ops.K.shape[0], 300.0)]
+    e_prev = np.sum(C * T_g) + np.sum(fem_ops.M * T_r[0])
+    for dt in (1e-12, 1e-9, 1e-6, 1e-3):
+        links, contacts, _ = _case(rng, ng, 2e-3)
+        A, rhs = mono.system(T_g, T_r, dt, links, 2e-3, contacts[:1])
+        _, _, e_old = mono.step(T_g, T_r, dt, links, 2e-3, contacts[:1])
+        T_g, T_r, e = step.step(T_g, T_r, dt, links, 2e-3, contacts[:1])
+        res = rhs - A @ np.r_[T_g, T_r[0]]
+        assert np.abs(res).max() <= 1e-11 * np.abs(rhs).max()
+        e_now = e["grains_J"] + e["rocks_J"][0]
+        err_old = e_prev - e_old["grains_J"] - e_old["rocks_J"][0] - e_old["far_out_J"][0]
+        assert abs(e_prev - e_now - e["far_out_J"][0]) <= max(1e-14 * e_prev, 4 * abs(err_old))
+        e_prev = e_now
+        assert T_g.min() >= 300.0 - 1e-8 and T_g.max() <= 1300.0 + 1e-8
+
+
+def test_factorisations_are_kept_per_dt_and_the_grain_pattern_reused(fem_ops):
+    rng = np.random.default_rng(23)
+    ng = 80
+    C = rng.uniform(1e-15, 5e-15, ng)
+    step = CoupledStep(C, fem_ops, fem_ops)
+    links, contacts, _ = _case(rng, ng, 1e-6)
+    T, R = np.full(ng, 400.0), [np.full(fem_ops.K.shape[0], 300.0)] * 2
+    step.step(T, R, 1e-6, links, 1e-6, contacts)
+    f, s = step.factors(1e-6), step._solver
+    out1 = step.step(T, R, 1e-6, links, 1e-6, contacts)
+    assert step.factors(1e-6) is f and step._solver is s            # nothing refactorised symbolically
+    step.step(T, R, 2e-6, links, 1e-6, contacts)
+    step.step(T, R, 3e-6, links, 1e-6, contacts)
+    assert set(step._factors) == {2e-6, 3e-6}                        # the last two dt
+    # the same step again after the others: the same answer (values refilled, not stale)
+    out2 = step.step(T, R, 1e-6, links, 1e-6, contacts)
+    assert np.array_equal(out1[0], out2[0]) or np.abs(out1[0] - out2[0]).max() < 1e-12 * 400
