@@ -106,8 +106,12 @@ def test_factorisations_are_kept_per_dt_and_the_grain_pattern_reused(fem_ops):
     f, s = step.factors(1e-6), step._solver
     out1 = step.step(T, R, 1e-6, links, 1e-6, contacts)
     assert step.factors(1e-6) is f and step._solver is s            # nothing refactorised symbolically
-    step.step(T, R, 2e-6, links, 1e-6, contacts)
-    step.step(T, R, 3e-6, links, 1e-6, contacts)
+    mono = MonolithicStep(C, fem_ops, fem_ops)
+    for dt in (2e-6, 3e-6):                                          # the same pattern, new values
+        new, old = step.step(T, R, dt, links, 1e-6, contacts), mono.step(T, R, dt, links, 1e-6, contacts)
+        assert step._solver is s
+        assert np.abs(new[0] - old[0]).max() <= 1e-12 * 400
+        assert max(np.abs(x - y).max() for x, y in zip(new[1], old[1])) <= 1e-12 * 400
     assert set(step._factors) == {2e-6, 3e-6}                        # the last two dt
     # the same step again after the others: the same answer (values refilled, not stale)
     out2 = step.step(T, R, 1e-6, links, 1e-6, contacts)
