@@ -197,6 +197,18 @@ class _RockFactor:
         return sp.csr_matrix((phi.data, (phi.row, cols)), shape=(phi.shape[0], self.s.size))
 
 
+class _ContactMap:
+    """H = K_c^1/2 (I + K_c^1/2 W K_c^1/2)^-1 K_c^1/2 applied to vectors (``H @ v``), from the
+    Cholesky factors of the middle matrix."""
+
+    def __init__(self, sq, factors):
+        self.sq, self.factors = sq, factors
+
+    def __matmul__(self, v):
+        from scipy.linalg import cho_solve
+        return self.sq * cho_solve(self.factors, self.sq * np.asarray(v, float))
+
+
 class CoupledStep:
     """Backward-Euler steps of grains + the two rocks (lower, upper): the monolithic system
     (MonolithicStep) solved with the rock blocks factorised once per dt.
@@ -226,7 +238,8 @@ class CoupledStep:
         self.ng = self.C.size
         self.sizes = [self.ng] + [r.K.shape[0] for r in self.rocks]
         self.offsets = np.cumsum([0] + self.sizes)
-        self.backend = backend or default_backend()
+        # PETSc's own Cholesky (AMD ordering) beats CHOLMOD on the grains + dense blocks
+        self.backend = backend or ("petsc" if default_backend() == "cholmod" else "splu")
         self.sweeps = sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
         self._solver = None                                   # the grain system's, while its pattern holds
@@ -295,13 +308,14 @@ class CoupledStep:
             W = np.asarray((phi @ PX.T).T)
             W = 0.5 * (W + W.T)
             sq = np.sqrt(kc)
-            Mx = np.eye(gi.size) + sq[:, None] * W * sq[None, :]
-            H = sq[:, None] * cho_solve(cho_factor(Mx), np.diag(sq))
-            H = 0.5 * (H + H.T)
+            Mx = cho_factor(np.eye(gi.size) + sq[:, None] * W * sq[None, :])
             u, ui = np.unique(gi, return_inverse=True)        # grains touching this rock
-            Gu = sp.csr_matrix((np.ones(gi.size), (np.arange(gi.size), ui)), shape=(gi.size, u.size))
-            Hg = np.asarray((Gu.T @ (Gu.T @ H).T).T)          # G^T H G on those grains
-            rhs_g[u] += Gu.T @ (H @ yc)
+            SG = np.zeros((gi.size, u.size))                  # K_c^1/2 G on those grains
+            SG[np.arange(gi.size), ui] = sq
+            Hg = SG.T @ cho_solve(Mx, SG)                     # G^T H G
+            Hg = 0.5 * (Hg + Hg.T)
+            H = _ContactMap(sq, Mx)
+            rhs_g[u] += np.bincount(ui, weights=H @ yc, minlength=u.size)
             rr, cc = np.meshgrid(u, u, indexing="ij")
             rows.append(rr.ravel())
             cols.append(cc.ravel())

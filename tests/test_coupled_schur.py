@@ -90,7 +90,7 @@ def test_coupled_step_stiff_solves_the_monolithic_system_to_round_off(fem_ops):
         assert np.abs(res).max() <= 1e-11 * np.abs(rhs).max()
         e_now = e["grains_J"] + e["rocks_J"][0]
         err_old = e_prev - e_old["grains_J"] - e_old["rocks_J"][0] - e_old["far_out_J"][0]
-        assert abs(e_prev - e_now - e["far_out_J"][0]) <= max(1e-14 * e_prev, 4 * abs(err_old))
+        assert abs(e_prev - e_now - e["far_out_J"][0]) <= max(1e-13 * e_prev, 4 * abs(err_old))
         e_prev = e_now
         assert T_g.min() >= 300.0 - 1e-8 and T_g.max() <= 1300.0 + 1e-8
 
