@@ -186,7 +186,16 @@ class _RockFactor:
         E[self.s, np.arange(self.s.size)] = 1.0
         X = self.lu.solve(E)[self.s]
         self.X = 0.5 * (X + X.T)
+        self._S = None
         self.far_rhs = -(r.K_far @ np.full(r.n_far, r.t_far))
+
+    @property
+    def S(self) -> np.ndarray:
+        """The rock's Schur complement on its interface dofs, X^-1 (made on first use)."""
+        if self._S is None:
+            S = np.linalg.inv(self.X)
+            self._S = 0.5 * (S + S.T)
+        return self._S
 
     def on_surface(self, phi: sp.spmatrix) -> sp.csr_matrix:
         """The columns of phi (rows of P1 values at interface points) on the interface dofs."""
@@ -280,15 +289,24 @@ class CoupledStep:
         conductance ``k_c`` (one value, or one per contact when ``contacts[r]`` has a third
         item, the conductances); ``source`` (W) heats the grains, ``rock_sources[r] =
         (x_in_rock_frame, W)`` heats rock r at its surface (shared by the P1 basis values).
-        Returns (T_g, [T_r...], energy terms dict)."""
+        Returns (T_g, [T_r...], energy terms dict).
+
+        A rock with far fewer interface dofs than grains touching it (8 x, e.g. the 1D chain:
+        one) keeps its interface dofs s as unknowns instead, with its Schur complement S = X^-1
+        on them: the grains then couple to those few dofs (sparse) rather than to each other
+        (dense).  (Not for more dofs: on stiff cases the interface temperatures of that
+        reduced system, from which the contact powers are taken, match the rock's own to
+        cond(X) x eps only.)"""
         from scipy.linalg import cho_factor, cho_solve
         ng = self.ng
         fac = self.factors(dt)
         rhs_g = self.C / dt * np.asarray(T_g, float)
         if source is not None:
             rhs_g = rhs_g + source
-        rows, cols, vals = [], [], []                         # dense blocks G^T H G (COO)
+        rows, cols, vals = [], [], []                         # coupling blocks (COO)
+        rhs_extra = []                                        # right-hand sides of interface unknowns
         b_r, couple = [], []
+        n_tot = ng
         for r_i, (r, f, cont) in enumerate(zip(self.rocks, fac, contacts)):
             b = r.M / dt * np.asarray(T_rocks[r_i], float) + f.far_rhs
             if rock_sources is not None and rock_sources[r_i] is not None:
@@ -302,14 +320,28 @@ class CoupledStep:
                 continue
             kc = np.broadcast_to(np.asarray(cont[2] if len(cont) > 2 else k_c, float), gi.shape)
             phi = f.on_surface(surface_interpolation(r, cont[1]))        # (m, n_s)
-            y = f.lu.solve(b)
+            y = f.lu.solve(b)                                 # the rock alone
+            u, ui = np.unique(gi, return_inverse=True)        # grains touching this rock
+            if 8 * f.s.size <= u.size:
+                # interface dofs as unknowns: [C/dt + L + D, -K_c phi; -phi^T K_c, S + phi^T K_c phi]
+                off = n_tot
+                n_tot += f.s.size
+                pc = phi.tocoo()
+                v = -kc[pc.row] * pc.data
+                Br = (phi.T @ sp.diags(kc) @ phi).tocoo()
+                ii, jj = np.meshgrid(np.arange(f.s.size), np.arange(f.s.size), indexing="ij")
+                rows += [gi, gi[pc.row], off + pc.col, off + Br.row, off + ii.ravel()]
+                cols += [gi, off + pc.col, gi[pc.row], off + Br.col, off + jj.ravel()]
+                vals += [kc, v, v, Br.data, f.S.ravel()]
+                rhs_extra.append(f.S @ y[f.s])
+                couple.append(("dofs", gi, kc, phi, off))
+                continue
             yc = phi @ y[f.s]                                 # contact-point temperatures of the rock alone
             PX = phi @ f.X                                    # (m, n_s)
             W = np.asarray((phi @ PX.T).T)
             W = 0.5 * (W + W.T)
             sq = np.sqrt(kc)
             Mx = cho_factor(np.eye(gi.size) + sq[:, None] * W * sq[None, :])
-            u, ui = np.unique(gi, return_inverse=True)        # grains touching this rock
             SG = np.zeros((gi.size, u.size))                  # K_c^1/2 G on those grains
             SG[np.arange(gi.size), ui] = sq
             Hg = SG.T @ cho_solve(Mx, SG)                     # G^T H G
@@ -320,20 +352,27 @@ class CoupledStep:
             rows.append(rr.ravel())
             cols.append(cc.ravel())
             vals.append(Hg.ravel())
-            couple.append((gi, H, yc, phi))
+            couple.append(("contacts", gi, H, yc, phi))
         Lg = laplacian(links, ng).tocoo()
         A = sp.coo_matrix((np.concatenate([Lg.data, self.C / dt] + vals),
                            (np.concatenate([Lg.row, np.arange(ng)] + rows),
-                            np.concatenate([Lg.col, np.arange(ng)] + cols))), shape=(ng, ng)).tocsr()
+                            np.concatenate([Lg.col, np.arange(ng)] + cols))), shape=(n_tot, n_tot)).tocsr()
         A.sum_duplicates()
         A.sort_indices()
-        T_g_new = self._grain_solver(A).solve(rhs_g, sweeps=self.sweeps) if ng else np.zeros(0)
+        X = self._grain_solver(A).solve(np.concatenate([rhs_g] + rhs_extra), sweeps=self.sweeps) if n_tot \
+            else np.zeros(0)
+        T_g_new = X[:ng]
         T_r_new = []
         for r_i, (r, f) in enumerate(zip(self.rocks, fac)):
             b = b_r[r_i]
-            if couple[r_i] is not None:
-                gi, H, yc, phi = couple[r_i]
-                Q = H @ (T_g_new[gi] - yc)                    # W through each contact, into the rock
+            c = couple[r_i]
+            if c is not None:
+                if c[0] == "dofs":
+                    _, gi, kc, phi, off = c
+                    Q = kc * (T_g_new[gi] - phi @ X[off: off + f.s.size])
+                else:
+                    _, gi, H, yc, phi = c
+                    Q = H @ (T_g_new[gi] - yc)                # W through each contact, into the rock
                 b = b.copy()
                 b[f.s] += phi.T @ Q
             T = f.lu.solve(b)
