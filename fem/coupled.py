@@ -215,7 +215,7 @@ class _ContactMap:
 
     def __matmul__(self, v):
         from scipy.linalg import cho_solve
-        return self.sq * cho_solve(self.factors, self.sq * np.asarray(v, float))
+        return self.sq * cho_solve(self.factors, self.sq * np.asarray(v, float), check_finite=False)
 
 
 class CoupledStep:
@@ -297,7 +297,7 @@ class CoupledStep:
         (dense).  (Not for more dofs: on stiff cases the interface temperatures of that
         reduced system, from which the contact powers are taken, match the rock's own to
         cond(X) x eps only.)"""
-        from scipy.linalg import cho_factor, cho_solve
+        from scipy.linalg import cho_factor, solve_triangular
         ng = self.ng
         fac = self.factors(dt)
         rhs_g = self.C / dt * np.asarray(T_g, float)
@@ -341,11 +341,11 @@ class CoupledStep:
             W = np.asarray((phi @ PX.T).T)
             W = 0.5 * (W + W.T)
             sq = np.sqrt(kc)
-            Mx = cho_factor(np.eye(gi.size) + sq[:, None] * W * sq[None, :])
+            Mx = cho_factor(np.eye(gi.size) + sq[:, None] * W * sq[None, :], lower=True)
             SG = np.zeros((gi.size, u.size))                  # K_c^1/2 G on those grains
             SG[np.arange(gi.size), ui] = sq
-            Hg = SG.T @ cho_solve(Mx, SG)                     # G^T H G
-            Hg = 0.5 * (Hg + Hg.T)
+            Z = solve_triangular(Mx[0], SG, lower=True, check_finite=False)
+            Hg = Z.T @ Z                                      # G^T H G = (L^-1 K_c^1/2 G)^T (L^-1 K_c^1/2 G)
             H = _ContactMap(sq, Mx)
             rhs_g[u] += np.bincount(ui, weights=H @ yc, minlength=u.size)
             rr, cc = np.meshgrid(u, u, indexing="ij")

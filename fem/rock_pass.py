@@ -67,27 +67,45 @@ def wall_contacts(ns: NetworkSamples, k: int, w: int, k_c: float) -> tuple:
 
 
 def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *, k_c: float, cp: float,
-              velocity: float, substeps: int, t0: float = 300.0, report_slips=(), progress=None) -> dict:
+              velocity: float, substeps: int, t0: float = 300.0, report_slips=(), progress=None,
+              method: str = "schur", samples: int | None = None) -> dict:
     """Integrate grains + both rocks over the whole run at ``velocity``.
 
     Returns the final grain and rock temperatures, those at the report slips, and the
     energy terms: created (grains + wall atoms) = stored in grains + stored in rocks + out
     through the far boundaries (``energy_rel_error``), and the share of the created heat
-    that went into the rock (``rock_heat_fraction``)."""
+    that went into the rock (``rock_heat_fraction``).
+
+    method "schur": fem.coupled.CoupledStep (rocks factorised once per dt, grains + the rock
+    interface solved each step); "monolithic": fem.coupled.MonolithicStep, the former one-LU
+    step (the same answer to round-off; kept for comparisons and benches).  ``samples``: stop
+    after that many sample intervals (benches)."""
     if ns.wall_points is None:
         raise ValueError("the samples carry no wall contact points (load_samples(..., points=True))")
     rocks = (lower, upper)
     C = ns.mass * cp
-    step = CoupledStep(C, lower, upper)
+    if method == "schur":
+        step = CoupledStep(C, lower, upper)
+    elif method == "monolithic":
+        from .coupled import MonolithicStep
+        step = MonolithicStep(C, lower, upper)
+    else:
+        raise ValueError(f"unknown method {method!r}")
     T = np.full(C.size, t0)
     T_r = [np.full(r.K.shape[0], t0) for r in rocks]
     created = far_out = 0.0
     reports, want = {}, sorted(report_slips)
     nsamp = len(ns.slip)
-    for k in range(nsamp - 1):
+    # sample intervals that differ by less than 1e-9 (the round-off of the slip interpolation,
+    # ~3e-12 of dry_H45's 5 um) are taken as one: one dt per velocity, the rocks factorised once
+    gaps = np.diff(ns.slip)
+    ds_common = float(np.median(gaps[gaps > 0])) if np.any(gaps > 0) else 0.0
+    for k in range(nsamp - 1 if samples is None else min(samples, nsamp - 1)):
         ds = ns.slip[k + 1] - ns.slip[k]
         if ds <= 0:
             continue
+        if abs(ds - ds_common) <= 1e-9 * ds_common:
+            ds = ds_common
         dt = ds / velocity / substeps
         power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)              # W per grain
         wall_power = {w: (ns.wall_heat[w][k + 1] - ns.wall_heat[w][k]) / (ds / velocity) for w in WALLS}
