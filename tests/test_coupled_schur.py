@@ -116,3 +116,38 @@ def test_factorisations_are_kept_per_dt_and_the_grain_pattern_reused(fem_ops):
     # the same step again after the others: the same answer (values refilled, not stale)
     out2 = step.step(T, R, 1e-6, links, 1e-6, contacts)
     assert np.array_equal(out1[0], out2[0]) or np.abs(out1[0] - out2[0]).max() < 1e-12 * 400
+
+
+def test_rock_pass_schur_is_the_monolithic_pass(fem_ops):
+    """fem.rock_pass over a made-up run (grains touching both walls, heated grains and wall
+    atoms, sample intervals differing by round-off) gives the former monolithic pass's
+    temperatures to round-off and balances energy to round-off."""
+    from coupling.thermal import NetworkSamples
+    from fem.rock_pass import rock_pass
+    rng = np.random.default_rng(24)
+    n, nsmp = 60, 4
+    slip = np.cumsum(np.r_[0.0, np.full(nsmp - 1, 0.5e-6) * (1 + 1e-13 * rng.normal(size=nsmp - 1))])
+    links, pts = [], []
+    for _ in range(nsmp):
+        i, j = rng.integers(0, n, 150), rng.integers(0, n, 150)
+        keep = i != j
+        links.append((i[keep], j[keep]))
+        pts.append({w: (rng.choice(n, 12), rng.uniform(0, 10e-6, 12)) for w in (2, 3)})
+    heat = np.cumsum(rng.uniform(0, 1e-12, (nsmp, n)), axis=0)
+    wall_heat = {w: np.cumsum(rng.uniform(0, 1e-13, (nsmp, 5)), axis=0) for w in (2, 3)}
+    wall_x = {w: np.tile(rng.uniform(0, 10e-6, 5), (nsmp, 1)) for w in (2, 3)}
+    ns = NetworkSamples(slip=slip, links=links, wall_contacts=np.zeros((nsmp, n)), heat=heat,
+                        heat_walls=np.zeros(nsmp), y=np.zeros((nsmp, n)), mass=rng.uniform(1e-15, 4e-15, n),
+                        wall_points=pts, wall_x=wall_x, wall_heat=wall_heat)
+    kw = dict(k_c=1.5e-6, cp=800.0, velocity=0.5, substeps=4)
+    new = rock_pass(ns, fem_ops, fem_ops, **kw)
+    old = rock_pass(ns, fem_ops, fem_ops, method="monolithic", **kw)
+    rise = old["T"].max() - 300.0
+    assert rise > 0.1
+    assert np.abs(new["T"] - old["T"]).max() <= 1e-11 * rise
+    assert max(np.abs(a - b).max() for a, b in zip(new["T_rocks"], old["T_rocks"])) <= 1e-11 * rise
+    assert abs(new["energy_rel_error"]) < 1e-12 and abs(old["energy_rel_error"]) < 1e-12
+    assert new["rock_heat_fraction"] == pytest.approx(old["rock_heat_fraction"], rel=1e-10, abs=0)
+    # every sample's heat enters once, whatever dt the pass takes for its interval
+    total = (heat[-1] - heat[0]).sum() + sum((h[-1] - h[0]).sum() for h in wall_heat.values())
+    assert new["heat_created_J"] == pytest.approx(total, rel=1e-13, abs=0)
