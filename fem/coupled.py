@@ -16,9 +16,16 @@ One backward-Euler step solves grains and rock together:
 
 Why monolithic: the grain block is extremely stiff (tiny C, large k_c); a partitioned
 scheme would need sub-iterations whose convergence degrades with exactly that stiffness,
-while one sparse LU of the block system is stable at any dt and conserves energy to
+while one direct solve of the block system is stable at any dt and conserves energy to
 round-off: the coupling terms cancel in the sum of all equations because sum(phi_c) = 1.
 The upper rock moves with the upper wall: contact x maps to x - slip (mod L) in its frame.
+
+How it is solved (CoupledStep): the rock blocks M/dt + K are the same at every step of a
+given dt, so they are factorised once per dt and eliminated exactly (through the contact
+points, or through the interface dofs when a rock has only a few, like the chain); each step
+solves the grains with one dense block per rock by a sparse Cholesky and then each rock by
+triangular solves.  MonolithicStep, the former one-matrix LU per step, is the reference the
+tests compare it with (the same answer to round-off).
 
 RockStep steps one rock alone exactly as CoupledStep steps its rock block, with the matrix
 factorised once: the discretisation fem/verify.py checks against exact solutions and the

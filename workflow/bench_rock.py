@@ -85,20 +85,22 @@ def main(argv=None) -> int:
         step = cls(C, o, o)
         T, T_r = np.full(C.size, 300.0), [np.full(o.K.shape[0], 300.0)] * 2
         T, T_r, _ = step.step(T, T_r, 1e-6, links, k_c, contacts, source=power)    # (factorises the rocks)
-        prof = None
-        if profile:
-            import cProfile
-            prof = cProfile.Profile()
-            prof.enable()
         t0 = time.perf_counter()
         for _ in range(args.steps):
             T, T_r, _ = step.step(T, T_r, 1e-6, links, k_c, contacts, source=power)
         dt_step = (time.perf_counter() - t0) / args.steps
-        if prof is not None:
+        if profile:                                   # more steps, profiled apart from the timing
+            import cProfile
             import pstats
+            prof = cProfile.Profile()
+            prof.enable()
+            Tp, Tp_r = T, T_r
+            for _ in range(args.steps):
+                Tp, Tp_r, _ = step.step(Tp, Tp_r, 1e-6, links, k_c, contacts, source=power)
             prof.disable()
-            print(f"[bench-rock] profile of {args.steps} coupled steps ({label}):", file=sys.stderr)
-            pstats.Stats(prof, stream=sys.stderr).sort_stats(os.environ.get("SORT", "tottime")).print_stats(int(os.environ.get("NPROF", "12")))
+            print(f"[bench-rock] profile of {args.steps} more coupled steps ({label}):", file=sys.stderr)
+            pstats.Stats(prof, stream=sys.stderr).sort_stats(os.environ.get("SORT", "tottime")).print_stats(
+                int(os.environ.get("NPROF", "12")))
         return dt_step, T, T_r
 
     for name, o in ops.items():
