@@ -69,7 +69,7 @@ def main(argv=None) -> int:
     ops, rock = build_rocks(scene, size, slab, ("fem", "chain"))
     res["fem_cells"] = int(rock.mesh.topology.index_map(2).size_local)
     for name, o in ops.items():
-        res[f"bare_{name}"] = bare(o, args.steps)
+        res[f"bare_{name}"] = bare(o, 10 * args.steps)          # cheap: more steps, a steadier time
         print(f"[bench-rock] bare rock ({name}, lumped operators, factorised once): "
               f"{res[f'bare_{name}']['s_per_step'] * 1e3:.3f} ms per step ({res[f'bare_{name}']['unknowns']} unknowns)",
               file=sys.stderr, flush=True)
