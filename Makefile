@@ -62,7 +62,10 @@ dry-scene-%:
 	$(MAKE) scene SCENE=$*
 
 # --- the stages of one scene ------------------------------------------------------------
-# validate first: it writes the scene's rules (scene.mk) and the DEM sections (dem.json)
+# validate first: it writes the scene's rules (scene.mk) and the DEM sections (dem.json).
+# scene.json and dem.json are rewritten only when their content changes, so a stage reruns
+# only when what it reads changed; `make -n` cannot know that and lists every stage after a
+# validate it would run.
 results/%/scene.json results/%/scene.mk results/%/dem.json: workflow/scenes/%.toml coupling/scene.py coupling/pipeline.py workflow/stages/validate.py | .venv/.setup-done
 	$(PY) -m workflow.stages.validate $< --outdir results/$*
 

@@ -66,6 +66,10 @@ def main(argv=None) -> int:
         print(f"parallel speed-up (bare, np={rows[-1]['ranks']} / np={rows[0]['ranks']}) = "
               f"{rows[-1]['bare_particle_steps_per_s'] / rows[0]['bare_particle_steps_per_s']:.2f}")
     write_json(args.out / "bench_dem.json", {"runs": rows})
+    # the keys the speed issue is checked against: instrumented / bare at each rank count
+    write_json(args.out / "summary.json", {
+        **{f"ratio_{r['ranks']}rank" + ("s" if r["ranks"] > 1 else ""): r["ratio"] for r in rows},
+        "particles": n, "steps": nsteps, "runs": rows})
     return 0
 
 
