@@ -14,12 +14,11 @@ from coupling.scene import SceneError, dem_part, load_scene, write_json
 KC_SCENE = "kc_calibration"      # the scene whose k_c the thermal passes use by default
 
 
-def _sources(scene: dict, scene_file: Path, res: str) -> tuple[list[str], str | None, list[str]]:
-    """(scenes whose rules this scene's rules need, the k_c file of its thermal passes or None,
-    extra Make lines)."""
+def _sources(scene: dict, scene_file: Path, res: str) -> tuple[list[str], str | None]:
+    """(scenes whose rules this scene's rules need, the k_c file of its thermal passes or None)."""
     stages = scene["scene"]["stages"]
     if not any(st in pipeline.NETWORK for st in stages):
-        return [], None, []
+        return [], None
     others = [scene["network"]["source_scene"]]
     passes = [st for st in stages if st in ("thermal", "thermal_rock")]
     kc = None
@@ -30,9 +29,7 @@ def _sources(scene: dict, scene_file: Path, res: str) -> tuple[list[str], str | 
             load_scene(scene_file.parent / f"{KC_SCENE}.toml")
             kc = f"{res}/{KC_SCENE}/kc_calibration.json"
             others.append(KC_SCENE)
-        else:                                           # k_c given: no file needed
-            kc = None
-    return others, kc, []
+    return others, kc                                   # kc None: k_c given, no file needed
 
 
 def _rule(target: str, prereqs: list[str], recipe: list[str]) -> str:
@@ -85,13 +82,12 @@ def make_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
     r = str(outdir)
     name = scene["name"]
     stages = [pipeline.BY_NAME[s] for s in scene["scene"]["stages"]]
-    others, kc, extra = _sources(scene, scene_file, res)
+    others, kc = _sources(scene, scene_file, res)
     src = f"{res}/{scene['network']['source_scene']}" if others else r
     guard = f"SCENE_MK_{name}"
     out = [f"# written by workflow/stages/validate.py from {scene_file}: do not edit",
            f"ifndef {guard}", f"{guard} := 1"]
     out += [f"-include {res}/{o}/scene.mk" for o in others]
-    out += extra
     outputs = []
     for st in stages:
         out.append(_stage_rules(st, scene, r, src, kc).rstrip("\n"))
