@@ -22,8 +22,9 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
-def main(stage: str, body, argv=None, description: str = "", add_args=None) -> int:
-    """Parse args, run ``body(args) -> metrics dict``, write ``<out dir>/<stage>.json``.
+def main(stage: str, body, argv=None, description: str = "", add_args=None, metrics_file: bool = True) -> int:
+    """Parse args, run ``body(args) -> metrics dict``, write ``<out dir>/<stage>.json``
+    (not with ``metrics_file=False``: a part of a stage whose metrics another part writes).
 
     ``metrics`` gets ``wall_clock_s``.  Errors of the project's kinds print one clear
     message and return 1.
@@ -39,7 +40,8 @@ def main(stage: str, body, argv=None, description: str = "", add_args=None) -> i
         print(f"[{stage}] FAILED: {exc}", file=sys.stderr)
         return 1
     metrics["wall_clock_s"] = round(time.time() - t0, 3)
-    write_json(args.scene.parent / f"{stage}.json", metrics)
+    if metrics_file:
+        write_json(args.scene.parent / f"{stage}.json", metrics)
     print(f"[{stage}] done in {metrics['wall_clock_s']:.1f} s", file=sys.stderr)
     return 0
 
@@ -50,9 +52,11 @@ def load(args) -> dict:
 
 @contextmanager
 def atomic_file(path: Path):
-    """Yield a temporary path; rename it to ``path`` only if the block succeeds."""
+    """Yield a temporary path; rename it to ``path`` only if the block succeeds.  The
+    temporary name keeps the suffix (``name.tmp.png``), for writers that choose the format
+    from it."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
     if tmp.exists():
         tmp.unlink()
     try:

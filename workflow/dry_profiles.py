@@ -19,6 +19,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from coupling import render  # noqa: E402
+from coupling.stage import atomic_file  # noqa: E402
 
 UM = 1e-6
 
@@ -57,9 +58,8 @@ def main(argv=None) -> int:
         print(f"[dry_profiles] FAILED: {exc}", file=sys.stderr)
         return 1
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(args.out.stem + ".tmp.png")
-    render.velocity_profiles(tmp, curves, title=args.title)
-    tmp.replace(args.out)
+    with atomic_file(args.out) as tmp:
+        render.velocity_profiles(tmp, curves, title=args.title)
     for c in curves:
         print(f"[dry_profiles] {c['label']}: accommodation zone {c['zone_um']:.2f} um "
               f"({c['zone'][0]:.3f}-{c['zone'][1]:.3f} of the thickness)", file=sys.stderr)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import h5py
@@ -31,10 +30,9 @@ import pyvista  # noqa: F401
 
 from coupling import stage, thermal
 from coupling.geometry import WALL_BOTTOM, WALL_TOP
-from coupling.liggghts import LiggghtsError
 from coupling.material import specific_heat
 from coupling.network import contact_conductance
-from coupling.scene import SceneError, read_json, write_json
+from coupling.scene import read_json, write_json
 from coupling.stage import StageError
 from coupling.store import Store
 
@@ -53,21 +51,6 @@ def pass_files(scene: dict) -> list[tuple[str, float, str]]:
     """(boundary, velocity, file relative to results/<scene>/) of every independent pass."""
     return [(b, float(V), f"{ROCK_DIR}/{b}_V{float(V):g}.h5")
             for V in scene["thermal"]["velocities_m_per_s"] for b in boundaries(scene)]
-
-
-@contextmanager
-def _atomic_named(path: Path):
-    """Like stage.atomic_file, with the temporary name keeping the suffix (name.tmp.png), for
-    writers that choose the format from it."""
-    path = Path(path)
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    tmp.unlink(missing_ok=True)
-    try:
-        yield tmp
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    tmp.replace(path)
 
 
 def _k_c(scene: dict, kc_path) -> float:
@@ -456,7 +439,7 @@ def _figures(figs, results, ops, rock, main, velocities, y_last, slip_last, edge
     ax.set_title(f"gouge + rock ({main})")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with _atomic_named(figs / "rock_profiles.png") as tmp:
+    with stage.atomic_file(figs / "rock_profiles.png") as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
     names.append("rock_profiles.png")
@@ -471,7 +454,7 @@ def _figures(figs, results, ops, rock, main, velocities, y_last, slip_last, edge
         a.set_xlabel("sliding velocity (m/s)")
         a.legend()
     fig.tight_layout()
-    with _atomic_named(figs / "rock_boundaries.png") as tmp:
+    with stage.atomic_file(figs / "rock_boundaries.png") as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
     names.append("rock_boundaries.png")
@@ -487,7 +470,7 @@ def _figures(figs, results, ops, rock, main, velocities, y_last, slip_last, edge
                 grids.append(g.clip_box([-1.0, 1.0, lo, hi, -1.0, 1.0], invert=False))
             clim = [t0, float(max(res["T"].max(), t0 + 1.0))]
             name = f"rock_field_V{V:g}.png"
-            with _atomic_named(figs / name) as tmp:
+            with stage.atomic_file(figs / name) as tmp:
                 render.rock_and_grains(tmp, grids, (x_last, y_last, r_g, res["T"]), clim=clim,
                                        title=f"V = {V:g} m/s, slip {slip_last / UM:.0f} um: grains and rock "
                                              f"(upper rock in its own frame)")
@@ -522,28 +505,12 @@ def gather_args(p):
     p.add_argument("--out", required=True, type=Path, help="thermal_rock.h5")
 
 
-def _sub_main(name: str, body, argv, add_args) -> int:
-    """pass / verify: parse, run, one clear message on the project's errors; no stage json
-    (that is gather's)."""
-    p = stage.parser(f"thermal_rock {name}")
-    add_args(p)
-    args = p.parse_args(argv)
-    t0 = time.time()
-    try:
-        body(args)
-    except (SceneError, LiggghtsError, StageError, FileNotFoundError) as exc:
-        print(f"[thermal_rock {name}] FAILED: {exc}", file=sys.stderr)
-        return 1
-    print(f"[thermal_rock {name}] done in {time.time() - t0:.1f} s", file=sys.stderr)
-    return 0
-
-
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] == "pass":
-        return _sub_main("pass", run_pass, argv[1:], pass_args)
+        return stage.main("thermal_rock pass", run_pass, argv[1:], add_args=pass_args, metrics_file=False)
     if argv and argv[0] == "verify":
-        return _sub_main("verify", run_verify, argv[1:], verify_args)
+        return stage.main("thermal_rock verify", run_verify, argv[1:], add_args=verify_args, metrics_file=False)
     if argv and argv[0] == "gather":
         return stage.main("thermal_rock", run_gather, argv[1:], description=__doc__, add_args=gather_args)
     return stage.main("thermal_rock", run, argv, description=__doc__, add_args=add_args)
