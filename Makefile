@@ -36,7 +36,7 @@ setup: .venv/.setup-done build/gouge-liggghts
 	touch $@
 
 # LIGGGHTS with the project's fix styles (liggghts_ext/), linked to Debian's libliggghts
-build/gouge-liggghts: $(wildcard liggghts_ext/*.cpp liggghts_ext/*.h) liggghts_ext/Makefile | .venv/.setup-done
+build/gouge-liggghts: $(wildcard liggghts_ext/*.cpp liggghts_ext/*.h liggghts_ext/styles/*.h) liggghts_ext/Makefile | .venv/.setup-done
 	$(MAKE) -C liggghts_ext
 
 demo: setup

@@ -3,15 +3,16 @@
    Syntax:  fix ID group heat/friction mu <coefficient> [mu_r <coefficient>]
                 [E <Young's modulus> nu <Poisson's ratio>] [heat coulomb|all] [tol <relative tolerance>]
 
-   At the end of every step, with the velocities of the end of the step, it reads the force of
-   each contact on each local atom (the pair style stores it when asked, in the fix
-   "contactforces" of style contactproperty/atom), splits it into normal and tangential
-   parts along the line of centres, and when the tangential force sits on the Coulomb limit
-   |F_t| = mu |F_n| (LIGGGHTS clips a sliding contact to exactly that value) adds
-   0.5 mu |F_n| |v_t| dt to the atom, v_t being the tangential relative velocity of the two
-   surfaces at the contact point (rotation included).  A contact between two atoms of the
-   same rank is handled once for both; with a ghost partner each rank handles its own atom's
-   side, so no communication is needed and serial and parallel runs add the same terms.
+   It needs pair_style gran with one of the project's compiled variants (pair_gran_heat.cpp:
+   model hertz, tangential history, rolling_friction off or epsd2, no cohesion, default
+   surface).  That pair style hands every contact's forces to FixHeatFriction::contact()
+   once per step, right where it computed them.  A contact whose tangential force sits on
+   the Coulomb limit |F_t| = mu |F_n| (LIGGGHTS clips a sliding contact to exactly that
+   value, found within tol) gives mu |F_n| |v_t| dt, half to each atom (SPEC Eq. 1), v_t
+   being the tangential relative velocity of the two surfaces at the contact point
+   (rotation included).  A contact between two atoms of the same rank is handled once for
+   both; with a ghost partner each rank handles its own atom's side, so serial and
+   parallel runs add the same terms and no communication is needed.
 
    With "heat all" (needs E and nu, the Hertz model's), the heat given to the atoms is every
    dissipation of the contact model instead: for each contact and step, the energy the two
@@ -20,6 +21,19 @@
    of Eq. 1, the rolling resistance, the normal damping (restitution), and the tangential
    and rolling spring energy that the model drops when it clips a spring or a contact
    opens (counted while it is stored: it is bounded, so over a run it is the loss).
+
+   Velocities.  The pair style sees v(n+1/2), the velocities after the first half kick.
+   Velocity Verlet's kinetic energy change over a step is exactly F(n+1).v(n+1) dt, with
+   the velocities after the second half kick, so the work is taken at v(n+1): pre_force
+   saves v and w, the pair loop sums per atom the forces and torques of its contacts (and
+   their normal and normal-elastic parts), and end_of_step adds the work done during the
+   second half kick, (sum F).(v(n+1) - v(n+1/2)) dt and the like.  For the per-atom heat
+   ("heat all") each contact of the step is kept (its two atoms, force less its elastic
+   part, two torques) and its kick term is shared half and half, with the ghost atoms'
+   velocity changes sent by their owners (one forward communication per step).  So the
+   totals [2], [5], [6] and each atom's heat are those of full-step velocities, to
+   rounding; the sliding [1] and rolling [4] terms, non-linear in the velocities, use
+   v(n+1/2) (their difference from full-step velocities is second order in dt).
 
    Outputs: per-atom scalar frictionHeat (fix property/atom, J, cumulative; dump it with
    f_frictionHeat); global scalar = total heat given to the atoms so far (J); global vector
@@ -36,25 +50,28 @@
 #include <cmath>
 #include <cstring>
 #include <cstdlib>
+#include <cstdio>
 
 #include "atom.h"
 #include "comm.h"
-#include "domain.h"
 #include "error.h"
-#include "fix_contact_property_atom.h"
 #include "fix_property_atom.h"
 #include "force.h"
+#include "memory.h"
 #include "modify.h"
 #include "pair_gran.h"
+#include "pair_gran_heat.h"
 #include "update.h"
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), mu_(-1.0), mu_r_(0.0), tol_(1e-9), ystar_(0.0), all_(false),
-      pair_(NULL), fix_q_(NULL), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
-      n_sliding_local_(0.0), w_damp_local_(0.0), w_all_local_(0.0) {
+    : Fix(lmp, narg, arg), mu_(-1.0), mu_r_(0.0), tol_(1e-9), all_(false),
+      fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
+      v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0),
+      hertz_(false), slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
+      n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0) {
   double young = -1.0, poisson = -1.0;
   int iarg = 3;
   while (iarg < narg) {
@@ -85,19 +102,20 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   }
   if ((young > 0.0) != (poisson >= 0.0))
     error->all(FLERR, "fix heat/friction: give both 'E' and 'nu' (of the Hertz model) or neither");
-  if (young > 0.0) {
-    if (poisson >= 0.5) error->all(FLERR, "fix heat/friction: 'nu' must be in [0, 0.5)");
-    ystar_ = young / (2.0 * (1.0 - poisson * poisson));   // same material on both sides
-  }
-  if (all_ && ystar_ <= 0.0)
-    error->all(FLERR, "fix heat/friction: 'heat all' needs 'E' and 'nu' (Hertz elastic energy)");
+  // E and nu are accepted (and checked) for decks written for the fix's first version;
+  // the normal elastic force is now the pair style's own, kn delta
+  if (young > 0.0 && poisson >= 0.5) error->all(FLERR, "fix heat/friction: 'nu' must be in [0, 0.5)");
   if (mu_ < 0.0) error->all(FLERR, "fix heat/friction: 'mu <value>' (>= 0) is required");
+  if (!(tol_ >= 0.0 && tol_ < 1.0)) error->all(FLERR, "fix heat/friction: 'tol' must be in [0, 1)");
+  // the compiled pair variants are all Hertz: the normal spring force is kn delta
+  hertz_ = true;
+  slide_lo_ = (1.0 - tol_) * (1.0 - tol_);
+  slide_hi_ = (1.0 + tol_) * (1.0 + tol_);
+  roll_lo_ = (1.0 - 1e-6) * (1.0 - 1e-6);
+  roll_hi_ = (1.0 + 1e-6) * (1.0 + 1e-6);
   if (!atom->radius_flag || !atom->omega_flag)
     error->all(FLERR, "fix heat/friction needs atom_style granular");
-  pair_ = static_cast<PairGran *>(force->pair_match("gran", 0));
-  if (pair_ == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
-  // ask the pair style to keep every contact's force (done in its init_style)
-  pair_->do_store_contact_forces();
+  if (force->pair_match("gran", 0) == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
   scalar_flag = 1;
   vector_flag = 1;
   size_vector = 6;
@@ -106,6 +124,19 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   global_freq = 1;
   extscalar = 1;
   extvector = 1;
+}
+
+FixHeatFriction::~FixHeatFriction() {
+  memory->destroy(v0_);
+  memory->destroy(dv_);
+  memory->destroy(pairs_);
+  memory->destroy(loads_);
+}
+
+void FixHeatFriction::grow_contacts() {
+  capacity_ = capacity_ > 0 ? 2 * capacity_ : 4 * atom->nmax + 64;
+  memory->grow(pairs_, 2 * capacity_, "heat/friction:pairs");
+  memory->grow(loads_, LOAD * capacity_, "heat/friction:loads");
 }
 
 void FixHeatFriction::post_create() {
@@ -118,148 +149,122 @@ void FixHeatFriction::post_create() {
   }
 }
 
-int FixHeatFriction::setmask() { return END_OF_STEP; }
+int FixHeatFriction::setmask() { return PRE_FORCE | END_OF_STEP; }
 
 void FixHeatFriction::init() {
   if (force->newton_pair)
     error->all(FLERR, "fix heat/friction needs newton off (each rank sees both sides of its contacts)");
+  if (modify->n_fixes_style("heat/friction") != 1)
+    error->all(FLERR, "fix heat/friction: only one such fix can be defined");
+  PairGran *pair = static_cast<PairGran *>(force->pair_match("gran", 0));
+  if (pair == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
+  if (!gouge::has_heat_variant(pair->hashcode())) {
+    char msg[512];
+    snprintf(msg, sizeof msg,
+             "fix heat/friction: pair_style gran's contact model (hash %lld) is not one the "
+             "project compiles with the heat hook; allowed: %s",
+             (long long)pair->hashcode(), gouge::heat_variants_description());
+    error->all(FLERR, msg);
+  }
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
 }
 
 void FixHeatFriction::setup(int) {
-  // no heat at setup: the forces of step 0 have not moved anything yet
+  // no heat at setup: the forces of step 0 have not moved anything yet (and the pair
+  // style does not call contact() then: shearupdate is off)
 }
 
-// Velocities at the end of the step (after the second half kick) reach the ghost atoms: the
-// work of the step's contact forces is then taken at full-step velocities, F(n+1).v(n+1) dt,
-// whose sum over a run is the kinetic energy change of velocity Verlet to second order (at
-// half-step velocities it is first order: 5 % too much in the dense gouge).
-int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
+// Before the pair style: the velocities it will see, per-atom sums set to zero.
+void FixHeatFriction::pre_force(int) {
+  nlocal_ = atom->nlocal;
+  if (atom->nmax > nmax_) {
+    nmax_ = atom->nmax;
+    memory->destroy(v0_);
+    memory->destroy(dv_);
+    memory->create(v0_, 6 * nmax_, "heat/friction:v0");
+    memory->create(dv_, 6 * nmax_, "heat/friction:dv");
+  }
+  dt_ = update->dt;
+  groupbit_ = groupbit;
+  mask_ = atom->mask;
+  q_ = fix_q_->vector_atom;
   double **v = atom->v, **omega = atom->omega;
+  for (int i = 0; i < nlocal_; i++) {
+    double *s = v0_ + 6 * i;
+    s[0] = v[i][0];
+    s[1] = v[i][1];
+    s[2] = v[i][2];
+    s[3] = omega[i][0];
+    s[4] = omega[i][1];
+    s[5] = omega[i][2];
+  }
+  n_sliding_step_ = 0.0;
+  ncontacts_ = 0;
+}
+
+// After the second half kick: the work the contacts did during the kick, exactly.  With
+// d = v(n+1) - v(n+1/2) (and likewise for omega) of each atom, a contact's force and torques
+// did (F_i.(d_i - d_j) + T_i.dw_i + T_j.dw_j) dt more work than at v(n+1/2), its normal
+// spring stored f_el e_n.(d_i - d_j) dt more, its damping did f_d e_n.(d_i - d_j) dt more.
+// The heat of a contact, its work less its storage, is shared half and half between its two
+// atoms, so each contact needs the d of both: the ghost atoms' come from their owners.
+void FixHeatFriction::end_of_step() {
+  double **v = atom->v, **omega = atom->omega;
+  const double dt = update->dt;
+  for (int i = 0; i < nlocal_; i++) {
+    const double *s = v0_ + 6 * i;
+    double *d = dv_ + 6 * i;
+    for (int k = 0; k < 3; k++) {
+      d[k] = v[i][k] - s[k];
+      d[3 + k] = omega[i][k] - s[3 + k];
+    }
+  }
+  comm->forward_comm_fix(this);
+  double work = 0.0, stored = 0.0, damp = 0.0;
+  for (int c = 0; c < ncontacts_; c++) {
+    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
+    const double *l = loads_ + LOAD * c;
+    const double *di = dv_ + 6 * i, *dj = dv_ + 6 * j;
+    const double dd[3] = {di[0] - dj[0], di[1] - dj[1], di[2] - dj[2]};
+    const double kick = l[0] * dd[0] + l[1] * dd[1] + l[2] * dd[2] + l[6] * di[3] + l[7] * di[4] +
+                        l[8] * di[5] + l[9] * dj[3] + l[10] * dj[4] + l[11] * dj[5];
+    const double dn = l[3] * dd[0] + l[4] * dd[1] + l[5] * dd[2];
+    // a ghost partner: this rank has half of the contact, its owner the other half
+    const bool both = j < nlocal_;
+    const double share = both ? 1.0 : 0.5;
+    work += share * kick;
+    stored += share * l[12] * dn;
+    damp += share * l[13] * dn;
+    const double half = 0.5 * (l[12] * dn - kick) * dt;
+    if (all_) {
+      if (mask_[i] & groupbit_) q_[i] += half;
+      if (both && (mask_[j] & groupbit_)) q_[j] += half;
+    }
+  }
+  w_contact_local_ -= work * dt;
+  if (hertz_) {
+    w_damp_local_ -= damp * dt;
+    w_all_local_ += (stored - work) * dt;
+  }
+  n_sliding_local_ = n_sliding_step_;
+}
+
+int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
   int m = 0;
   for (int k = 0; k < n; k++) {
-    const int i = list[k];
-    buf[m++] = v[i][0];
-    buf[m++] = v[i][1];
-    buf[m++] = v[i][2];
-    buf[m++] = omega[i][0];
-    buf[m++] = omega[i][1];
-    buf[m++] = omega[i][2];
+    const double *d = dv_ + 6 * list[k];
+    for (int c = 0; c < 6; c++) buf[m++] = d[c];
   }
   return 6;   // LIGGGHTS' Comm (LAMMPS of 2013) takes the datums per atom, not the total
 }
 
 void FixHeatFriction::unpack_comm(int n, int first, double *buf) {
-  double **v = atom->v, **omega = atom->omega;
   int m = 0;
   for (int i = first; i < first + n; i++) {
-    v[i][0] = buf[m++];
-    v[i][1] = buf[m++];
-    v[i][2] = buf[m++];
-    omega[i][0] = buf[m++];
-    omega[i][1] = buf[m++];
-    omega[i][2] = buf[m++];
+    double *d = dv_ + 6 * i;
+    for (int c = 0; c < 6; c++) d[c] = buf[m++];
   }
-}
-
-void FixHeatFriction::end_of_step() {
-  comm->forward_comm_fix(this);
-  FixContactPropertyAtom *cf = pair_->fix_contact_forces();
-  if (cf == NULL) error->all(FLERR, "fix heat/friction: the pair style stores no contact forces");
-  double **x = atom->x, **v = atom->v, **omega = atom->omega;
-  double *radius = atom->radius;
-  int *mask = atom->mask;
-  int *tag = atom->tag;
-  const int nlocal = atom->nlocal;
-  const double dt = update->dt;
-  double *q = fix_q_->vector_atom;
-  double nslide = 0.0;
-  for (int i = 0; i < nlocal; i++) {
-    const int np = cf->n_partner(i);
-    for (int ip = 0; ip < np; ip++) {
-      const int j = atom->map(cf->partner(i, ip));
-      if (j < 0) error->one(FLERR, "fix heat/friction: contact partner not found on this rank");
-      // a contact between two local atoms is done once, from the side of the smaller tag,
-      // for both; with a ghost partner each rank does its own atom's side
-      const bool both = j < nlocal;
-      if (both && tag[i] > tag[j]) continue;
-      const double *h = cf->contacthistory(i, ip);   // force (3) and torque (3) on i
-      // any image of j has the right velocity; the geometry uses the minimum image
-      double d[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
-      domain->minimum_image(d);
-      const double r = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-      if (r <= 0.0) continue;
-      const double en[3] = {d[0] / r, d[1] / r, d[2] / r};   // from j to i
-      const double fn = h[0] * en[0] + h[1] * en[1] + h[2] * en[2];
-      const double ft[3] = {h[0] - fn * en[0], h[1] - fn * en[1], h[2] - fn * en[2]};
-      const double ftm = sqrt(ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2]);
-      const double delta = radius[i] + radius[j] - r;
-      const double ai = radius[i] - 0.5 * delta, aj = radius[j] - 0.5 * delta;
-      const double reff = radius[i] * radius[j] / (radius[i] + radius[j]);
-      // en x F_t: the tangential torque on each atom is -(its arm) (en x F_t)
-      const double ext[3] = {en[1] * ft[2] - en[2] * ft[1], en[2] * ft[0] - en[0] * ft[2],
-                             en[0] * ft[1] - en[1] * ft[0]};
-      // rolling torque on i (what remains of its torque); on j it is the opposite
-      const double mr[3] = {h[3] + ai * ext[0], h[4] + ai * ext[1], h[5] + ai * ext[2]};
-      // work of this contact's force and torque on atom i and on atom j over the step
-      const double wi_work = (h[0] * v[i][0] + h[1] * v[i][1] + h[2] * v[i][2] +
-                              h[3] * omega[i][0] + h[4] * omega[i][1] + h[5] * omega[i][2]) * dt;
-      double wj_work = -(h[0] * v[j][0] + h[1] * v[j][1] + h[2] * v[j][2]);
-      for (int k = 0; k < 3; k++) wj_work += (-aj * ext[k] - mr[k]) * omega[j][k];
-      wj_work *= dt;
-      w_contact_local_ -= both ? wi_work + wj_work : wi_work;
-      const double share = both ? 1.0 : 0.5;           // of the contact's heat, done here
-      // relative velocity of the two surfaces at the contact point: arms -(ri - delta/2) en
-      // and +(rj - delta/2) en; omega x (-a en) = -a (omega x en)
-      double vr[3];
-      for (int k = 0; k < 3; k++) vr[k] = v[i][k] - v[j][k];
-      const double wi[3] = {omega[i][1] * en[2] - omega[i][2] * en[1],
-                            omega[i][2] * en[0] - omega[i][0] * en[2],
-                            omega[i][0] * en[1] - omega[i][1] * en[0]};
-      const double wjx[3] = {omega[j][1] * en[2] - omega[j][2] * en[1],
-                             omega[j][2] * en[0] - omega[j][0] * en[2],
-                             omega[j][0] * en[1] - omega[j][1] * en[0]};
-      for (int k = 0; k < 3; k++) vr[k] += -ai * wi[k] - aj * wjx[k];
-      const double vn = vr[0] * en[0] + vr[1] * en[1] + vr[2] * en[2];   // > 0: separating
-      // Every dissipation of the contact: the energy the two atoms gave it this step less
-      // what the normal Hertz spring stored, f_el d(delta) = -f_el vn dt.  What the tangential
-      // and rolling springs still hold is counted too: it is lost when they are clipped or
-      // the contact opens, and it is bounded, so over a run this is the contact's dissipation.
-      double dissipated = 0.0, damping = 0.0;
-      if (ystar_ > 0.0 && delta > 0.0) {
-        const double fel = 4.0 / 3.0 * ystar_ * sqrt(reff) * delta * sqrt(delta);
-        damping = -(fn - fel) * vn * dt;
-        dissipated = -(wi_work + wj_work) + fel * vn * dt;
-      }
-      w_damp_local_ += share * damping;
-      w_all_local_ += share * dissipated;
-      double slide_half = 0.0, roll_half = 0.0;
-      if (mu_r_ > 0.0) {
-        const double mrm = sqrt(mr[0] * mr[0] + mr[1] * mr[1] + mr[2] * mr[2]);
-        const double rlimit = mu_r_ * reff * fabs(fn);
-        if (rlimit > 0.0 && fabs(mrm - rlimit) <= 1e-6 * rlimit) {
-          double wr[3] = {omega[i][0] - omega[j][0], omega[i][1] - omega[j][1], omega[i][2] - omega[j][2]};
-          const double wn = wr[0] * en[0] + wr[1] * en[1] + wr[2] * en[2];
-          for (int k = 0; k < 3; k++) wr[k] -= wn * en[k];
-          roll_half = 0.5 * rlimit * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
-          w_roll_local_ += 2.0 * share * roll_half;
-        }
-      }
-      const double limit = mu_ * fabs(fn);
-      if (limit > 0.0 && fabs(ftm - limit) <= tol_ * limit) {
-        const double vt[3] = {vr[0] - vn * en[0], vr[1] - vn * en[1], vr[2] - vn * en[2]};
-        const double vtm = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
-        slide_half = 0.5 * limit * vtm * dt;   // SPEC Eq. 1, half of it
-        w_slide_local_ += 2.0 * share * slide_half;
-        nslide += share;
-      }
-      const double half = all_ ? 0.5 * dissipated : slide_half + roll_half;
-      if (mask[i] & groupbit) q[i] += half;
-      if (both && (mask[j] & groupbit)) q[j] += half;
-    }
-  }
-  n_sliding_local_ = nslide;
 }
 
 double FixHeatFriction::compute_scalar() {
@@ -275,4 +280,8 @@ double FixHeatFriction::compute_vector(int n) {
   double all = 0.0;
   MPI_Allreduce(&local, &all, 1, MPI_DOUBLE, MPI_SUM, world);
   return all;
+}
+
+double FixHeatFriction::memory_usage() {
+  return 12.0 * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
 }

@@ -1,15 +1,23 @@
-/* gouge-melt: frictional heat of sliding contacts, accumulated inside the DEM run.
+/* gouge-melt: frictional heat of the contacts, accumulated inside the DEM run.
    SPEC Eq. 1: a contact at the Coulomb limit dissipates mu |F_n| |v_slip| dt in a step,
    half of it into each of its two atoms; with the epsd2 rolling resistance (the
    angularity proxy), a contact at its rolling limit dissipates |M_r| |w_rel| dt, also
    shared half and half.  Optionally ("heat all") every dissipation of the contact model
-   is the heat.  GPL-2.0-or-later, like LIGGGHTS. */
+   is the heat.
+
+   The contacts are read where the pair style computes them: the project's compiled
+   pair gran variants (pair_gran_heat.cpp) hand each contact's forces to contact() below,
+   once per contact and step, with no second pass, no stored contact list and no extra
+   communication.  GPL-2.0-or-later, like LIGGGHTS. */
 #ifdef FIX_CLASS
 FixStyle(heat/friction,FixHeatFriction)
 #else
 #ifndef GOUGE_FIX_HEAT_FRICTION_H
 #define GOUGE_FIX_HEAT_FRICTION_H
 
+#include <cmath>
+
+#include "contact_interface.h"
 #include "fix.h"
 
 namespace LAMMPS_NS {
@@ -17,31 +25,138 @@ namespace LAMMPS_NS {
 class FixHeatFriction : public Fix {
  public:
   FixHeatFriction(class LAMMPS *, int, char **);
+  ~FixHeatFriction();
   void post_create();
   int setmask();
   void init();
   void setup(int);
+  void pre_force(int);
   void end_of_step();
-  int pack_comm(int, int *, double *, int, int *);
-  void unpack_comm(int, int, double *);
   double compute_scalar();
   double compute_vector(int);
+  double memory_usage();
+  int pack_comm(int, int *, double *, int, int *);
+  void unpack_comm(int, int, double *);
+
+  // One contact of the pair style, after its forces are final (sd, fi, fj as LIGGGHTS'
+  // Granular<> loop holds them; velocities are those the pair sees, v(n+1/2)).
+  inline void contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+                      const LIGGGHTS::ContactModels::ForceData &fi,
+                      const LIGGGHTS::ContactModels::ForceData &fj);
 
  private:
   double mu_;        // Coulomb coefficient of the pair style (all type pairs)
   double mu_r_;      // epsd2 rolling-resistance coefficient (0: no rolling model)
   double tol_;       // relative tolerance of |F_t| = mu |F_n|
-  double ystar_;     // Hertz effective modulus E / (2 (1 - nu^2)); 0 if not given
   bool all_;         // heat = every dissipation of the contact model (else Eq. 1 + rolling)
-  class PairGran *pair_;
   class FixPropertyAtom *fix_q_;   // per-atom heat received (J), "frictionHeat"
+  // per step (set in pre_force)
+  double dt_;
+  int nlocal_;
+  int groupbit_;
+  double *q_;
+  int *mask_;
+  // per local atom, this step: v and omega the pair sees (6)
+  int nmax_;
+  double *v0_;
+  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega, local and ghost atoms (6)
+  // this step's contacts, for the work of their forces during the second half kick:
+  // atoms i, j and F_i (3), e_n (3), T_i (3), T_j (3), elastic and damping normal forces
+  static const int LOAD = 14;
+  int *pairs_;
+  double *loads_;
+  int ncontacts_, capacity_;
+  void grow_contacts();
+  bool hertz_;                     // the normal elastic energy is known (Hertz: kn delta)
+  double slide_lo_, slide_hi_;     // (1 -+ tol)^2
+  double roll_lo_, roll_hi_;       // (1 -+ 1e-6)^2
   double w_slide_local_;           // heat created on this rank since the start (J)
   double w_roll_local_;            // plastic work of the rolling resistance (J)
-  double w_contact_local_;         // work of all contact forces on this rank's atoms (J)
+  double w_contact_local_;         // energy the contact forces took from this rank's atoms (J)
   double n_sliding_local_;         // sliding contact-sides seen in the last step
+  double n_sliding_step_;
   double w_damp_local_;            // dissipation of the normal damping (J)
   double w_all_local_;             // every dissipation of the contacts (J)
 };
+
+// Work of one contact over the step, at the velocities the pair sees; end_of_step() adds
+// what the step's second half kick changes (exactly: see the .cpp).  Costs matter here:
+// this runs for every contact of every step, inside the pair loop.
+inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+                                     const LIGGGHTS::ContactModels::ForceData &fi,
+                                     const LIGGGHTS::ContactModels::ForceData &fj) {
+  const int i = sd.i, j = sd.j;
+  const double dt = dt_;
+  const double *en = sd.en;                       // from j to i
+  const double *vi = sd.v_i, *vj = sd.v_j, *wi = sd.omega_i, *wj = sd.omega_j;
+  const double *Fi = fi.delta_F, *Ti = fi.delta_torque, *Tj = fj.delta_torque;   // F_j = -F_i
+  const double fn = Fi[0] * en[0] + Fi[1] * en[1] + Fi[2] * en[2];
+  const double vn = sd.vn;                        // (v_i - v_j).en, > 0: separating
+  const double wi_work = (Fi[0] * vi[0] + Fi[1] * vi[1] + Fi[2] * vi[2] +
+                          Ti[0] * wi[0] + Ti[1] * wi[1] + Ti[2] * wi[2]) * dt;
+  const double wj_work = (Tj[0] * wj[0] + Tj[1] * wj[1] + Tj[2] * wj[2] -
+                          Fi[0] * vj[0] - Fi[1] * vj[1] - Fi[2] * vj[2]) * dt;
+  // a contact between two local atoms is seen once; with a ghost partner each rank sees
+  // it once, for its own atom
+  const bool both = j < nlocal_;
+  const double share = both ? 1.0 : 0.5;
+  w_contact_local_ -= both ? wi_work + wj_work : wi_work;
+  // normal Hertz spring force: LIGGGHTS' kn (4/3 Y* sqrt(R* delta)) times delta
+  const double fel = hertz_ ? sd.kn * sd.deltan : 0.0;
+  // the energy the two atoms gave the contact less what its normal spring stored
+  const double dissipated = hertz_ ? -(wi_work + wj_work) + fel * vn * dt : 0.0;
+  if (hertz_) {
+    w_damp_local_ -= share * (fn - fel) * vn * dt;
+    w_all_local_ += share * dissipated;
+  }
+  double slide_half = 0.0, roll_half = 0.0;
+  const double ft[3] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1], Fi[2] - fn * en[2]};
+  if (mu_r_ > 0.0) {
+    // rolling torque on i: its torque less that of the tangential force, -cri (en x F_t)
+    const double cri = sd.cri;
+    const double mr[3] = {Ti[0] + cri * (en[1] * ft[2] - en[2] * ft[1]),
+                          Ti[1] + cri * (en[2] * ft[0] - en[0] * ft[2]),
+                          Ti[2] + cri * (en[0] * ft[1] - en[1] * ft[0])};
+    const double mr2 = mr[0] * mr[0] + mr[1] * mr[1] + mr[2] * mr[2];
+    const double rlimit = mu_r_ * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
+    // |M_r| = rlimit within 1e-6, on squares
+    if (rlimit > 0.0 && mr2 >= roll_lo_ * rlimit * rlimit && mr2 <= roll_hi_ * rlimit * rlimit) {
+      double wr[3] = {wi[0] - wj[0], wi[1] - wj[1], wi[2] - wj[2]};
+      const double wn = wr[0] * en[0] + wr[1] * en[1] + wr[2] * en[2];
+      for (int k = 0; k < 3; k++) wr[k] -= wn * en[k];
+      roll_half = 0.5 * rlimit * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
+      w_roll_local_ += 2.0 * share * roll_half;
+    }
+  }
+  const double limit = mu_ * fabs(fn);
+  const double ft2 = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
+  // |F_t| = mu |F_n| within tol, on squares
+  if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {
+    // tangential relative velocity of the two surfaces at the contact point
+    const double vtm = sqrt(sd.vtr1 * sd.vtr1 + sd.vtr2 * sd.vtr2 + sd.vtr3 * sd.vtr3);
+    slide_half = 0.5 * limit * vtm * dt;   // SPEC Eq. 1, half of it
+    w_slide_local_ += 2.0 * share * slide_half;
+    n_sliding_step_ += share;
+  }
+  const double half = all_ ? 0.5 * dissipated : slide_half + roll_half;
+  if (mask_[i] & groupbit_) q_[i] += half;
+  if (both && (mask_[j] & groupbit_)) q_[j] += half;
+  // kept for the second half kick (end_of_step)
+  if (ncontacts_ == capacity_) grow_contacts();
+  int *p = pairs_ + 2 * ncontacts_;
+  double *l = loads_ + LOAD * ncontacts_;
+  ncontacts_++;
+  p[0] = i;
+  p[1] = j;
+  for (int k = 0; k < 3; k++) {
+    l[k] = Fi[k];
+    l[3 + k] = en[k];
+    l[6 + k] = Ti[k];
+    l[9 + k] = Tj[k];
+  }
+  l[12] = fel;
+  l[13] = fn - fel;
+}
 
 }  // namespace LAMMPS_NS
 #endif

@@ -109,7 +109,8 @@ def test_heat_all_is_eq1_plus_the_stored_spring_energy(tmp_path):
     assert atoms[0, 2] == pytest.approx(atoms[1, 2], rel=1e-12, abs=0)
 
 
-COLLISION = ROOT / "tests" / "decks" / "two_grains_collision.in"
+DECKS = ROOT / "tests" / "decks"
+COLLISION = DECKS / "two_grains_collision.in"
 
 
 def run_collision(tmp_path, e_n, mu, mu_r, vx, vy, w, nsteps=4000, ranks=1, dt=DT):
@@ -117,7 +118,7 @@ def run_collision(tmp_path, e_n, mu, mu_r, vx, vy, w, nsteps=4000, ranks=1, dt=D
                                                                       "1 1 1e-6 3600 -0.6e-6 0 0"))
     out = tmp_path / "out.txt"
     cmd = [str(EXE), "-in", str(COLLISION), "-log", str(tmp_path / "log"), "-screen", "none",
-           "-var", "datafile", str(tmp_path / "two.data"), "-var", "e_n", str(e_n), "-var", "mu", str(mu),
+           "-var", "decks", str(DECKS), "-var", "datafile", str(tmp_path / "two.data"), "-var", "e_n", str(e_n), "-var", "mu", str(mu),
            "-var", "mu_r", str(mu_r), "-var", "vx", str(vx), "-var", "vy", str(vy), "-var", "w", str(w),
            "-var", "nsteps", str(nsteps), "-var", "outfile", str(out), "-var", "dt", repr(dt)]
     if ranks > 1:
@@ -176,3 +177,48 @@ def test_collision_heat_serial_and_two_ranks_agree(tmp_path):
         assert f"on {ranks} procs" in (tmp_path / str(ranks) / "log").read_text()
     assert np.allclose(runs[0][0][1:], runs[1][0][1:], rtol=1e-10, atol=0)
     assert np.allclose(runs[0][1][:, 2], runs[1][1][:, 2], rtol=1e-10, atol=0)
+
+
+def run_mechanics(tmp_path, exe, withfix, nsteps=1500):
+    """The colliding pair stopped in mid-contact: positions, velocities, forces, torques."""
+    (tmp_path / "two.data").write_text(DATA.format(gap=1.3e-6).replace("1 1 1e-6 3600 0 0 0",
+                                                                      "1 1 1e-6 3600 -0.6e-6 0 0"))
+    out = tmp_path / "state.txt"
+    subprocess.run([str(exe), "-in", str(DECKS / "two_grains_mechanics.in"), "-log", str(tmp_path / "log"),
+                    "-screen", "none", "-var", "decks", str(DECKS), "-var", "datafile", str(tmp_path / "two.data"),
+                    "-var", "e_n", "0.9", "-var", "mu", "0.8", "-var", "mu_r", "0.3", "-var", "vx", "0.0",
+                    "-var", "vy", "20.0", "-var", "w", "2e6", "-var", "nsteps", str(nsteps),
+                    "-var", "outfile", str(out), "-var", "withfix", str(withfix)], check=True, cwd=tmp_path)
+    return out.read_text().splitlines()[9:]
+
+
+def test_trajectory_is_debian_liggghts_bit_for_bit(tmp_path):
+    """The project's compiled pair variant and the heat fix change nothing in the mechanics:
+    the same digits as Debian's liggghts (its generic contact model), in mid-contact."""
+    import shutil
+    debian = shutil.which("liggghts")
+    assert debian is not None
+    runs = {}
+    for name, exe, withfix in (("debian", debian, 0), ("project", EXE, 0), ("project_fix", EXE, 1)):
+        (tmp_path / name).mkdir()
+        runs[name] = run_mechanics(tmp_path / name, exe, withfix)
+    assert "heat/friction" in (tmp_path / "project_fix" / "log").read_text()
+    forces = np.array([[float(v) for v in row.split()[6:]] for row in runs["debian"]])
+    assert np.abs(forces).max() > 0.0            # stopped while the grains touch
+    assert runs["project"] == runs["debian"]
+    assert runs["project_fix"] == runs["debian"]
+
+
+def test_heat_fix_refuses_a_pair_style_it_is_not_compiled_into(tmp_path):
+    """With another contact model the pair loop would never hand contacts to the fix: the run
+    stops at once, naming the combination allowed."""
+    deck = tmp_path / "hooke.in"
+    deck.write_text(DECK.read_text().replace("tangential history", "tangential no_history"))
+    (tmp_path / "two.data").write_text(DATA.format(gap=GAP))
+    r = subprocess.run([str(EXE), "-in", str(deck), "-log", str(tmp_path / "log"), "-screen", "none",
+                        "-var", "datafile", str(tmp_path / "two.data"), "-var", "mu", "0.5", "-var", "mu_r", "0.1",
+                        "-var", "w", "1e6", "-var", "nsteps", "10", "-var", "outfile", str(tmp_path / "out.txt"),
+                        "-var", "heatmode", "all"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode != 0
+    log = (tmp_path / "log").read_text()
+    assert "not one the project compiles" in log and "model hertz, tangential history" in log

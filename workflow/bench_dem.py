@@ -1,11 +1,19 @@
-"""`make bench-dem`: speed of the shear stage as the pipeline runs it (wall series, grain
-and contact dumps, restart files) against bare LIGGGHTS (same deck, no output) on the same
-packing and steps, in the same run, serial and with 2 MPI ranks.  Prints particle-steps
-per second of each and ratio = instrumented / bare."""
+"""`make bench-dem`: speed of the shear stage as the pipeline runs it (heat "all", wall
+series, grain and contact dumps, restart files) against bare LIGGGHTS (same deck, no fix,
+no output) on the same packing and steps, in the same run, serial and with 2 MPI ranks.
+
+Three programs per rank count, interleaved, each run ``--repeat`` times (the best time
+counts: the machines are shared):
+- ``liggghts``: Debian's liggghts, bare deck (the issue's baseline);
+- ``bare``: build/gouge-liggghts, bare deck (the project's compiled pair variant, no fix);
+- ``instrumented``: build/gouge-liggghts, the shear stage's deck.
+Times are LIGGGHTS' loop times (the steps, not the start-up).  Prints particle-steps per
+second and ratio = instrumented / liggghts (and / bare)."""
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -16,6 +24,15 @@ from coupling import dem, geometry as geo, liggghts
 from coupling.scene import write_json
 
 
+def loop_time(log: Path) -> float:
+    """LIGGGHTS' own timing of the run's steps ("Loop time of T on N procs"): the steps
+    only, without start-up, and to the microsecond (the run's wall-clock is polled)."""
+    times = re.findall(r"^Loop time of ([0-9.eE+-]+) on", log.read_text(), flags=re.M)
+    if not times:
+        raise SystemExit(f"{log}: no 'Loop time' line (did the run finish?)")
+    return sum(float(t) for t in times)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--scene", required=True, type=Path)
@@ -23,6 +40,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--samples", type=int, default=2, help="run length in sample intervals")
     p.add_argument("--ranks", default="1,2")
+    p.add_argument("--repeat", type=int, default=2, help="runs of each program (the best counts)")
     args = p.parse_args(argv)
     scene = json.loads(args.scene.read_text())
     s = dem.setup(scene)
@@ -42,33 +60,45 @@ def main(argv=None) -> int:
     base.update(datafile=data, fy_atom=-s.normal_force / top.sum(), V=s.velocity, nsteps=nsteps)
     n = atoms["id"].size
     rows = []
+    kinds = {"liggghts": ("shear_bare.in", False), "bare": ("shear_bare.in", True),
+             "instrumented": ("shear.in", True)}
     for ranks in [int(r) for r in args.ranks.split(",")]:
-        res = {}
-        for kind in ("bare", "instrumented"):
-            out = args.out / f"{kind}_np{ranks}"
-            (out / "restart").mkdir(parents=True, exist_ok=True)
-            v = dict(base)
-            deck = "shear_bare.in"
-            if kind == "instrumented":
-                deck = "shear.in"
-                v.update(nthermo=s.nthermo, nsample=s.nsample, nrestart=nsteps, outdir=out)
-            wall = liggghts.run(deck, v, out / "log.lammps", ranks=ranks, total_steps=nsteps,
-                                label=f"bench {kind} np{ranks}", project=True)
-            res[kind] = n * nsteps / wall
-            print(f"np={ranks} {kind:12s}: {n} particles x {nsteps} steps in {wall:7.2f} s = "
-                  f"{res[kind]:.3e} particle-steps/s", flush=True)
-        ratio = res["instrumented"] / res["bare"]
-        print(f"np={ranks} ratio = instrumented / bare = {ratio:.3f}", flush=True)
-        rows.append({"ranks": ranks, "particles": n, "steps": nsteps,
+        best = {}
+        for rep in range(args.repeat):
+            for kind, (deck, project) in kinds.items():
+                out = args.out / f"{kind}_np{ranks}"
+                (out / "restart").mkdir(parents=True, exist_ok=True)
+                v = dict(base)
+                if kind == "instrumented":
+                    v.update(nthermo=s.nthermo, nsample=s.nsample, nrestart=nsteps, outdir=out)
+                liggghts.run(deck, v, out / "log.lammps", ranks=ranks, total_steps=nsteps,
+                             label=f"bench {kind} np{ranks}", project=project)
+                wall = loop_time(out / "log.lammps")
+                best[kind] = min(best.get(kind, wall), wall)
+                print(f"np={ranks} {kind:12s} run {rep + 1}: {n} particles x {nsteps} steps in {wall:7.2f} s "
+                      f"= {n * nsteps / wall:.3e} particle-steps/s", flush=True)
+        res = {k: n * nsteps / t for k, t in best.items()}
+        ratio = res["instrumented"] / res["liggghts"]
+        print(f"np={ranks} ratio = instrumented / liggghts = {ratio:.3f}; instrumented / bare = "
+              f"{res['instrumented'] / res['bare']:.3f}; bare / liggghts = {res['bare'] / res['liggghts']:.3f}",
+              flush=True)
+        rows.append({"ranks": ranks, "particles": n, "steps": nsteps, "repeats": args.repeat,
+                     "liggghts_particle_steps_per_s": round(res["liggghts"]),
                      "bare_particle_steps_per_s": round(res["bare"]),
-                     "instrumented_particle_steps_per_s": round(res["instrumented"]), "ratio": round(ratio, 3)})
+                     "instrumented_particle_steps_per_s": round(res["instrumented"]),
+                     "ratio": round(ratio, 3),
+                     "ratio_to_compiled_bare": round(res["instrumented"] / res["bare"], 3),
+                     "compiled_bare_to_liggghts": round(res["bare"] / res["liggghts"], 3)})
     if len(rows) > 1:
-        print(f"parallel speed-up (bare, np={rows[-1]['ranks']} / np={rows[0]['ranks']}) = "
-              f"{rows[-1]['bare_particle_steps_per_s'] / rows[0]['bare_particle_steps_per_s']:.2f}")
+        print(f"parallel speed-up (liggghts, np={rows[-1]['ranks']} / np={rows[0]['ranks']}) = "
+              f"{rows[-1]['liggghts_particle_steps_per_s'] / rows[0]['liggghts_particle_steps_per_s']:.2f}")
     write_json(args.out / "bench_dem.json", {"runs": rows})
-    # the keys the speed issue is checked against: instrumented / bare at each rank count
+    # the keys the speed issue is checked against: instrumented / bare LIGGGHTS at each rank count
+    def key(r, name):
+        return f"{name}_{r['ranks']}rank" + ("s" if r["ranks"] > 1 else "")
     write_json(args.out / "summary.json", {
-        **{f"ratio_{r['ranks']}rank" + ("s" if r["ranks"] > 1 else ""): r["ratio"] for r in rows},
+        **{key(r, "ratio"): r["ratio"] for r in rows},
+        **{key(r, "ratio_to_compiled_bare"): r["ratio_to_compiled_bare"] for r in rows},
         "particles": n, "steps": nsteps, "runs": rows})
     return 0
 
