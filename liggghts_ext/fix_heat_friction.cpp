@@ -69,7 +69,8 @@ using namespace FixConst;
 FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), mu_(-1.0), mu_r_(0.0), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
-      v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0),
+      v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0), slides_(NULL), rolls_(NULL),
+      nslide_(0), slide_cap_(0), nroll_(0), roll_cap_(0),
       hertz_(false), slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0) {
   double young = -1.0, poisson = -1.0;
@@ -131,6 +132,13 @@ FixHeatFriction::~FixHeatFriction() {
   memory->destroy(dv_);
   memory->destroy(pairs_);
   memory->destroy(loads_);
+  memory->destroy(slides_);
+  memory->destroy(rolls_);
+}
+
+void FixHeatFriction::grow_limits(double *&list, int &cap, int width, const char *name) {
+  cap = cap > 0 ? 2 * cap : atom->nmax / 4 + 64;
+  memory->grow(list, width * cap, name);
 }
 
 void FixHeatFriction::grow_contacts() {
@@ -201,6 +209,8 @@ void FixHeatFriction::pre_force(int) {
   }
   n_sliding_step_ = 0.0;
   ncontacts_ = 0;
+  nslide_ = 0;
+  nroll_ = 0;
 }
 
 // After the second half kick: the work the contacts did during the kick, exactly.  With
@@ -238,6 +248,51 @@ void FixHeatFriction::end_of_step() {
     damp += share * l[13] * dn;
     const double half = 0.5 * (l[12] * dn - kick) * dt;
     if (all_) {
+      if (mask_[i] & groupbit_) q_[i] += half;
+      if (both && (mask_[j] & groupbit_)) q_[j] += half;
+    }
+  }
+  // Eq. 1 and the rolling limit at full-step velocities: the slip velocity of the surfaces
+  // and the relative rotation after the kick
+  for (int r = 0; r < nslide_; r++) {
+    const double *sl = slides_ + SLIDE * r;
+    const int c = (int)sl[0];
+    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
+    const double *en = loads_ + LOAD * c + 3;
+    const double *di = dv_ + 6 * i, *dj = dv_ + 6 * j;
+    const double cri = sl[5], crj = sl[6];
+    // change of v_i - v_j - cri (w_i x en) - crj (w_j x en)
+    double vt[3];
+    for (int k = 0; k < 3; k++) {
+      const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+      const double wxi = di[3 + k1] * en[k2] - di[3 + k2] * en[k1];
+      const double wxj = dj[3 + k1] * en[k2] - dj[3 + k2] * en[k1];
+      vt[k] = sl[2 + k] + di[k] - dj[k] - cri * wxi - crj * wxj;
+    }
+    const double vn = vt[0] * en[0] + vt[1] * en[1] + vt[2] * en[2];
+    for (int k = 0; k < 3; k++) vt[k] -= vn * en[k];
+    const double half = 0.5 * sl[1] * sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]) * dt;
+    const bool both = j < nlocal_;
+    w_slide_local_ += (both ? 2.0 : 1.0) * half;
+    if (!all_) {
+      if (mask_[i] & groupbit_) q_[i] += half;
+      if (both && (mask_[j] & groupbit_)) q_[j] += half;
+    }
+  }
+  for (int r = 0; r < nroll_; r++) {
+    const double *rl = rolls_ + ROLL * r;
+    const int c = (int)rl[0];
+    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
+    const double *en = loads_ + LOAD * c + 3;
+    const double *di = dv_ + 6 * i, *dj = dv_ + 6 * j;
+    double wr[3];
+    for (int k = 0; k < 3; k++) wr[k] = rl[2 + k] + di[3 + k] - dj[3 + k];
+    const double wn = wr[0] * en[0] + wr[1] * en[1] + wr[2] * en[2];
+    for (int k = 0; k < 3; k++) wr[k] -= wn * en[k];
+    const double half = 0.5 * rl[1] * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
+    const bool both = j < nlocal_;
+    w_roll_local_ += (both ? 2.0 : 1.0) * half;
+    if (!all_) {
       if (mask_[i] & groupbit_) q_[i] += half;
       if (both && (mask_[j] & groupbit_)) q_[j] += half;
     }

@@ -67,6 +67,12 @@ class FixHeatFriction : public Fix {
   double *loads_;
   int ncontacts_, capacity_;
   void grow_contacts();
+  // this step's contacts at the Coulomb limit (record, limit, v_t (3), cri, crj) and at the
+  // rolling limit (record, limit, w_i - w_j (3)), all at v(n+1/2)
+  static const int SLIDE = 7, ROLL = 5;
+  double *slides_, *rolls_;
+  int nslide_, slide_cap_, nroll_, roll_cap_;
+  void grow_limits(double *&list, int &cap, int width, const char *name);
   bool hertz_;                     // the normal elastic energy is known (Hertz: kn delta)
   double slide_lo_, slide_hi_;     // (1 -+ tol)^2
   double roll_lo_, roll_hi_;       // (1 -+ 1e-6)^2
@@ -109,7 +115,8 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
     w_damp_local_ -= share * (fn - fel) * vn * dt;
     w_all_local_ += share * dissipated;
   }
-  double slide_half = 0.0, roll_half = 0.0;
+  // contacts at the Coulomb or rolling limit: their heat (Eq. 1) is taken at full-step
+  // velocities in end_of_step, from what is kept here
   const double ft[3] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1], Fi[2] - fn * en[2]};
   if (mu_r_ > 0.0) {
     // rolling torque on i: its torque less that of the tangential force, -cri (en x F_t)
@@ -121,26 +128,36 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
     const double rlimit = mu_r_ * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
     // |M_r| = rlimit within 1e-6, on squares
     if (rlimit > 0.0 && mr2 >= roll_lo_ * rlimit * rlimit && mr2 <= roll_hi_ * rlimit * rlimit) {
-      double wr[3] = {wi[0] - wj[0], wi[1] - wj[1], wi[2] - wj[2]};
-      const double wn = wr[0] * en[0] + wr[1] * en[1] + wr[2] * en[2];
-      for (int k = 0; k < 3; k++) wr[k] -= wn * en[k];
-      roll_half = 0.5 * rlimit * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
-      w_roll_local_ += 2.0 * share * roll_half;
+      if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL, "heat/friction:rolls");
+      double *r = rolls_ + ROLL * nroll_++;
+      r[0] = ncontacts_;                          // this contact's record
+      r[1] = rlimit;
+      r[2] = wi[0] - wj[0];
+      r[3] = wi[1] - wj[1];
+      r[4] = wi[2] - wj[2];
     }
   }
   const double limit = mu_ * fabs(fn);
   const double ft2 = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
   // |F_t| = mu |F_n| within tol, on squares
   if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {
+    if (nslide_ == slide_cap_) grow_limits(slides_, slide_cap_, SLIDE, "heat/friction:slides");
+    double *r = slides_ + SLIDE * nslide_++;
+    r[0] = ncontacts_;
+    r[1] = limit;
     // tangential relative velocity of the two surfaces at the contact point
-    const double vtm = sqrt(sd.vtr1 * sd.vtr1 + sd.vtr2 * sd.vtr2 + sd.vtr3 * sd.vtr3);
-    slide_half = 0.5 * limit * vtm * dt;   // SPEC Eq. 1, half of it
-    w_slide_local_ += 2.0 * share * slide_half;
+    r[2] = sd.vtr1;
+    r[3] = sd.vtr2;
+    r[4] = sd.vtr3;
+    r[5] = sd.cri;
+    r[6] = sd.crj;
     n_sliding_step_ += share;
   }
-  const double half = all_ ? 0.5 * dissipated : slide_half + roll_half;
-  if (mask_[i] & groupbit_) q_[i] += half;
-  if (both && (mask_[j] & groupbit_)) q_[j] += half;
+  if (all_) {
+    const double half = 0.5 * dissipated;
+    if (mask_[i] & groupbit_) q_[i] += half;
+    if (both && (mask_[j] & groupbit_)) q_[j] += half;
+  }
   // kept for the second half kick (end_of_step)
   if (ncontacts_ == capacity_) grow_contacts();
   int *p = pairs_ + 2 * ncontacts_;
