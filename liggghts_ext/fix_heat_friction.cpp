@@ -32,8 +32,9 @@
    part, two torques) and its kick term is shared half and half, with the ghost atoms'
    velocity changes sent by their owners (one forward communication per step).  So the
    totals [2], [5], [6] and each atom's heat are those of full-step velocities, to
-   rounding; the sliding [1] and rolling [4] terms, non-linear in the velocities, use
-   v(n+1/2) (their difference from full-step velocities is second order in dt).
+   rounding.  The contacts at the Coulomb or rolling limit are listed too, with their slip
+   velocity and relative rotation at v(n+1/2): end_of_step takes |v_t| and |w_rel| after
+   the kick, so the sliding [1] and rolling [4] terms are full-step as well.
 
    Outputs: per-atom scalar frictionHeat (fix property/atom, J, cumulative; dump it with
    f_frictionHeat); global scalar = total heat given to the atoms so far (J); global vector
