@@ -144,12 +144,7 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     reports = {}
     want = sorted(report_slips)
     created = 0.0
-    for k in range(len(ns.slip) - 1):
-        ds = ns.slip[k + 1] - ns.slip[k]
-        if ds <= 0:
-            continue
-        dt = ds / velocity / substeps
-        power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)   # W, uniform between samples
+    for k, dt, power in _intervals(ns, velocity, substeps):
         pat = pair_pattern_of(ns, k, ordered=ordered)
         perm = pat.get("perm", slice(None))                         # unknowns in the pattern's order
         diag = pat["diag"]
@@ -190,6 +185,16 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
             "energy_rel_error": (stored + to_walls - created) / created if created else 0.0}
 
 
+def _intervals(ns: NetworkSamples, velocity: float, substeps: int):
+    """The sample intervals of a pass: (k, sub-step dt, per-grain heat power in W, uniform
+    between samples k and k + 1), skipping intervals of no slip."""
+    for k in range(len(ns.slip) - 1):
+        ds = ns.slip[k + 1] - ns.slip[k]
+        if ds <= 0:
+            continue
+        yield k, ds / velocity / substeps, (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)
+
+
 def _second_pass_lu(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
                     t0: float = 300.0, t_wall: float = 300.0, report_slips=()) -> dict:
     """second_pass(method="lu"): the former path, links and an LU per sub-step.
@@ -206,12 +211,7 @@ def _second_pass_lu(ns: NetworkSamples, *, k_c: float, cp: float, velocity: floa
     reports = {}
     want = sorted(report_slips)
     created = 0.0
-    for k in range(len(ns.slip) - 1):
-        ds = ns.slip[k + 1] - ns.slip[k]
-        if ds <= 0:
-            continue
-        dt = ds / velocity / substeps
-        power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)   # W, uniform between samples
+    for k, dt, power in _intervals(ns, velocity, substeps):
         for m in range(substeps):
             w = (m + 1.0) / substeps                               # implicit: end of the sub-step
             links = interpolated_links(ns, k, w, k_c)

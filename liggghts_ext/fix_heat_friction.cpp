@@ -72,7 +72,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
       v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0), slides_(NULL), rolls_(NULL),
       nslide_(0), slide_cap_(0), nroll_(0), roll_cap_(0),
-      hertz_(false), slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
+      slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0) {
   double young = -1.0, poisson = -1.0;
   int iarg = 3;
@@ -109,8 +109,6 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   if (young > 0.0 && poisson >= 0.5) error->all(FLERR, "fix heat/friction: 'nu' must be in [0, 0.5)");
   if (mu_ < 0.0) error->all(FLERR, "fix heat/friction: 'mu <value>' (>= 0) is required");
   if (!(tol_ >= 0.0 && tol_ < 1.0)) error->all(FLERR, "fix heat/friction: 'tol' must be in [0, 1)");
-  // the compiled pair variants are all Hertz: the normal spring force is kn delta
-  hertz_ = true;
   slide_lo_ = (1.0 - tol_) * (1.0 - tol_);
   slide_hi_ = (1.0 + tol_) * (1.0 + tol_);
   roll_lo_ = (1.0 - 1e-6) * (1.0 - 1e-6);
@@ -247,20 +245,15 @@ void FixHeatFriction::end_of_step() {
     work += share * kick;
     stored += share * l[12] * dn;
     damp += share * l[13] * dn;
-    const double half = 0.5 * (l[12] * dn - kick) * dt;
-    if (all_) {
-      if (mask_[i] & groupbit_) q_[i] += half;
-      if (both && (mask_[j] & groupbit_)) q_[j] += half;
-    }
+    if (all_) give(i, j, 0.5 * (l[12] * dn - kick) * dt);
   }
   // Eq. 1 and the rolling limit at full-step velocities: the slip velocity of the surfaces
   // and the relative rotation after the kick
   for (int r = 0; r < nslide_; r++) {
     const double *sl = slides_ + SLIDE * r;
     const int c = (int)sl[0];
-    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
     const double *en = loads_ + LOAD * c + 3;
-    const double *di = dv_ + 6 * i, *dj = dv_ + 6 * j;
+    const double *di = dv_ + 6 * pairs_[2 * c], *dj = dv_ + 6 * pairs_[2 * c + 1];
     const double cri = sl[5], crj = sl[6];
     // change of v_i - v_j - cri (w_i x en) - crj (w_j x en)
     double vt[3];
@@ -270,40 +263,33 @@ void FixHeatFriction::end_of_step() {
       const double wxj = dj[3 + k1] * en[k2] - dj[3 + k2] * en[k1];
       vt[k] = sl[2 + k] + di[k] - dj[k] - cri * wxi - crj * wxj;
     }
-    const double vn = vt[0] * en[0] + vt[1] * en[1] + vt[2] * en[2];
-    for (int k = 0; k < 3; k++) vt[k] -= vn * en[k];
-    const double half = 0.5 * sl[1] * sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]) * dt;
-    const bool both = j < nlocal_;
-    w_slide_local_ += (both ? 2.0 : 1.0) * half;
-    if (!all_) {
-      if (mask_[i] & groupbit_) q_[i] += half;
-      if (both && (mask_[j] & groupbit_)) q_[j] += half;
-    }
+    w_slide_local_ += limit_heat(c, sl[1], vt, dt);
   }
   for (int r = 0; r < nroll_; r++) {
     const double *rl = rolls_ + ROLL * r;
     const int c = (int)rl[0];
-    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-    const double *en = loads_ + LOAD * c + 3;
-    const double *di = dv_ + 6 * i, *dj = dv_ + 6 * j;
+    const double *di = dv_ + 6 * pairs_[2 * c], *dj = dv_ + 6 * pairs_[2 * c + 1];
     double wr[3];
     for (int k = 0; k < 3; k++) wr[k] = rl[2 + k] + di[3 + k] - dj[3 + k];
-    const double wn = wr[0] * en[0] + wr[1] * en[1] + wr[2] * en[2];
-    for (int k = 0; k < 3; k++) wr[k] -= wn * en[k];
-    const double half = 0.5 * rl[1] * sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]) * dt;
-    const bool both = j < nlocal_;
-    w_roll_local_ += (both ? 2.0 : 1.0) * half;
-    if (!all_) {
-      if (mask_[i] & groupbit_) q_[i] += half;
-      if (both && (mask_[j] & groupbit_)) q_[j] += half;
-    }
+    w_roll_local_ += limit_heat(c, rl[1], wr, dt);
   }
   w_contact_local_ -= work * dt;
-  if (hertz_) {
-    w_damp_local_ -= damp * dt;
-    w_all_local_ += (stored - work) * dt;
-  }
+  w_damp_local_ -= damp * dt;
+  w_all_local_ += (stored - work) * dt;
   n_sliding_local_ = n_sliding_step_;
+}
+
+// A contact at its Coulomb or rolling limit: heat limit |rel_t| dt, half to each atom
+// ("heat coulomb"), rel_t being rel without its part along the contact normal.  Returns
+// what this rank adds to the global sum (the whole, or its half with a ghost partner).
+double FixHeatFriction::limit_heat(int c, double limit, double *rel, double dt) {
+  const double *en = loads_ + LOAD * c + 3;
+  const double rn = rel[0] * en[0] + rel[1] * en[1] + rel[2] * en[2];
+  for (int k = 0; k < 3; k++) rel[k] -= rn * en[k];
+  const double half = 0.5 * limit * sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]) * dt;
+  const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
+  if (!all_) give(i, j, half);
+  return (j < nlocal_ ? 2.0 : 1.0) * half;
 }
 
 int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {

@@ -73,7 +73,12 @@ class FixHeatFriction : public Fix {
   double *slides_, *rolls_;
   int nslide_, slide_cap_, nroll_, roll_cap_;
   void grow_limits(double *&list, int &cap, int width, const char *name);
-  bool hertz_;                     // the normal elastic energy is known (Hertz: kn delta)
+  double limit_heat(int c, double limit, double *rel, double dt);
+  // the same heat to both atoms of a contact (j only if this rank owns it)
+  void give(int i, int j, double half) {
+    if (mask_[i] & groupbit_) q_[i] += half;
+    if (j < nlocal_ && (mask_[j] & groupbit_)) q_[j] += half;
+  }
   double slide_lo_, slide_hi_;     // (1 -+ tol)^2
   double roll_lo_, roll_hi_;       // (1 -+ 1e-6)^2
   double w_slide_local_;           // heat created on this rank since the start (J)
@@ -108,13 +113,11 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
   const double share = both ? 1.0 : 0.5;
   w_contact_local_ -= both ? wi_work + wj_work : wi_work;
   // normal Hertz spring force: LIGGGHTS' kn (4/3 Y* sqrt(R* delta)) times delta
-  const double fel = hertz_ ? sd.kn * sd.deltan : 0.0;
+  const double fel = sd.kn * sd.deltan;   // the compiled pair variants are all Hertz
   // the energy the two atoms gave the contact less what its normal spring stored
-  const double dissipated = hertz_ ? -(wi_work + wj_work) + fel * vn * dt : 0.0;
-  if (hertz_) {
-    w_damp_local_ -= share * (fn - fel) * vn * dt;
-    w_all_local_ += share * dissipated;
-  }
+  const double dissipated = -(wi_work + wj_work) + fel * vn * dt;
+  w_damp_local_ -= share * (fn - fel) * vn * dt;
+  w_all_local_ += share * dissipated;
   // contacts at the Coulomb or rolling limit: their heat (Eq. 1) is taken at full-step
   // velocities in end_of_step, from what is kept here
   const double ft[3] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1], Fi[2] - fn * en[2]};
@@ -153,11 +156,7 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
     r[6] = sd.crj;
     n_sliding_step_ += share;
   }
-  if (all_) {
-    const double half = 0.5 * dissipated;
-    if (mask_[i] & groupbit_) q_[i] += half;
-    if (both && (mask_[j] & groupbit_)) q_[j] += half;
-  }
+  if (all_) give(i, j, 0.5 * dissipated);
   // kept for the second half kick (end_of_step)
   if (ncontacts_ == capacity_) grow_contacts();
   int *p = pairs_ + 2 * ncontacts_;
