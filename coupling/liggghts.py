@@ -35,9 +35,17 @@ def liggghts_binary(project: bool = False) -> str:
     return exe
 
 
+def read_log(path) -> str:
+    """Text of a LIGGGHTS log or screen file. Not always valid UTF-8: after an ERROR line,
+    LIGGGHTS-PUBLIC 3.8 prints, one time in five, a "tip of the day" through a pointer to a
+    destroyed std::string (error_special.h, generate_message), i.e. arbitrary bytes. Those
+    are replaced, never fatal to the reader."""
+    return Path(path).read_bytes().decode("utf-8", errors="replace")
+
+
 def tail(path, n=30) -> str:
     try:
-        lines = Path(path).read_text(errors="replace").splitlines()
+        lines = read_log(path).splitlines()
     except FileNotFoundError:
         return "(no log written)"
     return "\n".join(lines[-n:])

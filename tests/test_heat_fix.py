@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
+from coupling.liggghts import read_log
 
 pytestmark = pytest.mark.slow          # every test here runs LIGGGHTS
 
@@ -174,7 +175,7 @@ def test_collision_heat_serial_and_two_ranks_agree(tmp_path):
         (tmp_path / str(ranks)).mkdir()
         series, atoms = run_collision(tmp_path / str(ranks), 0.9, 0.8, 0.3, 0.0, 20.0, 2e6, ranks=ranks)
         runs.append((series[-1], atoms))
-        assert f"on {ranks} procs" in (tmp_path / str(ranks) / "log").read_text()
+        assert f"on {ranks} procs" in read_log(tmp_path / str(ranks) / "log")
     assert np.allclose(runs[0][0][1:], runs[1][0][1:], rtol=1e-10, atol=0)
     assert np.allclose(runs[0][1][:, 2], runs[1][1][:, 2], rtol=1e-10, atol=0)
 
@@ -202,7 +203,7 @@ def test_trajectory_is_debian_liggghts_bit_for_bit(tmp_path):
     for name, exe, withfix in (("debian", debian, 0), ("project", EXE, 0), ("project_fix", EXE, 1)):
         (tmp_path / name).mkdir()
         runs[name] = run_mechanics(tmp_path / name, exe, withfix)
-    assert "heat/friction" in (tmp_path / "project_fix" / "log").read_text()
+    assert "heat/friction" in read_log(tmp_path / "project_fix" / "log")
     forces = np.array([[float(v) for v in row.split()[6:]] for row in runs["debian"]])
     assert np.abs(forces).max() > 0.0            # stopped while the grains touch
     assert runs["project"] == runs["debian"]
@@ -220,5 +221,5 @@ def test_heat_fix_refuses_a_pair_style_it_is_not_compiled_into(tmp_path):
                         "-var", "w", "1e6", "-var", "nsteps", "10", "-var", "outfile", str(tmp_path / "out.txt"),
                         "-var", "heatmode", "all"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode != 0
-    log = (tmp_path / "log").read_text()
+    log = read_log(tmp_path / "log")
     assert "not one the project compiles" in log and "model hertz, tangential history" in log

@@ -25,3 +25,13 @@ def test_command_reads_the_copies_with_absolute_paths(tmp_path, monkeypatch):
     assert cmd[cmd.index("common") + 1] == str(folder / "common.in")
     assert cmd[cmd.index("datafile") + 1] == str(tmp_path / "rel" / "init.data")
     assert cmd[cmd.index("dt") + 1] == "5.0000000000000002e-11"
+
+
+def test_logs_with_liggghts_garbage_bytes_are_read(tmp_path):
+    """LIGGGHTS-PUBLIC 3.8 may print freed memory after an ERROR line (its "tip of the day"
+    is a dangling c_str()): the log reader and the failure tail must still show the error."""
+    log = tmp_path / "log"
+    log.write_bytes(b"ERROR: fix heat/friction: allowed: hertz (fix_heat_friction.cpp:174)\n"
+                    b" p\xce\xf9\x06\xb5U (fix_heat_friction.cpp:174)\n")
+    assert "ERROR: fix heat/friction" in liggghts.read_log(log)
+    assert "ERROR: fix heat/friction" in liggghts.tail(log, 5)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_stage
+from coupling.liggghts import read_log
 from coupling.store import Store
 
 REQUIRED = ("grains", "length_um", "thickness_um", "slip_um", "mu_peak", "mu_steady", "mu_steady_std",
@@ -242,7 +243,7 @@ def test_heat_totals_serial_and_two_ranks_agree(tiny, tmp_path):
         sc = tmp_path / f"scene{ranks}.json"
         sc.write_text(json.dumps(scene))
         run_stage("shear", "--scene", sc, "--packing", tiny / "packing.h5", "--out", tmp_path / f"shear{ranks}")
-        assert f"on {ranks} procs" in (tmp_path / "logs" / "shear.log").read_text()
+        assert f"on {ranks} procs" in read_log(tmp_path / "logs" / "shear.log")
         w = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt")
         totals.append(w[-1, [8, 9, 10, 14, 15]])    # W_slide, W_roll, W_contacts, W_damp, W_dissipated
     assert totals[0][0] > 0 and totals[0][1] > 0 and totals[0][3] > 0 and totals[0][4] > totals[0][0]

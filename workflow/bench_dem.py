@@ -27,7 +27,7 @@ from coupling.scene import write_json
 def loop_time(log: Path) -> float:
     """LIGGGHTS' own timing of the run's steps ("Loop time of T on N procs"): the steps
     only, without start-up, and to the microsecond (the run's wall-clock is polled)."""
-    times = re.findall(r"^Loop time of ([0-9.eE+-]+) on", log.read_text(), flags=re.M)
+    times = re.findall(r"^Loop time of ([0-9.eE+-]+) on", liggghts.read_log(log), flags=re.M)
     if not times:
         raise SystemExit(f"{log}: no 'Loop time' line (did the run finish?)")
     return sum(float(t) for t in times)

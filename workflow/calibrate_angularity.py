@@ -69,7 +69,7 @@ def main(argv=None) -> int:
             if proc.poll() is not None:
                 running.remove(item)
                 if proc.returncode != 0:
-                    print((d / "run.txt").read_text()[-3000:], file=sys.stderr)
+                    print((d / "run.txt").read_text(errors="replace")[-3000:], file=sys.stderr)
                     return 1
                 done[mr] = d
                 print(f"calibration: finished mu_r = {mr:g}", flush=True)

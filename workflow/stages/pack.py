@@ -62,7 +62,7 @@ def run(args):
         log = logs / "pack.log"
         wall = liggghts.run("pack.in", v, log, ranks=d["ranks"],
                             total_steps=d["pack_chunk_steps"] * d["pack_max_chunks"], label="pack", cwd=work)
-        done = re.search(r"^PACK converged after chunk (\d+)", log.read_text(), re.M)
+        done = re.search(r"^PACK converged after chunk (\d+)", liggghts.read_log(log), re.M)
         if done is None:
             raise stage.StageError(
                 f"compaction did not converge in dem.pack_max_chunks = {d['pack_max_chunks']} chunks of "
