@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import geometry as geo
+from . import atomtypes, geometry as geo
 
 UM = 1e-6
 
@@ -53,13 +53,15 @@ def setup(scene: dict) -> DemSetup:
 
 
 def material_vars(scene: dict, *, friction: float, rolling: float, wall_atom_mass: float) -> dict:
+    """The deck variables of the model: ``materials`` (the generated include of atom types
+    and contact coefficients, ``coupling.atomtypes``), damping, heat mode, step, skin."""
     m, dem, g = scene["material"], scene["dem"], scene["geometry"]
     tau = dem["wall_damping_time_s"]
-    return {"gamma_wall": wall_atom_mass / tau if tau > 0 else 0.0,
+    from .liggghts import Include
+    return {"materials": Include("materials.in", atomtypes.deck(scene, friction=friction, rolling=rolling)),
+            "gamma_wall": wall_atom_mass / tau if tau > 0 else 0.0,
             "damp_t": "on" if m["tangential_damping"] else "off", "heat": m["heat_sources"],
-            "E": m["youngs_modulus_GPa"] * 1e9, "nu": m["poisson_ratio"], "e_n": m["restitution"],
-            "mu": friction, "mu_r": rolling, "dt": dem["timestep_s"],
-            "skin": dem["neighbor_skin_d50"] * g["d50_um"] * UM}
+            "dt": dem["timestep_s"], "skin": dem["neighbor_skin_d50"] * g["d50_um"] * UM}
 
 
 def rayleigh_time(scene: dict) -> float:

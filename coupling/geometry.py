@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: LIGGGHTS atom types of the gouge (the decks' groups use the same numbers)
-GRAIN, WALL_BOTTOM, WALL_TOP = 1, 2, 3
+#: LIGGGHTS atom types of the gouge (the table is coupling.atomtypes)
+from .atomtypes import GRAIN, MELT, N_TYPES, WALL_BOTTOM, WALL_TOP  # noqa: E402
 #: the wall kinds: a contact of the store has kind CONTACT_GRAINS (grain-grain) or the atom
 #: type of the wall it touches (WALL_BOTTOM, WALL_TOP)
 WALLS = (WALL_BOTTOM, WALL_TOP)
@@ -136,7 +136,7 @@ def initial_layout(*, n_grains: int, length: float, d50: float, ratio: float,
 
 
 def write_liggghts_data(path, *, x, y, radius, kind, mass, length, y_low, y_high,
-                        depth, vx=None, vy=None, omegaz=None, n_types=3, title="gouge",
+                        depth, vx=None, vy=None, omegaz=None, n_types=N_TYPES, title="gouge",
                         atom_style="granular", molecule=None):
     """Write a LIGGGHTS ``read_data`` file (2D, z = 0) whose atoms get the masses ``mass``.
 

@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -101,13 +102,22 @@ def _last_step(log: Path) -> int | None:
     return None
 
 
-def deck_copies(cwd: Path, deck: str, keep: bool = False) -> Path:
+@dataclass(frozen=True)
+class Include:
+    """A deck file generated for one run (e.g. ``materials.in``): ``run`` writes it beside
+    the deck copies and passes its path as the variable that names it."""
+    name: str
+    text: str
+
+
+def deck_copies(cwd: Path, deck: str, keep: bool = False, generated: tuple = ()) -> Path:
     """The decks a run reads: copies in ``<cwd>/decks`` of ``deck`` and ``common.in``.
 
     LIGGGHTS reads its input line by line while it runs, so a run never reads
     ``liggghts_inputs/`` itself: editing a deck cannot change a run under way.  ``keep``
     (a resumed run) keeps the copies already there, so that the run reads the decks it
-    started with; otherwise they are copied afresh."""
+    started with; otherwise they are copied afresh.  ``generated`` (``Include``) files
+    are written there the same way."""
     folder = Path(cwd) / "decks"
     folder.mkdir(parents=True, exist_ok=True)
     for name in (deck, "common.in"):
@@ -115,6 +125,11 @@ def deck_copies(cwd: Path, deck: str, keep: bool = False) -> Path:
             tmp = folder / (name + ".tmp")
             shutil.copyfile(DECKS / name, tmp)
             tmp.replace(folder / name)
+    for inc in generated:
+        if not (keep and (folder / inc.name).exists()):
+            tmp = folder / (inc.name + ".tmp")
+            tmp.write_text(inc.text)
+            tmp.replace(folder / inc.name)
     return folder
 
 
@@ -131,7 +146,10 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
     """
     log = Path(log).resolve()
     cwd = Path(cwd).resolve() if cwd is not None else log.parent
-    cmd = command(deck, variables, log, ranks, project, decks=deck_copies(cwd, deck, keep=resume))
+    generated = tuple(v for v in variables.values() if isinstance(v, Include))
+    decks = deck_copies(cwd, deck, keep=resume, generated=generated)
+    variables = {k: decks / v.name if isinstance(v, Include) else v for k, v in variables.items()}
+    cmd = command(deck, variables, log, ranks, project, decks=decks)
     t0 = time.time()
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:
@@ -152,7 +170,7 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
                           f"{rate:.0f} steps/s, {left:.0f} s left", file=sys.stderr, flush=True)
                 last_print = now
     wall = time.time() - t0
-    text = log.read_text(errors="replace") if log.exists() else ""
+    text = read_log(log) if log.exists() else ""
     if proc.returncode != 0 or "ERROR" in text:
         raise LiggghtsError(
             f"{label}: LIGGGHTS failed (exit {proc.returncode}); command: {' '.join(cmd)}\n"

@@ -21,7 +21,7 @@ from .pipeline import MECHANICS, NAMES as STAGES, NETWORK
 #: The sections the DEM runs (pack, shear) and the store read.  ``validate`` writes them
 #: apart (``dem.json``) so that these costly stages depend on them only: a change of an
 #: analysis or thermal key, or a new key of the schema there, does not rerun the DEM.
-DEM_SECTIONS = ("geometry", "material", "loading", "dem")
+DEM_SECTIONS = ("geometry", "material", "loading", "dem", "melt")
 
 
 class SceneError(ValueError):
@@ -89,6 +89,13 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "wall_damping_time_s": Param(F, 5e-9, 0.0, 1.0, "relaxation time of a viscous damping of the upper wall's vertical motion (0 = none)"),
         "neighbor_skin_d50": Param(F, 0.2, 0.01, 2.0, "neighbour-list skin in units of d50"),
         "ranks": Param(I, 2, 1, 4096, "MPI ranks of the LIGGGHTS runs"),
+    },
+    "melt": {
+        "youngs_modulus_GPa": Param(F, 20.0, 0.01, 1000.0, "Young's modulus of the melt spheres' contacts (Hertz, "
+                                    "combined per pair: a contact with melt is as soft as the melt)"),
+        "poisson_ratio": Param(F, 0.45, 0.0, 0.49, "Poisson ratio of the melt spheres' contacts"),
+        "restitution": Param(F, 0.9, 0.05, 1.0, "restitution of every contact with melt (frictionless, no rolling "
+                             "resistance)"),
     },
     "network": {
         "source_scene": Param(S, "", doc="scene whose store the network stages read (e.g. dry_H45)"),

@@ -1,7 +1,10 @@
 /* gouge-melt: fix heat/friction (see fix_heat_friction.h).
 
-   Syntax:  fix ID group heat/friction mu <coefficient> [mu_r <coefficient>]
-                [E <Young's modulus> nu <Poisson's ratio>] [heat coulomb|all] [tol <relative tolerance>]
+   Syntax:  fix ID group heat/friction [heat coulomb|all] [tol <relative tolerance>]
+
+   The Coulomb and rolling coefficients are the pair style's own, per pair of atom types
+   (its property/global tables coefficientFriction and coefficientRollingFriction), read
+   at init: a frictionless type pair (melt) has no Coulomb limit and gives no Eq. 1 heat.
 
    It needs pair_style gran with one of the project's compiled variants (pair_gran_heat.cpp:
    model hertz, tangential history, rolling_friction off or epsd2, no cohesion, default
@@ -14,10 +17,10 @@
    both; with a ghost partner each rank handles its own atom's side, so serial and
    parallel runs add the same terms and no communication is needed.
 
-   With "heat all" (needs E and nu, the Hertz model's), the heat given to the atoms is every
+   With "heat all", the heat given to the atoms is every
    dissipation of the contact model instead: for each contact and step, the energy the two
    atoms gave it, -(F.v + T.w) dt summed over both, less the energy its normal Hertz spring
-   stored, f_el d(delta) with f_el = 4/3 Y* sqrt(R*) delta^3/2.  That is the Coulomb sliding
+   stored, f_el d(delta) with f_el = kn delta, the pair's own Hertz stiffness.  That is the Coulomb sliding
    of Eq. 1, the rolling resistance, the normal damping (restitution), and the tangential
    and rolling spring energy that the model drops when it clips a spring or a contact
    opens (counted while it is stored: it is bounded, so over a run it is the loss).
@@ -42,7 +45,7 @@
    (J, the energy given to the contacts: elastic storage + every dissipation), [3] = number
    of sliding contacts in the last step, [4] = rolling part (plastic work of the rolling
    resistance at its limit |M_r| = mu_r R* |F_n|), [5] = normal damping, [6] = every
-   dissipation (the "heat all" total; 0 without E and nu).
+   dissipation (the "heat all" total).
 
    The rolling torque of a contact is what remains of its torque on atom i once the
    torque of the tangential force is taken out: M_r = T_i + (r_i - delta/2) en x F_t. */
@@ -57,6 +60,7 @@
 #include "comm.h"
 #include "error.h"
 #include "fix_property_atom.h"
+#include "fix_property_global.h"
 #include "force.h"
 #include "memory.h"
 #include "modify.h"
@@ -68,28 +72,15 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), mu_(-1.0), mu_r_(0.0), tol_(1e-9), all_(false),
+    : Fix(lmp, narg, arg), stride_(0), mu_(NULL), mu_r_(NULL), rolling_(false), type_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
       v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0), slides_(NULL), rolls_(NULL),
       nslide_(0), slide_cap_(0), nroll_(0), roll_cap_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0) {
-  double young = -1.0, poisson = -1.0;
   int iarg = 3;
   while (iarg < narg) {
-    if (strcmp(arg[iarg], "mu") == 0 && iarg + 1 < narg) {
-      mu_ = atof(arg[iarg + 1]);
-      iarg += 2;
-    } else if (strcmp(arg[iarg], "mu_r") == 0 && iarg + 1 < narg) {
-      mu_r_ = atof(arg[iarg + 1]);
-      iarg += 2;
-    } else if (strcmp(arg[iarg], "E") == 0 && iarg + 1 < narg) {
-      young = atof(arg[iarg + 1]);
-      iarg += 2;
-    } else if (strcmp(arg[iarg], "nu") == 0 && iarg + 1 < narg) {
-      poisson = atof(arg[iarg + 1]);
-      iarg += 2;
-    } else if (strcmp(arg[iarg], "heat") == 0 && iarg + 1 < narg) {
+    if (strcmp(arg[iarg], "heat") == 0 && iarg + 1 < narg) {
       if (strcmp(arg[iarg + 1], "all") == 0) all_ = true;
       else if (strcmp(arg[iarg + 1], "coulomb") == 0) all_ = false;
       else error->all(FLERR, "fix heat/friction: 'heat' is 'coulomb' or 'all'");
@@ -98,16 +89,12 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       tol_ = atof(arg[iarg + 1]);
       iarg += 2;
     } else {
-      error->all(FLERR, "fix heat/friction: expected 'mu <value> [mu_r <value>] [E <Pa> nu <value>] "
-                        "[heat coulomb|all] [tol <value>]'");
+      char msg[256];
+      snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
+               "'tol <value>' (the friction coefficients are the pair style's tables)", arg[iarg]);
+      error->all(FLERR, msg);
     }
   }
-  if ((young > 0.0) != (poisson >= 0.0))
-    error->all(FLERR, "fix heat/friction: give both 'E' and 'nu' (of the Hertz model) or neither");
-  // E and nu are accepted (and checked) for decks written for the fix's first version;
-  // the normal elastic force is now the pair style's own, kn delta
-  if (young > 0.0 && poisson >= 0.5) error->all(FLERR, "fix heat/friction: 'nu' must be in [0, 0.5)");
-  if (mu_ < 0.0) error->all(FLERR, "fix heat/friction: 'mu <value>' (>= 0) is required");
   if (!(tol_ >= 0.0 && tol_ < 1.0)) error->all(FLERR, "fix heat/friction: 'tol' must be in [0, 1)");
   slide_lo_ = (1.0 - tol_) * (1.0 - tol_);
   slide_hi_ = (1.0 + tol_) * (1.0 + tol_);
@@ -127,6 +114,8 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
 }
 
 FixHeatFriction::~FixHeatFriction() {
+  memory->destroy(mu_);
+  memory->destroy(mu_r_);
   memory->destroy(v0_);
   memory->destroy(dv_);
   memory->destroy(pairs_);
@@ -175,6 +164,24 @@ void FixHeatFriction::init() {
   }
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
+  // the pair style's coefficients per type pair
+  const int nt = atom->ntypes;
+  stride_ = nt + 1;
+  memory->destroy(mu_);
+  memory->destroy(mu_r_);
+  memory->create(mu_, stride_ * stride_, "heat/friction:mu");
+  memory->create(mu_r_, stride_ * stride_, "heat/friction:mu_r");
+  rolling_ = gouge::heat_variant_has_rolling(pair->hashcode());
+  FixPropertyGlobal *fric = static_cast<FixPropertyGlobal *>(modify->find_fix_property(
+      "coefficientFriction", "property/global", "peratomtypepair", nt, nt, style));
+  FixPropertyGlobal *roll = rolling_ ? static_cast<FixPropertyGlobal *>(modify->find_fix_property(
+      "coefficientRollingFriction", "property/global", "peratomtypepair", nt, nt, style)) : NULL;
+  for (int a = 0; a < stride_ * stride_; a++) mu_[a] = mu_r_[a] = 0.0;
+  for (int a = 1; a <= nt; a++)
+    for (int b = 1; b <= nt; b++) {
+      mu_[a * stride_ + b] = fric->compute_array(a - 1, b - 1);
+      if (roll) mu_r_[a * stride_ + b] = roll->compute_array(a - 1, b - 1);
+    }
 }
 
 void FixHeatFriction::setup(int) {
@@ -195,6 +202,7 @@ void FixHeatFriction::pre_force(int) {
   dt_ = update->dt;
   groupbit_ = groupbit;
   mask_ = atom->mask;
+  type_ = atom->type;
   q_ = fix_q_->vector_atom;
   double **v = atom->v, **omega = atom->omega;
   for (int i = 0; i < nlocal_; i++) {

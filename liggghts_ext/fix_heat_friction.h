@@ -45,8 +45,14 @@ class FixHeatFriction : public Fix {
                       const LIGGGHTS::ContactModels::ForceData &fj);
 
  private:
-  double mu_;        // Coulomb coefficient of the pair style (all type pairs)
-  double mu_r_;      // epsd2 rolling-resistance coefficient (0: no rolling model)
+  // the pair style's coefficients per type pair (its property/global tables), flat
+  // (ntypes + 1)^2 arrays indexed [type_i * stride + type_j]: Coulomb, rolling (epsd2; all 0
+  // for the variant without rolling resistance)
+  int stride_;
+  double *mu_;
+  double *mu_r_;
+  bool rolling_;
+  int *type_;
   double tol_;       // relative tolerance of |F_t| = mu |F_n|
   bool all_;         // heat = every dissipation of the contact model (else Eq. 1 + rolling)
   class FixPropertyAtom *fix_q_;   // per-atom heat received (J), "frictionHeat"
@@ -97,6 +103,7 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
                                      const LIGGGHTS::ContactModels::ForceData &fi,
                                      const LIGGGHTS::ContactModels::ForceData &fj) {
   const int i = sd.i, j = sd.j;
+  const int pair = type_[i] * stride_ + type_[j];
   const double dt = dt_;
   const double *en = sd.en;                       // from j to i
   const double *vi = sd.v_i, *vj = sd.v_j, *wi = sd.omega_i, *wj = sd.omega_j;
@@ -121,14 +128,14 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
   // contacts at the Coulomb or rolling limit: their heat (Eq. 1) is taken at full-step
   // velocities in end_of_step, from what is kept here
   const double ft[3] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1], Fi[2] - fn * en[2]};
-  if (mu_r_ > 0.0) {
+  if (rolling_ && mu_r_[pair] > 0.0) {
     // rolling torque on i: its torque less that of the tangential force, -cri (en x F_t)
     const double cri = sd.cri;
     const double mr[3] = {Ti[0] + cri * (en[1] * ft[2] - en[2] * ft[1]),
                           Ti[1] + cri * (en[2] * ft[0] - en[0] * ft[2]),
                           Ti[2] + cri * (en[0] * ft[1] - en[1] * ft[0])};
     const double mr2 = mr[0] * mr[0] + mr[1] * mr[1] + mr[2] * mr[2];
-    const double rlimit = mu_r_ * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
+    const double rlimit = mu_r_[pair] * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
     // |M_r| = rlimit within 1e-6, on squares
     if (rlimit > 0.0 && mr2 >= roll_lo_ * rlimit * rlimit && mr2 <= roll_hi_ * rlimit * rlimit) {
       if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL, "heat/friction:rolls");
@@ -140,7 +147,7 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
       r[4] = wi[2] - wj[2];
     }
   }
-  const double limit = mu_ * fabs(fn);
+  const double limit = mu_[pair] * fabs(fn);
   const double ft2 = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
   // |F_t| = mu |F_n| within tol, on squares
   if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {

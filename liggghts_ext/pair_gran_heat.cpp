@@ -97,6 +97,11 @@ bool gouge::has_heat_variant(int64_t hash) {
   return false;
 }
 
+bool gouge::heat_variant_has_rolling(int64_t hash) {
+  return hash == (int64_t)GranStyle<HERTZ, TANGENTIAL_HISTORY, COHESION_OFF, ROLLING_EPSD2,
+                                    SURFACE_DEFAULT>::HASHCODE;
+}
+
 const char *gouge::heat_variants_description() {
   return "model hertz, tangential history, rolling_friction epsd2 or off, no cohesion, surface default";
 }

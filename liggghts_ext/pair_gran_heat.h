@@ -11,6 +11,8 @@ namespace gouge {
 void register_pair_variants();
 // Whether a pair gran contact-model hash is one of them.
 bool has_heat_variant(int64_t hash);
+// Whether that variant has the epsd2 rolling resistance.
+bool heat_variant_has_rolling(int64_t hash);
 // The model combinations they cover, for error messages.
 const char *heat_variants_description();
 

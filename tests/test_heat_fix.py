@@ -76,6 +76,14 @@ def test_sliding_heat_is_mu_fn_v_t(tmp_path, mu, w):
     assert atoms[1, 2] == pytest.approx(expected / 2, rel=1e-9, abs=0)
 
 
+def test_frictionless_pair_gives_no_coulomb_heat(tmp_path):
+    """A type pair of friction 0 (melt with anything): no tangential force, no limit, no Eq. 1
+    heat, though the other entries of the table have friction."""
+    series, atoms = run_pair(tmp_path, 0.0, 0.0, 1e6, 500)
+    assert (series[:, 1] == 0.0).all() and (series[:, 2] == 0.0).all()
+    assert (atoms[:, 2] == 0.0).all()
+
+
 def test_rolling_resistance_heat_at_its_limit(tmp_path):
     fn, kt, delta = hertz()
     mu, mu_r, w, nsteps = 0.8, 0.3, 1e6, 4000
