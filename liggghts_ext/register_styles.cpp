@@ -11,6 +11,7 @@
 #undef private
 #include "lammps.h"
 #include "fix_heat_friction.h"
+#include "fix_melt_cluster.h"
 #include "pair_gran_heat.h"
 #include "register_styles.h"
 
@@ -23,5 +24,6 @@ Fix *create_fix(LAMMPS *lmp, int narg, char **arg) { return new T(lmp, narg, arg
 
 void gouge::register_styles(LAMMPS *lmp) {
   (*lmp->modify->fix_map)["heat/friction"] = &create_fix<FixHeatFriction>;
+  (*lmp->modify->fix_map)["melt/cluster"] = &create_fix<FixMeltCluster>;
   gouge::register_pair_variants();   // public factory: no private access needed
 }

@@ -1,0 +1,108 @@
+"""Molten grains as soft bonded clusters (SPEC 6): the lattice, its coefficients and the
+topology file that ``fix melt/cluster`` (liggghts_ext/) reads.
+
+A molten grain is replaced by a triangular lattice of small spheres of spacing s filling its
+disc (radius R): every lattice site within R - s/2 of the centre, so that the spheres
+(radius s/2) stay inside the grain's outline.  The spheres share the grain's mass equally
+(same mass, heat capacity, centre of mass and velocity as the solid grain).  Neighbours at
+distance s are bonded; each triangle of three mutually bonded spheres gets an area term.
+
+Coefficients (slab thickness t; a perfect triangular lattice, MELT.md, checked in
+tests/test_melt_cluster.py):
+- bond spring k and dashpot c: shear modulus G = sqrt(3) k / (4 t), shear viscosity
+  eta = sqrt(3) c / (4 t), independent of s; the springs give a 2D bulk modulus 2 G;
+- area term kappa per triangle (energy kappa (A - A0)^2 / (2 A0)): adds kappa / t to the
+  bulk modulus, so kappa = (K - 2 G) t for a bulk modulus K.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+SQRT3 = math.sqrt(3.0)
+
+
+@dataclass
+class Cluster:
+    """One molten grain: member atom tags (the first is the anchor), bonds (member indices
+    a, b, rest length, spring, dashpot) and triangles (a, b, c counter-clockwise, rest area,
+    area stiffness)."""
+    grain: int
+    tags: list
+    bonds: list = field(default_factory=list)
+    triangles: list = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    k: float          # bond spring (N/m)
+    c: float          # bond dashpot (N s/m)
+    kappa: float      # area stiffness per triangle (N/m)
+
+
+def coefficients(*, shear_modulus: float, bulk_modulus: float, viscosity: float, slab: float) -> Coefficients:
+    """Bond and area coefficients of a triangular lattice of the given moduli (Pa) and shear
+    viscosity (Pa s), for a slab of thickness ``slab`` (m)."""
+    if bulk_modulus < 2.0 * shear_modulus:
+        raise ValueError(f"bulk modulus {bulk_modulus:g} Pa below the springs' own 2 G = {2 * shear_modulus:g} Pa")
+    return Coefficients(k=4.0 * shear_modulus * slab / SQRT3, c=4.0 * viscosity * slab / SQRT3,
+                        kappa=(bulk_modulus - 2.0 * shear_modulus) * slab)
+
+
+def lattice_in_disc(radius: float, spacing: float):
+    """Sites of a triangular lattice of spacing s centred on the origin within radius - s/2,
+    its bonds (i, j) at distance s and its triangles (i, j, k), counter-clockwise."""
+    if spacing <= 0 or spacing > 2 * radius:
+        raise ValueError(f"lattice spacing {spacing:g} m must be in (0, grain diameter {2 * radius:g} m]")
+    n = int(math.ceil(radius / spacing)) + 1
+    pts = []
+    for j in range(-n, n + 1):
+        for i in range(-n - abs(j), n + abs(j) + 1):
+            x, y = (i + 0.5 * j) * spacing, j * spacing * SQRT3 / 2
+            if math.hypot(x, y) <= radius - 0.5 * spacing + 1e-12 * spacing:
+                pts.append((x, y))
+    pts = np.array(sorted(set(pts), key=lambda p: (round(p[1] / spacing, 6), round(p[0] / spacing, 6))))
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    near = np.abs(d - spacing) < 1e-6 * spacing
+    bonds = [(i, j) for i in range(len(pts)) for j in range(i + 1, len(pts)) if near[i, j]]
+    tris = []
+    for i, j in bonds:
+        for k in np.nonzero(near[i] & near[j])[0]:
+            if k > j:
+                a, b, c = pts[i], pts[j], pts[k]
+                cross = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+                tris.append((i, j, int(k)) if cross > 0 else (i, int(k), j))
+    return pts, bonds, tris
+
+
+def build_cluster(grain: int, first_tag: int, centre, radius: float, spheres_across: int,
+                  coef: Coefficients):
+    """The cluster that replaces a grain of radius ``radius`` at ``centre``: positions of its
+    spheres, their radius, and the Cluster (tags from ``first_tag``)."""
+    spacing = 2.0 * radius / spheres_across
+    pts, bonds, tris = lattice_in_disc(radius, spacing)
+    area0 = SQRT3 / 4 * spacing ** 2
+    cl = Cluster(grain=grain, tags=list(range(first_tag, first_tag + len(pts))),
+                 bonds=[(a, b, spacing, coef.k, coef.c) for a, b in bonds],
+                 triangles=[(a, b, c, area0, coef.kappa) for a, b, c in tris])
+    return pts + np.asarray(centre, dtype=float), 0.5 * spacing, cl
+
+
+def write_topology(path, clusters) -> None:
+    """The file ``fix melt/cluster file <path>`` reads (format: liggghts_ext/fix_melt_cluster.cpp)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        fh.write("# gouge-melt: molten grains as bonded clusters (coupling/melt.py)\n")
+        fh.write(f"melt/cluster topology 1\nclusters {len(clusters)}\n")
+        for cl in clusters:
+            fh.write(f"cluster {cl.grain} {len(cl.tags)} {len(cl.bonds)} {len(cl.triangles)}\n")
+            fh.write(" ".join(str(t) for t in cl.tags) + "\n")
+            for a, b, r0, k, c in cl.bonds:
+                fh.write(f"{a} {b} {r0!r} {k!r} {c!r}\n")
+            for a, b, c, area0, kappa in cl.triangles:
+                fh.write(f"{a} {b} {c} {area0!r} {kappa!r}\n")
+    tmp.replace(path)
