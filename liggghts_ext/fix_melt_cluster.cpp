@@ -199,7 +199,7 @@ void FixMeltCluster::grow() {
 void FixMeltCluster::find_members() {
   mine_.clear();
   const int nlocal = atom->nlocal;
-  char msg[256];
+  char msg[512];
   for (size_t c = 0; c < clusters_.size(); c++) {
     const Cluster &cl = clusters_[c];
     const int *tags = &members_[cl.first_member];
@@ -213,7 +213,8 @@ void FixMeltCluster::find_members() {
       const int j = m == 0 ? anchor : domain->closest_image(anchor, atom->map(tags[m]));
       if (j < 0) {
         snprintf(msg, sizeof msg, "fix melt/cluster: atom %d of the cluster of grain %d is not within "
-                 "the ghost cut-off of its anchor %d (lost atom or cluster torn apart?)",
+                 "the ghost cut-off of its anchor %d (lost atom, cluster torn apart, or a ghost cut-off "
+                 "below the cluster's size: raise it with 'communicate ... cutoff')",
                  tags[m], cl.grain, tags[0]);
         error->one(FLERR, msg);
       }
