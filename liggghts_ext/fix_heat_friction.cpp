@@ -1,6 +1,7 @@
 /* gouge-melt: fix heat/friction (see fix_heat_friction.h).
 
    Syntax:  fix ID group heat/friction [heat coulomb|all] [tol <relative tolerance>]
+                [melt_type <atom type>]
 
    The Coulomb and rolling coefficients are the pair style's own, per pair of atom types
    (its property/global tables coefficientFriction and coefficientRollingFriction), read
@@ -45,7 +46,9 @@
    (J, the energy given to the contacts: elastic storage + every dissipation), [3] = number
    of sliding contacts in the last step, [4] = rolling part (plastic work of the rolling
    resistance at its limit |M_r| = mu_r R* |F_n|), [5] = normal damping, [6] = every
-   dissipation (the "heat all" total).
+   dissipation (the "heat all" total), [7] = the part of [6] at contacts with an atom of type
+   melt_type (keyword 'melt_type <type>': the melt's contacts, counted with its viscous
+   dissipation; 0 without the keyword).
 
    The rolling torque of a contact is what remains of its torque on atom i once the
    torque of the tangential force is taken out: M_r = T_i + (r_i - delta/2) en x F_t. */
@@ -77,7 +80,8 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0), slides_(NULL), rolls_(NULL),
       nslide_(0), slide_cap_(0), nroll_(0), roll_cap_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
-      n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0) {
+      n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
+      melt_type_(0), w_melt_local_(0.0) {
   int iarg = 3;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "heat") == 0 && iarg + 1 < narg) {
@@ -85,13 +89,18 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       else if (strcmp(arg[iarg + 1], "coulomb") == 0) all_ = false;
       else error->all(FLERR, "fix heat/friction: 'heat' is 'coulomb' or 'all'");
       iarg += 2;
+    } else if (strcmp(arg[iarg], "melt_type") == 0 && iarg + 1 < narg) {
+      melt_type_ = atoi(arg[iarg + 1]);
+      if (melt_type_ < 0 || melt_type_ > atom->ntypes)
+        error->all(FLERR, "fix heat/friction: 'melt_type' is an atom type (or 0: none)");
+      iarg += 2;
     } else if (strcmp(arg[iarg], "tol") == 0 && iarg + 1 < narg) {
       tol_ = atof(arg[iarg + 1]);
       iarg += 2;
     } else {
       char msg[256];
       snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
-               "'tol <value>' (the friction coefficients are the pair style's tables)", arg[iarg]);
+               "'tol <value>', 'melt_type <type>' (the friction coefficients are the pair style's tables)", arg[iarg]);
       error->all(FLERR, msg);
     }
   }
@@ -105,7 +114,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   if (force->pair_match("gran", 0) == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
   scalar_flag = 1;
   vector_flag = 1;
-  size_vector = 6;
+  size_vector = 7;
   comm_forward = 6;
   nevery = 1;
   global_freq = 1;
@@ -254,6 +263,7 @@ void FixHeatFriction::end_of_step() {
     stored += share * l[12] * dn;
     damp += share * l[13] * dn;
     if (all_) give(i, j, 0.5 * (l[12] * dn - kick) * dt);
+    if (melt_contact(i, j)) w_melt_local_ += share * (l[12] * dn - kick) * dt;
   }
   // Eq. 1 and the rolling limit at full-step velocities: the slip velocity of the surfaces
   // and the relative rotation after the kick
@@ -324,8 +334,8 @@ double FixHeatFriction::compute_scalar() {
 }
 
 double FixHeatFriction::compute_vector(int n) {
-  const double values[6] = {w_slide_local_, w_contact_local_, n_sliding_local_, w_roll_local_,
-                            w_damp_local_, w_all_local_};
+  const double values[7] = {w_slide_local_, w_contact_local_, n_sliding_local_, w_roll_local_,
+                            w_damp_local_, w_all_local_, w_melt_local_};
   double local = values[n];
   double all = 0.0;
   MPI_Allreduce(&local, &all, 1, MPI_DOUBLE, MPI_SUM, world);

@@ -94,6 +94,11 @@ class FixHeatFriction : public Fix {
   double n_sliding_step_;
   double w_damp_local_;            // dissipation of the normal damping (J)
   double w_all_local_;             // every dissipation of the contacts (J)
+  int melt_type_;                  // atom type of the melt spheres (0: none)
+  double w_melt_local_;            // the part of w_all at contacts with a melt sphere (J)
+  bool melt_contact(int i, int j) const {
+    return melt_type_ && (type_[i] == melt_type_ || type_[j] == melt_type_);
+  }
 };
 
 // Work of one contact over the step, at the velocities the pair sees; end_of_step() adds
@@ -125,6 +130,7 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
   const double dissipated = -(wi_work + wj_work) + fel * vn * dt;
   w_damp_local_ -= share * (fn - fel) * vn * dt;
   w_all_local_ += share * dissipated;
+  if (melt_contact(i, j)) w_melt_local_ += share * dissipated;
   // contacts at the Coulomb or rolling limit: their heat (Eq. 1) is taken at full-step
   // velocities in end_of_step, from what is kept here
   const double ft[3] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1], Fi[2] - fn * en[2]};

@@ -237,6 +237,8 @@ def test_free_cluster_with_dashpots_turns_the_lost_energy_into_its_heat(tmp_path
     # spheres: the per-atom heat is heat/friction's (contacts) plus melt/cluster's (dashpots)
     assert atoms[:, 10].sum() == pytest.approx(qh[-1] + qd[-1], rel=1e-12)
     assert qd[-1] > 0.5 * e0
+    # every contact here has a melt sphere: all of the contacts' heat is melt heat ([7])
+    assert qh[-1] > 0 and series[-1, 11] == pytest.approx(qh[-1], rel=1e-12)
 
 
 def test_cluster_dilation_energies(tmp_path):
