@@ -46,7 +46,14 @@ def grain_heat(wall: dict, heat: str, rows=None) -> np.ndarray:
     check = dissipated if rows is None else dissipated[rows]
     if not np.isfinite(check).all():
         raise ValueError("heat sources 'all' but the wall series has no W_dissipated_J")
-    return dissipated
+    # molten grains: the heat of their bonds' dashpots too (0 in dry runs)
+    return dissipated + np.asarray(wall.get("Q_dashpot_J", 0.0), dtype=float)
+
+
+def bond_energy(wall: dict) -> np.ndarray:
+    """Elastic energy of the melt clusters (bond springs and area terms) at each row (J)."""
+    zero = np.zeros(len(wall["step"]))
+    return np.asarray(wall.get("E_bond_J", zero), dtype=float) + np.asarray(wall.get("E_area_J", zero), dtype=float)
 
 
 def heat_sources_of_run(requested: str, wall: dict) -> str:
@@ -59,7 +66,10 @@ def heat_sources_of_run(requested: str, wall: dict) -> str:
 
 
 #: wall-series columns that are cumulative from 0 at step 0 (heat and contact-work totals)
-_CUMULATIVE = ("W_slide_J", "W_roll_J", "W_contacts_J", "W_damp_J", "W_dissipated_J")
+_CUMULATIVE = ("W_slide_J", "W_roll_J", "W_contacts_J", "W_damp_J", "W_dissipated_J", "W_melt_contacts_J",
+               "Q_dashpot_J")
+#: energies that are 0 at step 0 (the clusters start at their rest lattice)
+_ZERO_AT_START = ("erot_grains_J", "P_wall_mean_W", "E_bond_J", "E_area_J")
 
 
 def with_start_row(wall: dict, ke_start: float = 0.0) -> dict:
@@ -75,7 +85,7 @@ def with_start_row(wall: dict, ke_start: float = 0.0) -> dict:
             first = 0
         elif k == "ke_grains_J":
             first = ke_start
-        elif k in _CUMULATIVE or k in ("erot_grains_J", "P_wall_mean_W"):
+        elif k in _CUMULATIVE or k in _ZERO_AT_START:
             first = 0.0
         else:
             first = v[0]                      # positions, forces: not used by the audit
@@ -114,18 +124,28 @@ def audit(wall: dict, dt: float, rows: np.ndarray, e_el_start: float = 0.0, e_el
     q = grain_heat(wall, heat, rows=[a, b])
     w_wall = ww[b] - ww[a]
     d_ke = ke[b] - ke[a]
-    d_el = e_el_end - e_el_start
+    bonds = bond_energy(wall)
+    d_el = e_el_end - e_el_start + bonds[b] - bonds[a]
     w_c = wall["W_contacts_J"][b] - wall["W_contacts_J"][a]
     q_ab = q[b] - q[a]
     q_coulomb = coulomb[b] - coulomb[a]
     available = w_wall - d_ke - d_el
     w_all = dissipated[b] - dissipated[a]
     w_damp = damp[b] - damp[a]
+    zero = np.zeros(len(coulomb))
+    melt_c = np.asarray(wall.get("W_melt_contacts_J", zero), dtype=float)
+    dash = np.asarray(wall.get("Q_dashpot_J", zero), dtype=float)
+    # SPEC 6: the Coulomb part (contacts of solid grains) and the viscous part (the melt's
+    # dashpots and contacts)
+    w_v = (dash[b] - dash[a]) + (melt_c[b] - melt_c[a])
+    w_coul = w_all - (melt_c[b] - melt_c[a])
     return {"W_wall_J": float(w_wall), "dKE_J": float(d_ke), "dE_elastic_J": float(d_el),
             "W_contacts_J": float(w_c), "Q_J": float(q_ab),
             "W_slide_J": float(wall["W_slide_J"][b] - wall["W_slide_J"][a]),
             "W_roll_J": float(wall["W_roll_J"][b] - wall["W_roll_J"][a]),
             "W_damp_J": float(w_damp), "W_dissipated_J": float(w_all),
+            "Q_dashpot_J": float(dash[b] - dash[a]), "dE_bonds_J": float(bonds[b] - bonds[a]),
+            "W_c_J": float(w_coul), "W_v_J": float(w_v),
             "W_other_J": float(w_all - q_coulomb - w_damp),
             "coulomb_share": float(q_coulomb / available),
             "rel_error": float((q_ab - available) / available),

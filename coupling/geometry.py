@@ -137,32 +137,33 @@ def initial_layout(*, n_grains: int, length: float, d50: float, ratio: float,
 
 def write_liggghts_data(path, *, x, y, radius, kind, mass, length, y_low, y_high,
                         depth, vx=None, vy=None, omegaz=None, n_types=N_TYPES, title="gouge",
-                        atom_style="granular", molecule=None):
+                        atom_style="granular", molecule=None, ids=None):
     """Write a LIGGGHTS ``read_data`` file (2D, z = 0) whose atoms get the masses ``mass``.
 
     LIGGGHTS derives an atom's mass from the file's density by a rule of its own, which
     depends on the atom style (``coupling.material.data_file_density``); the density
     written is the one that gives ``mass``.  ``atom_style`` is ``granular`` or
     ``hybrid granular molecular`` (then ``molecule`` gives each atom's molecule id, 0 by
-    default).  Velocities are written when given.
+    default).  Velocities are written when given.  ``ids``: the atom ids (default 1..n).
     """
     from .material import data_file_density
     n = x.size
     dens = data_file_density(np.broadcast_to(np.asarray(mass, dtype=float), (n,)), radius, atom_style)
     hybrid = atom_style.startswith("hybrid")
     mol = np.zeros(n, dtype=int) if molecule is None else np.asarray(molecule, dtype=int)
+    tag = np.arange(1, n + 1) if ids is None else np.asarray(ids, dtype=np.int64)
     with open(path, "w") as fh:
         fh.write(f"LIGGGHTS data file: {title}\n\n{n} atoms\n{n_types} atom types\n\n")
         fh.write(f"0 {length:.17g} xlo xhi\n{y_low:.17g} {y_high:.17g} ylo yhi\n")
         fh.write(f"{-depth / 2:.17g} {depth / 2:.17g} zlo zhi\n\nAtoms\n\n")
         for i in range(n):
             if hybrid:      # id type x y z, then granular's diameter density, molecular's molecule
-                fh.write(f"{i + 1} {int(kind[i])} {x[i]:.17g} {y[i]:.17g} 0 "
+                fh.write(f"{tag[i]} {int(kind[i])} {x[i]:.17g} {y[i]:.17g} 0 "
                          f"{2 * radius[i]:.17g} {dens[i]:.17g} {mol[i]}\n")
             else:           # id type diameter density x y z
-                fh.write(f"{i + 1} {int(kind[i])} {2 * radius[i]:.17g} {dens[i]:.17g} "
+                fh.write(f"{tag[i]} {int(kind[i])} {2 * radius[i]:.17g} {dens[i]:.17g} "
                          f"{x[i]:.17g} {y[i]:.17g} 0\n")
         if vx is not None:
             fh.write("\nVelocities\n\n")
             for i in range(n):
-                fh.write(f"{i + 1} {vx[i]:.17g} {vy[i]:.17g} 0 0 0 {omegaz[i]:.17g}\n")
+                fh.write(f"{tag[i]} {vx[i]:.17g} {vy[i]:.17g} 0 0 0 {omegaz[i]:.17g}\n")

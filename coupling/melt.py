@@ -1,8 +1,8 @@
 """Molten grains as soft bonded clusters (SPEC 6): the lattice, its coefficients and the
 topology file that ``fix melt/cluster`` (liggghts_ext/) reads.
 
-A molten grain is replaced by a triangular lattice of small spheres of spacing s filling its
-disc (radius R): every lattice site within R - s/2 of the centre, so that the spheres
+A molten grain is replaced by a triangular lattice of small spheres of spacing s (the same for
+every grain: d50 / melt.spheres_across) filling its disc (radius R): every lattice site within R - s/2 of the centre, so that the spheres
 (radius s/2) stay inside the grain's outline.  The spheres share the grain's mass equally
 (same mass, heat capacity, centre of mass and velocity as the solid grain).  Neighbours at
 distance s are bonded; each triangle of three mutually bonded spheres gets an area term.
@@ -34,6 +34,7 @@ class Cluster:
     tags: list
     bonds: list = field(default_factory=list)
     triangles: list = field(default_factory=list)
+    radius: float = 0.0          # of the grain it replaces (m)
 
 
 @dataclass(frozen=True)
@@ -78,14 +79,14 @@ def lattice_in_disc(radius: float, spacing: float):
     return pts, bonds, tris
 
 
-def build_cluster(grain: int, first_tag: int, centre, radius: float, spheres_across: int,
+def build_cluster(grain: int, first_tag: int, centre, radius: float, spacing: float,
                   coef: Coefficients):
-    """The cluster that replaces a grain of radius ``radius`` at ``centre``: positions of its
-    spheres, their radius, and the Cluster (tags from ``first_tag``)."""
-    spacing = 2.0 * radius / spheres_across
+    """The cluster that replaces a grain of radius ``radius`` at ``centre``, on a lattice of
+    spacing ``spacing``: positions of its spheres, their radius, and the Cluster (tags from
+    ``first_tag``)."""
     pts, bonds, tris = lattice_in_disc(radius, spacing)
     area0 = SQRT3 / 4 * spacing ** 2
-    cl = Cluster(grain=grain, tags=list(range(first_tag, first_tag + len(pts))),
+    cl = Cluster(grain=grain, tags=list(range(first_tag, first_tag + len(pts))), radius=radius,
                  bonds=[(a, b, spacing, coef.k, coef.c) for a, b in bonds],
                  triangles=[(a, b, c, area0, coef.kappa) for a, b, c in tris])
     return pts + np.asarray(centre, dtype=float), 0.5 * spacing, cl
@@ -106,3 +107,69 @@ def write_topology(path, clusters) -> None:
             for a, b, c, area0, kappa in cl.triangles:
                 fh.write(f"{a} {b} {c} {area0!r} {kappa!r}\n")
     tmp.replace(path)
+
+
+def scene_coefficients(scene: dict, slab: float) -> Coefficients:
+    """The bond and area coefficients of a scene's ``[melt]`` section."""
+    mt = scene["melt"]
+    return coefficients(shear_modulus=mt["shear_modulus_MPa"] * 1e6, bulk_modulus=mt["bulk_modulus_GPa"] * 1e9,
+                        viscosity=mt["lattice_viscosity_Pa_s"], slab=slab)
+
+
+def lattice_spacing(scene: dict) -> float:
+    """One lattice spacing for every cluster: d50 / melt.spheres_across (a grain of the median
+    size has that many spheres across; all melt spheres have the same size and mass scale,
+    so the smallest grains do not set a smaller time step)."""
+    return scene["geometry"]["d50_um"] * 1e-6 / scene["melt"]["spheres_across"]
+
+
+def choose_molten(atoms: dict, y_centre: float, scene: dict) -> np.ndarray:
+    """Ids of the grains to melt: ``melt.fraction`` of the grains whose centre lies in the
+    central layer |y - y_centre| <= melt.layer_um / 2, picked at random (``melt.seed``)."""
+    from .atomtypes import GRAIN
+    mt = scene["melt"]
+    half = 0.5 * mt["layer_um"] * 1e-6
+    layer = np.nonzero((atoms["type"] == GRAIN) & (np.abs(atoms["y"] - y_centre) <= half))[0]
+    n = int(round(mt["fraction"] * layer.size))
+    rng = np.random.default_rng(mt["seed"])
+    return np.sort(atoms["id"][rng.choice(layer, size=n, replace=False)]) if n else np.zeros(0, dtype=np.int64)
+
+
+def melt_packing(atoms: dict, molten_ids, scene: dict, slab: float):
+    """The packing with each molten grain replaced by its cluster.
+
+    ``atoms``: id, type, x, y, radius, mass (the packing's).  Returns (atoms, clusters):
+    the new atoms (the others keep their ids; the spheres get ids after the largest, type
+    MELT, each the grain's mass / its number of spheres), and one Cluster per molten grain
+    (``grain`` = the grain's id)."""
+    from .atomtypes import MELT
+    coef = scene_coefficients(scene, slab)
+    spacing = lattice_spacing(scene)
+    molten = np.isin(atoms["id"], molten_ids)
+    keep = {k: np.asarray(v)[~molten] for k, v in atoms.items()}
+    next_tag = int(np.max(atoms["id"])) + 1
+    add = {k: [] for k in atoms}
+    clusters = []
+    for i in np.nonzero(molten)[0]:
+        pts, r_sphere, cl = build_cluster(int(atoms["id"][i]), next_tag, (atoms["x"][i], atoms["y"][i]),
+                                          float(atoms["radius"][i]), spacing, coef)
+        n = len(pts)
+        add["id"].append(np.arange(next_tag, next_tag + n))
+        add["type"].append(np.full(n, MELT))
+        add["x"].append(pts[:, 0])
+        add["y"].append(pts[:, 1])
+        add["radius"].append(np.full(n, r_sphere))
+        add["mass"].append(np.full(n, atoms["mass"][i] / n))
+        clusters.append(cl)
+        next_tag += n
+    out = {k: np.concatenate([keep[k]] + [np.asarray(a, dtype=keep[k].dtype) for a in add[k]]) for k in atoms}
+    return out, clusters
+
+
+def cluster_table(clusters) -> dict:
+    """What the store needs to put a cluster back together as its grain: per sphere its id
+    and the id of its grain; per molten grain its radius."""
+    tags = [t for cl in clusters for t in cl.tags]
+    grains = [cl.grain for cl in clusters for _ in cl.tags]
+    return {"sphere_id": tags, "grain_id": grains, "molten_grains": [cl.grain for cl in clusters],
+            "grain_radius_m": [cl.radius for cl in clusters]}

@@ -91,6 +91,17 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "ranks": Param(I, 2, 1, 4096, "MPI ranks of the LIGGGHTS runs"),
     },
     "melt": {
+        "fraction": Param(F, 0.0, 0.0, 1.0, "phi_m: share of the grains of the central layer that are molten (SPEC 6)"),
+        "layer_um": Param(F, 8.0, 0.0, 1e4, "thickness H_m of the central layer, centred between the walls"),
+        "seed": Param(I, 1, 0, 2**31 - 1, "random seed of the choice of molten grains"),
+        "spheres_across": Param(I, 5, 2, 40, "cluster resolution: lattice spheres across the diameter d50 (one spacing for all clusters)"),
+        "lattice_viscosity_Pa_s": Param(F, 10.0, 1e-6, 1e9, "viscosity that sets the bond dashpots through the "
+                                        "lattice formula eta = sqrt(3) c / (4 t); the layer's equivalent "
+                                        "viscosity is measured (melt_calibration)"),
+        "shear_modulus_MPa": Param(F, 50.0, 1e-3, 1e6, "shear modulus of the cluster lattice (bond springs, "
+                                   "G = sqrt(3) k / (4 t))"),
+        "bulk_modulus_GPa": Param(F, 5.0, 1e-3, 1e4, "bulk modulus of the clusters (springs 2 G plus the "
+                                  "area term of each lattice triangle)"),
         "youngs_modulus_GPa": Param(F, 20.0, 0.01, 1000.0, "Young's modulus of the melt spheres' contacts (Hertz, "
                                     "combined per pair: a contact with melt is as soft as the melt)"),
         "poisson_ratio": Param(F, 0.45, 0.0, 0.49, "Poisson ratio of the melt spheres' contacts"),
@@ -210,6 +221,19 @@ def _cross_checks(s: dict, path: str) -> None:
     if dem["sample_every_um"] > lo["slip_um"]:
         _fail(path, "dem.sample_every_um", dem["sample_every_um"],
               f"must not exceed loading.slip_um = {lo['slip_um']:g}")
+    mt = s["melt"]
+    if mt["fraction"] > 0:
+        if s["material"]["heat_sources"] != "all":
+            _fail(path, "material.heat_sources", s["material"]["heat_sources"],
+                  f"must be 'all' with melt.fraction = {mt['fraction']:g}: a molten grain's heat is every "
+                  "dissipation of its cluster")
+        if mt["layer_um"] <= 0 or mt["layer_um"] > g["thickness_um"]:
+            _fail(path, "melt.layer_um", mt["layer_um"],
+                  f"must be in (0, geometry.thickness_um = {g['thickness_um']:g}] with melt.fraction > 0")
+        if mt["bulk_modulus_GPa"] * 1e3 < 2 * mt["shear_modulus_MPa"]:
+            _fail(path, "melt.bulk_modulus_GPa", mt["bulk_modulus_GPa"],
+                  f"must be at least 2 x melt.shear_modulus_MPa = {2 * mt['shear_modulus_MPa'] / 1e3:g} GPa "
+                  "(the springs' own bulk modulus)")
     stages = s["scene"]["stages"]
     order = [st for st in STAGES if st in stages]
     if order != stages:

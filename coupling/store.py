@@ -5,6 +5,7 @@ Everything is SI.  The model is a quasi-2D slab of spheres of thickness ``t`` (a
 """
 from __future__ import annotations
 
+import json
 import re
 import sys
 import time
@@ -27,13 +28,110 @@ GRAIN_COLUMNS = ("x", "y", "xu", "yu", "vx", "vy", "omegaz", "fx", "fy", "heat_J
 DUMP_NAME = {"heat_J": "f_frictionHeat"}
 WALL_COLUMNS = ("step", "x_top_m", "y_top_m", "vy_top_m_per_s", "fx_on_top_N", "fy_on_top_N",
                 "ke_grains_J", "erot_grains_J", "W_slide_J", "W_roll_J", "W_contacts_J",
-                "P_wall_mean_W", "fx_on_top_mean_N", "fy_on_top_mean_N", "W_damp_J", "W_dissipated_J")
+                "P_wall_mean_W", "fx_on_top_mean_N", "fy_on_top_mean_N", "W_damp_J", "W_dissipated_J",
+                "W_melt_contacts_J", "Q_dashpot_J", "E_bond_J", "E_area_J")
+#: wall.txt of the second version (before the melt clusters): read with the melt columns 0,
+#: which they were (no melt type then)
+DRY_WALL_COLUMNS = 16
 # wall.txt of the first version (before W_damp / W_dissipated, and with the rotational energy
 # as compute erotate/sphere reports it, 2/5 m r^2 w^2 / 2, where LIGGGHTS integrates 2D
 # grains as discs): read with NaN for the missing columns and erot x 1.25
 LEGACY_WALL_COLUMNS = 14
 CONTACT_COLUMNS = ("id1", "id2", "periodic", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z",
                    "overlap", "cx", "cy", "cz")
+
+
+class Clusters:
+    """Puts each molten grain back together from its melt spheres (``shear/clusters.json``):
+    the store has one node per grain, as the network and the analyses want (SPEC 6: the
+    thermal network treats a cluster as one node).
+
+    A molten grain's node: id and radius of the grain it was, type GRAIN, mass the sum of
+    its spheres', position and velocity their centre of mass (unwrapped, then wrapped into
+    the box), spin their angular momentum about it over their moment of inertia, force and
+    heat their sums.  Contacts: between the spheres of one cluster dropped; the others
+    between the same two grains merged into one (forces summed as vectors, the largest
+    overlap, the mean contact point)."""
+
+    def __init__(self, table: dict, ids: np.ndarray, kinds: np.ndarray, radius: np.ndarray,
+                 mass: np.ndarray, length: float):
+        sphere = np.asarray(table["sphere_id"], dtype=np.int64)
+        grain_of = dict(zip(sphere.tolist(), np.asarray(table["grain_id"], dtype=np.int64).tolist()))
+        molten = np.asarray(table["molten_grains"], dtype=np.int64)
+        is_sphere = np.isin(ids, sphere)
+        owner = np.where(is_sphere, [grain_of.get(int(i), -1) for i in ids], ids)
+        self.node_ids = np.unique(owner)
+        self.node = np.searchsorted(self.node_ids, owner)      # atom row -> node row
+        self.n = self.node_ids.size
+        self.length = length
+        self.is_sphere = is_sphere
+        self.molten = np.isin(self.node_ids, molten)
+        self.mass = np.bincount(self.node, weights=mass, minlength=self.n)
+        self.atom_mass = mass
+        self.atom_radius = radius
+        self.type = np.zeros(self.n, dtype=np.int32)
+        self.radius = np.zeros(self.n)
+        solo = ~is_sphere
+        self.type[self.node[solo]] = kinds[solo]
+        self.radius[self.node[solo]] = radius[solo]
+        self.type[self.molten] = GRAIN
+        self.radius[np.searchsorted(self.node_ids, molten)] = np.asarray(table["grain_radius_m"], dtype=float)
+        # row of the first atom of each node (solid grains and walls: their own row)
+        self.first = np.full(self.n, -1, dtype=np.int64)
+        self.first[self.node[::-1]] = np.arange(ids.size)[::-1]
+
+    def fields(self, g: np.ndarray, col: dict) -> dict:
+        """Node values of GRAIN_COLUMNS from one grains dump (``col``: column index)."""
+        m, node = self.atom_mass, self.node
+        msum = self.mass
+
+        def mean(a):
+            return np.bincount(node, weights=m * a, minlength=self.n) / msum
+
+        def total(a):
+            return np.bincount(node, weights=a, minlength=self.n)
+
+        out = {}
+        xu, yu = g[:, col["xu"]], g[:, col["yu"]]
+        vx, vy = g[:, col["vx"]], g[:, col["vy"]]
+        out["xu"], out["yu"] = mean(xu), mean(yu)
+        out["x"] = out["xu"] - self.length * np.floor(out["xu"] / self.length)
+        out["y"] = out["yu"]
+        out["vx"], out["vy"] = mean(vx), mean(vy)
+        rx, ry = xu - out["xu"][node], yu - out["yu"][node]
+        spin = 0.5 * m * self.atom_radius ** 2
+        ang = total(m * (rx * (vy - out["vy"][node]) - ry * (vx - out["vx"][node])) + spin * g[:, col["omegaz"]])
+        inertia = total(m * (rx ** 2 + ry ** 2) + spin)
+        out["omegaz"] = ang / inertia
+        out["fx"], out["fy"] = total(g[:, col["fx"]]), total(g[:, col["fy"]])
+        out["heat_J"] = total(g[:, col[DUMP_NAME["heat_J"]]])
+        # solid grains and walls: their own values, exactly
+        solo = ~self.molten
+        for c in GRAIN_COLUMNS:
+            out[c][solo] = g[self.first[solo], col[DUMP_NAME.get(c, c)]]
+        return out
+
+    def contacts(self, index_of: np.ndarray, cc: np.ndarray) -> np.ndarray:
+        """Contact rows (CONTACT_COLUMNS) between nodes, with node ids."""
+        n1 = self.node[index_of[cc[:, 0].astype(np.int64)]]
+        n2 = self.node[index_of[cc[:, 1].astype(np.int64)]]
+        keep = n1 != n2
+        cc, n1, n2 = cc[keep], n1[keep], n2[keep]
+        flip = n1 > n2                        # one orientation per pair: forces on the smaller node
+        a, b = np.where(flip, n2, n1), np.where(flip, n1, n2)
+        sign = np.where(flip, -1.0, 1.0)[:, None]
+        pair, inv = np.unique(a * self.n + b, return_inverse=True)
+        out = np.zeros((pair.size, len(CONTACT_COLUMNS)))
+        out[:, 0] = self.node_ids[pair // self.n]
+        out[:, 1] = self.node_ids[pair % self.n]
+        np.maximum.at(out[:, 2], inv, cc[:, 2])
+        for k in (3, 4, 5, 6, 7, 8):
+            np.add.at(out[:, k], inv, (sign[:, 0] * cc[:, k]))
+        np.maximum.at(out[:, 9], inv, cc[:, 9])
+        count = np.bincount(inv, minlength=pair.size)
+        for k in (10, 11, 12):
+            out[:, k] = np.bincount(inv, weights=cc[:, k], minlength=pair.size) / count
+        return out
 
 
 def _numbered(folder: Path, prefix: str) -> list[tuple[int, Path]]:
@@ -56,11 +154,19 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         raise ValueError(f"{shear_dir}: grain and contact dumps are not at the same steps")
     _, cols, first = read_text_dump(gfiles[0][1])
     ci = {c: i for i, c in enumerate(cols)}
-    n = first.shape[0]
-    ids = first[:, ci["id"]].astype(np.int64)
-    if not np.all(np.diff(ids) > 0):
+    n_atoms = first.shape[0]
+    atom_ids = first[:, ci["id"]].astype(np.int64)
+    if not np.all(np.diff(atom_ids) > 0):
         raise ValueError(f"{gfiles[0][1]}: atoms are not sorted by id")
-    kinds = first[:, ci["type"]].astype(np.int32)
+    atom_kinds = first[:, ci["type"]].astype(np.int32)
+    table = shear_dir / "clusters.json"
+    clusters = None
+    if table.exists():
+        clusters = Clusters(json.loads(table.read_text()), atom_ids, atom_kinds, first[:, ci["radius"]],
+                            first[:, ci["mass"]], length)
+        ids, kinds, n = clusters.node_ids, clusters.type, clusters.n
+    else:
+        ids, kinds, n = atom_ids, atom_kinds, n_atoms
     x_top0 = None
     with h5py.File(out, "w") as f:
         f.attrs.update(layout_version=LAYOUT_VERSION, units="SI",
@@ -76,6 +182,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             wall = np.hstack([wall, np.full((wall.shape[0], len(WALL_COLUMNS) - wall.shape[1]), np.nan)])
             wall[:, WALL_COLUMNS.index("erot_grains_J")] *= 1.25
             w.attrs["legacy_columns"] = "W_damp_J and W_dissipated_J not recorded; erot_grains_J rescaled x 1.25"
+        if wall.shape[1] == DRY_WALL_COLUMNS:
+            wall = np.hstack([wall, np.zeros((wall.shape[0], len(WALL_COLUMNS) - wall.shape[1]))])
         if wall.shape[1] != len(WALL_COLUMNS):
             raise ValueError(f"{shear_dir / 'wall.txt'}: {wall.shape[1]} columns, expected {len(WALL_COLUMNS)}")
         for col, name in enumerate(WALL_COLUMNS):
@@ -90,19 +198,25 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         a = f.create_group("atoms")
         a.create_dataset("id", data=ids)
         a.create_dataset("type", data=kinds)
-        a.create_dataset("radius", data=first[:, ci["radius"]])
-        a.create_dataset("mass", data=first[:, ci["mass"]])
+        a.create_dataset("radius", data=clusters.radius if clusters else first[:, ci["radius"]])
+        a.create_dataset("mass", data=clusters.mass if clusters else first[:, ci["mass"]])
+        a.create_dataset("molten", data=clusters.molten if clusters else np.zeros(n, dtype=bool))
+        f.attrs["melt_spheres"] = int(clusters.is_sphere.sum()) if clusters else 0
         # -- samples ------------------------------------------------------------
         s = f.create_group("samples")
         s.create_dataset("step", data=np.array(steps, dtype=np.int64))
         ds = {c: s.create_dataset(c, shape=(len(steps), n), dtype="f8", chunks=(1, n),
                                   compression="gzip", compression_opts=1) for c in GRAIN_COLUMNS}
+        # normal elastic energy of the contacts of the atoms (melt spheres included), for the audit
+        e_contacts = s.create_dataset("contact_elastic_J", shape=(len(steps),), dtype="f8")
         c = f.create_group("contacts")
         offsets = [0]
         parts = {k: [] for k in ("id1", "id2", "periodic", "fn", "ft", "overlap", "cx", "cy",
                                  "sliding", "kind")}
-        index_of = np.full(ids.max() + 1, -1, dtype=np.int64)
-        index_of[ids] = np.arange(n)
+        index_of = np.full(atom_ids.max() + 1, -1, dtype=np.int64)
+        index_of[atom_ids] = np.arange(n_atoms)
+        node_index = np.full(ids.max() + 1, -1, dtype=np.int64)
+        node_index[ids] = np.arange(n)
         max_overlap = 0.0
         t_start = time.time()
         for k, ((step, gpath), (_, cpath)) in enumerate(zip(gfiles, cfiles)):
@@ -111,19 +225,30 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                 print(f"[store] sample {k}/{len(steps)}, {rate:.1f} samples/s, "
                       f"{(len(steps) - k) / rate:.0f} s left", file=sys.stderr, flush=True)
             _, gcols, g = read_text_dump(gpath)
-            if g.shape[0] != n or not np.array_equal(g[:, gcols.index("id")].astype(np.int64), ids):
-                raise ValueError(f"{gpath}: atom count or ids changed (expected {n} atoms)")
-            for col in GRAIN_COLUMNS:
-                ds[col][k] = g[:, gcols.index(DUMP_NAME.get(col, col))]
+            if g.shape[0] != n_atoms or not np.array_equal(g[:, gcols.index("id")].astype(np.int64), atom_ids):
+                raise ValueError(f"{gpath}: atom count or ids changed (expected {n_atoms} atoms)")
+            if clusters:
+                node_fields = clusters.fields(g, {c: i for i, c in enumerate(gcols)})
+                for col in GRAIN_COLUMNS:
+                    ds[col][k] = node_fields[col]
+            else:
+                for col in GRAIN_COLUMNS:
+                    ds[col][k] = g[:, gcols.index(DUMP_NAME.get(col, col))]
             _, _, cc = read_text_dump(cpath)
             cc = cc.reshape(-1, len(CONTACT_COLUMNS))
+            fn_atoms = np.hypot(cc[:, 3], cc[:, 4])
+            e_contacts[k] = 0.4 * float(np.sum(fn_atoms * cc[:, 9]))     # Hertz: 2/5 F_n delta
+            if cc.shape[0]:
+                max_overlap = max(max_overlap, float(cc[:, 9].max()))
+            if clusters:
+                cc = clusters.contacts(index_of, cc)
             i1 = cc[:, 0].astype(np.int64)
             i2 = cc[:, 1].astype(np.int64)
             fn_vec = cc[:, 3:5]
             ft_vec = cc[:, 6:8]
             fn = np.hypot(fn_vec[:, 0], fn_vec[:, 1])
             ft = np.hypot(ft_vec[:, 0], ft_vec[:, 1])
-            t1, t2 = kinds[index_of[i1]], kinds[index_of[i2]]
+            t1, t2 = kinds[node_index[i1]], kinds[node_index[i2]]
             # contact kind: CONTACT_GRAINS (grain-grain), or the type of the wall touched
             kind = np.where((t1 == GRAIN) & (t2 == GRAIN), CONTACT_GRAINS, np.maximum(t1, t2))
             sliding = np.abs(ft - friction * fn) <= SLIDING_TOL * friction * fn
@@ -132,14 +257,13 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                              ("cy", cc[:, 11]), ("sliding", sliding), ("kind", kind.astype(np.int8))):
                 parts[key].append(val)
             offsets.append(offsets[-1] + cc.shape[0])
-            if cc.shape[0]:
-                max_overlap = max(max_overlap, float(cc[:, 9].max()))
         c.create_dataset("offsets", data=np.array(offsets, dtype=np.int64))
         for key, lst in parts.items():
             c.create_dataset(key, data=np.concatenate(lst) if lst else np.zeros(0),
                              compression="gzip", compression_opts=1)
         c.attrs["sliding_rule"] = f"| |F_t| - {friction} |F_n| | <= {SLIDING_TOL} * {friction} |F_n|"
-    return {"samples": len(steps), "atoms": n, "contacts_stored": offsets[-1],
+    return {"samples": len(steps), "atoms": n, "melt_spheres": int(clusters.is_sphere.sum()) if clusters else 0,
+            "contacts_stored": offsets[-1],
             "max_overlap_m": max_overlap}
 
 
@@ -155,6 +279,8 @@ class Store:
         self.type = a["type"][()]
         self.radius = a["radius"][()]
         self.mass = a["mass"][()]
+        # molten grains (their nodes put together from melt spheres); none in older stores
+        self.molten = a["molten"][()] if "molten" in a else np.zeros(self.ids.size, dtype=bool)
         self.steps = self.f["samples/step"][()]
         self.offsets = self.f["contacts/offsets"][()]
 

@@ -64,6 +64,7 @@
 #include "error.h"
 #include "fix_property_atom.h"
 #include "fix_property_global.h"
+#include "fix_melt_cluster.h"
 #include "force.h"
 #include "memory.h"
 #include "modify.h"
@@ -75,7 +76,8 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), stride_(0), mu_(NULL), mu_r_(NULL), rolling_(false), type_(NULL), tol_(1e-9), all_(false),
+    : Fix(lmp, narg, arg), stride_(0), mu_(NULL), mu_r_(NULL), rolling_(false), type_(NULL), melt_(NULL),
+      dash_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
       v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0), slides_(NULL), rolls_(NULL),
       nslide_(0), slide_cap_(0), nroll_(0), roll_cap_(0),
@@ -173,6 +175,7 @@ void FixHeatFriction::init() {
   }
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
+  melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
   stride_ = nt + 1;
@@ -212,6 +215,7 @@ void FixHeatFriction::pre_force(int) {
   groupbit_ = groupbit;
   mask_ = atom->mask;
   type_ = atom->type;
+  dash_ = melt_ ? melt_->dashpot_dv() : NULL;
   q_ = fix_q_->vector_atom;
   double **v = atom->v, **omega = atom->omega;
   for (int i = 0; i < nlocal_; i++) {

@@ -53,6 +53,8 @@ class FixHeatFriction : public Fix {
   double *mu_r_;
   bool rolling_;
   int *type_;
+  class FixMeltCluster *melt_;     // the melt clusters, or NULL
+  const double *dash_;             // their dashpots' velocity change this step (2 per atom)
   double tol_;       // relative tolerance of |F_t| = mu |F_n|
   bool all_;         // heat = every dissipation of the contact model (else Eq. 1 + rolling)
   class FixPropertyAtom *fix_q_;   // per-atom heat received (J), "frictionHeat"
@@ -126,8 +128,16 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
   w_contact_local_ -= both ? wi_work + wj_work : wi_work;
   // normal Hertz spring force: LIGGGHTS' kn (4/3 Y* sqrt(R* delta)) times delta
   const double fel = sd.kn * sd.deltan;   // the compiled pair variants are all Hertz
-  // the energy the two atoms gave the contact less what its normal spring stored
-  const double dissipated = -(wi_work + wj_work) + fel * vn * dt;
+  // the energy the two atoms gave the contact less what its normal spring stored.  With
+  // melt clusters, this step's dashpot update came after the drift: the overlap changed
+  // with the velocities before it, so half of that change is taken out (see
+  // fix_melt_cluster.cpp)
+  double vn_store = vn;
+  if (dash_) {
+    const double *di = dash_ + 2 * i, *dj = dash_ + 2 * j;
+    vn_store -= 0.5 * ((di[0] - dj[0]) * en[0] + (di[1] - dj[1]) * en[1]);
+  }
+  const double dissipated = -(wi_work + wj_work) + fel * vn_store * dt;
   w_damp_local_ -= share * (fn - fel) * vn * dt;
   w_all_local_ += share * dissipated;
   if (melt_contact(i, j)) w_melt_local_ += share * dissipated;

@@ -33,7 +33,10 @@
    pair style.  The dashpot update sits between the two half kicks, so the velocity at the
    force evaluation of each step is still the mean of the two half-step velocities around
    it, and fix heat/friction's work of the contact forces at full-step velocities stays
-   exact (define this fix before heat/friction: its pre_force must come first).
+   exact (define this fix before heat/friction: its pre_force must come first).  The drift
+   before it used the velocities before the update, so heat/friction takes the elastic
+   energy a contact stores with the dashpots' velocity change of this step halved out
+   (dashpot_dv(): the change, local and ghost atoms).
 
    Parallel: a cluster is handled by the rank owning its anchor; its other members are
    local atoms or ghosts there (a cluster is smaller than the ghost cut-off), taken as the
@@ -43,7 +46,8 @@
    communication.  Each atom belongs to one cluster and each cluster to one rank, so the
    result does not depend on the number of ranks (to the rounding of the sums).
 
-   Outputs: global vector [1] heat of the dashpots since the start (J), [2] elastic energy
+   Outputs: global vector [1] heat of the dashpots since the start (J; with the split term
+   of post_force), [2] elastic energy
    of the bond springs now (J), [3] energy of the area terms now (J). */
 #include "fix_melt_cluster.h"
 
@@ -69,7 +73,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), max_members_(0), fix_q_(NULL), nmax_(0), buf_(NULL), reverse_mode_(3),
+    : Fix(lmp, narg, arg), max_members_(0), fix_q_(NULL), nmax_(0), buf_(NULL), dash_(NULL), reverse_mode_(3),
       q_dashpot_local_(0.0), e_bond_local_(0.0), e_area_local_(0.0) {
   if (narg != 5 || strcmp(arg[3], "file") != 0)
     error->all(FLERR, "fix melt/cluster: expected 'fix ID group melt/cluster file <topology file>'");
@@ -82,11 +86,14 @@ FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
   size_vector = 3;
   global_freq = 1;
   extvector = 1;
-  comm_forward = 3;
+  comm_forward = 5;
   comm_reverse = 4;
 }
 
-FixMeltCluster::~FixMeltCluster() { memory->destroy(buf_); }
+FixMeltCluster::~FixMeltCluster() {
+  memory->destroy(buf_);
+  memory->destroy(dash_);
+}
 
 int FixMeltCluster::setmask() { return PRE_FORCE | POST_FORCE; }
 
@@ -183,6 +190,8 @@ void FixMeltCluster::init() {
 
 void FixMeltCluster::setup(int vflag) {
   find_members();
+  grow();
+  for (int i = 0; i < 2 * nmax_; i++) dash_[i] = 0.0;     // no dashpot update before step 1
   post_force(vflag);
 }
 
@@ -191,15 +200,20 @@ void FixMeltCluster::grow() {
   if (nall > nmax_) {
     nmax_ = atom->nmax > nall ? atom->nmax : nall;
     memory->destroy(buf_);
+    memory->destroy(dash_);
     memory->create(buf_, 4 * nmax_, "melt/cluster:buf");
+    memory->create(dash_, 2 * nmax_, "melt/cluster:dash");
+    for (int i = 0; i < 2 * nmax_; i++) dash_[i] = 0.0;
   }
 }
 
-// The clusters this rank handles (anchor local) and the atom index of each member.
+// The clusters this rank handles (anchor local) and the atom index of each member.  A
+// member that cannot be found stops the run on every rank (error->one would print on the
+// screen only, which the stages turn off), naming the first such atom.
 void FixMeltCluster::find_members() {
   mine_.clear();
   const int nlocal = atom->nlocal;
-  char msg[512];
+  int lost[3] = {0, 0, 0};       // atom tag, its grain, the anchor
   for (size_t c = 0; c < clusters_.size(); c++) {
     const Cluster &cl = clusters_[c];
     const int *tags = &members_[cl.first_member];
@@ -211,16 +225,24 @@ void FixMeltCluster::find_members() {
     }
     for (int m = 0; m < cl.n_members; m++) {
       const int j = m == 0 ? anchor : domain->closest_image(anchor, atom->map(tags[m]));
-      if (j < 0) {
-        snprintf(msg, sizeof msg, "fix melt/cluster: atom %d of the cluster of grain %d is not within "
-                 "the ghost cut-off of its anchor %d (lost atom, cluster torn apart, or a ghost cut-off "
-                 "below the cluster's size: raise it with 'communicate ... cutoff')",
-                 tags[m], cl.grain, tags[0]);
-        error->one(FLERR, msg);
+      if (j < 0 && lost[0] == 0) {
+        lost[0] = tags[m];
+        lost[1] = cl.grain;
+        lost[2] = tags[0];
       }
-      idx[m] = j;
+      idx[m] = j < 0 ? anchor : j;
     }
     mine_.push_back(c);
+  }
+  int any[3];
+  MPI_Allreduce(lost, any, 3, MPI_INT, MPI_MAX, world);
+  if (any[0]) {
+    char msg[512];
+    snprintf(msg, sizeof msg, "fix melt/cluster: atom %d of the cluster of grain %d is not within "
+             "the ghost cut-off of its anchor %d at step " BIGINT_FORMAT " (lost atom, cluster torn apart, "
+             "or a ghost cut-off below the cluster's size: raise it with 'communicate ... cutoff')",
+             any[0], any[1], any[2], update->ntimestep);
+    error->all(FLERR, msg);
   }
 }
 
@@ -238,6 +260,10 @@ void FixMeltCluster::pre_force(int) {
   const double *mass = atom->rmass;
   double *q = fix_q_->vector_atom;
   for (int i = 0; i < 4 * nall; i++) buf_[i] = 0.0;
+  for (int i = 0; i < nlocal; i++) {      // the velocities before the update, for dash_
+    dash_[2 * i] = v[i][0];
+    dash_[2 * i + 1] = v[i][1];
+  }
   const double half = 0.5 * update->dt;
   std::vector<double> vel(2 * max_members_), heat(max_members_);
   for (size_t n = 0; n < mine_.size(); n++) {
@@ -293,8 +319,11 @@ void FixMeltCluster::pre_force(int) {
     v[i][0] += bb[0];
     v[i][1] += bb[1];
     q[i] += bb[3];
+    dash_[2 * i] = v[i][0] - dash_[2 * i];
+    dash_[2 * i + 1] = v[i][1] - dash_[2 * i + 1];
   }
-  comm->forward_comm_fix(this);     // the new velocities to every ghost (the pair reads them)
+  // the new velocities and the changes to every ghost (the pair and heat/friction read them)
+  comm->forward_comm_fix(this);
 }
 
 void FixMeltCluster::post_force(int) {
@@ -349,10 +378,22 @@ void FixMeltCluster::post_force(int) {
   e_bond_local_ = e_bond;
   e_area_local_ = e_area;
   send_back(3);
+  // The drift of this step used the velocities before the dashpot update (pre_force), so
+  // the springs' and area terms' energy changed by their work at those velocities, not at
+  // the full-step ones that velocity Verlet's kinetic energy change pairs with them: the
+  // difference, -F.dv dt / 2 per atom (dv: the dashpot's change), is the dashpots' too
+  // (their interplay with the springs in the split step); it goes with their heat.
+  double *q = fix_q_->vector_atom;
+  const double dt = update->dt;
+  double split = 0.0;
   for (int i = 0; i < nlocal; i++) {
     f[i][0] += buf_[4 * i];
     f[i][1] += buf_[4 * i + 1];
+    const double dq = -0.5 * dt * (buf_[4 * i] * dash_[2 * i] + buf_[4 * i + 1] * dash_[2 * i + 1]);
+    q[i] += dq;
+    split += dq;
   }
+  q_dashpot_local_ += split;
 }
 
 int FixMeltCluster::pack_comm(int n, int *list, double *buf, int, int *) {
@@ -363,8 +404,10 @@ int FixMeltCluster::pack_comm(int n, int *list, double *buf, int, int *) {
     buf[m++] = vi[0];
     buf[m++] = vi[1];
     buf[m++] = vi[2];
+    buf[m++] = dash_[2 * list[k]];
+    buf[m++] = dash_[2 * list[k] + 1];
   }
-  return 3;   // per atom (LIGGGHTS' Comm, as fix heat/friction's)
+  return 5;   // per atom (LIGGGHTS' Comm, as fix heat/friction's)
 }
 
 void FixMeltCluster::unpack_comm(int n, int first, double *buf) {
@@ -374,6 +417,8 @@ void FixMeltCluster::unpack_comm(int n, int first, double *buf) {
     v[i][0] = buf[m++];
     v[i][1] = buf[m++];
     v[i][2] = buf[m++];
+    dash_[2 * i] = buf[m++];
+    dash_[2 * i + 1] = buf[m++];
   }
 }
 

@@ -33,6 +33,10 @@ class FixMeltCluster : public Fix {
   void unpack_comm(int, int, double *);
   int pack_reverse_comm(int, int, double *);
   void unpack_reverse_comm(int, int *, double *);
+  // This step's velocity change by the dashpots, (dv_x, dv_y) per atom, local and ghost
+  // (0 for atoms of no cluster): fix heat/friction needs it for the contacts' elastic
+  // storage (the drift before the dashpot update used the velocities before it).
+  const double *dashpot_dv() const { return dash_; }
 
  private:
   struct Bond { int a, b; double r0, k, c; };              // member indices in the cluster
@@ -59,6 +63,7 @@ class FixMeltCluster : public Fix {
   class FixPropertyAtom *fix_q_;     // per-atom heat received (J), "frictionHeat"
   int nmax_;
   double *buf_;                      // per atom (local and ghost): increments to send back
+  double *dash_;                     // per atom (local and ghost): dashpot dv this step (2)
   int reverse_mode_;                 // what buf_ holds: 4 = dv (3) and heat, 3 = force
   void grow();
   void send_back(int width);

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import ROOT
 from coupling import atomtypes, geometry as geo, melt
-from coupling.liggghts import mpirun_prefix
+from coupling.liggghts import clean_env, mpirun_prefix, tail
 from coupling.scene import load_scene
 
 pytestmark = pytest.mark.slow          # every test here runs LIGGGHTS
@@ -46,7 +46,9 @@ def run(tmp_path, *, x, y, radius, mass, clusters, dt, nsteps, every=1, vx=None,
         "-var", "datafile", str(tmp_path / "melt.data"), "-var", "materials", str(tmp_path / "materials.in"),
         "-var", "topology", str(tmp_path / "topology.txt"), "-var", "dt", repr(dt), "-var", "nsteps",
         str(nsteps), "-var", "every", str(every), "-var", "outfile", str(out), "-var", "ybound", ybound, "-var", "ghostcut", repr(ghostcut)]
-    subprocess.run(cmd, check=True, cwd=tmp_path, capture_output=True)
+    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=clean_env())
+    if proc.returncode != 0:
+        raise AssertionError(f"LIGGGHTS failed:\n{tail(tmp_path / 'log', 5)}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
     series = np.loadtxt(out, ndmin=2) if nsteps > 0 else None
     atoms = np.loadtxt(str(out) + ".atoms", skiprows=9, ndmin=2)[:-1]   # the melt spheres
     return series, atoms
@@ -78,7 +80,7 @@ def test_one_damped_bond_loses_exactly_the_dashpot_heat_and_follows_the_oscillat
     mu = M / 2
     period = 2 * math.pi / math.sqrt(K_BOND / mu)
     e0 = 0.5 * mu * U0 ** 2
-    errors, peak, final = [], [], []
+    errors, peak = [], []
     for k, dt in enumerate((period / 200, period / 400)):
         nsteps = int(round(3 * period / dt))
         (tmp_path / str(k)).mkdir()
@@ -87,7 +89,6 @@ def test_one_damped_bond_loses_exactly_the_dashpot_heat_and_follows_the_oscillat
         # energy: what the bond lost is the dashpot heat, to the integrator's error
         balance = (ke + eb + qd - e0) / e0
         peak.append(np.max(np.abs(balance)))
-        final.append(abs(balance[-1]))
         # the heat went to the two spheres, half each, and is the fix's heat
         assert qh[-1] == pytest.approx(qd[-1], rel=1e-12)
         assert atoms[0, 10] == pytest.approx(atoms[1, 10], rel=1e-12)
@@ -102,11 +103,11 @@ def test_one_damped_bond_loses_exactly_the_dashpot_heat_and_follows_the_oscillat
         assert np.max(np.abs(series[:, 6])) < 1e-12 * M * U0
         assert np.all(atoms[:, [3, 6, 7, 8]] == 0.0)
     # Observed orders in dt.  The dashpot update sits between the drift and the force (a Lie
-    # splitting: first order), so within a period the balance is off by O(dt), oscillating
-    # with the bond's energy; over whole periods it closes to O(dt^2) (no drift).
-    assert peak[0] < 5e-3
-    assert math.log2(peak[0] / peak[1]) == pytest.approx(1.0, abs=0.15)
-    assert math.log2(final[0] / final[1]) == pytest.approx(2.0, abs=0.2)
+    # splitting: the trajectory is first order); the energy balance, with the springs' work
+    # during the split step counted with the dashpots' heat (fix_melt_cluster.cpp), closes to
+    # second order at every step.
+    assert peak[0] < 3e-4
+    assert math.log2(peak[0] / peak[1]) == pytest.approx(2.0, abs=0.15)
     assert math.log2(errors[0] / errors[1]) == pytest.approx(1.0, abs=0.15)
     assert errors[1] < 0.01
 
@@ -179,7 +180,7 @@ COEF = melt.coefficients(shear_modulus=1e8, bulk_modulus=1e10, viscosity=10.0, s
 
 def free_cluster(tmp_path, *, coef=COEF, dt=5e-12, nsteps=400, ranks=1, scale=1.0, seed=3, v0=1.0,
                  centre=(10e-6, 0.0), every=10):
-    pts, r_sphere, cl = melt.build_cluster(1, 1, centre, GRAIN_R, 5, coef)
+    pts, r_sphere, cl = melt.build_cluster(1, 1, centre, GRAIN_R, 2 * GRAIN_R / 5, coef)
     rng = np.random.default_rng(seed)
     vx, vy = v0 * rng.standard_normal(len(pts)), v0 * rng.standard_normal(len(pts))
     x = centre[0] + scale * (pts[:, 0] - centre[0])
@@ -190,7 +191,7 @@ def free_cluster(tmp_path, *, coef=COEF, dt=5e-12, nsteps=400, ranks=1, scale=1.
 
 
 def test_cluster_fills_the_grain_with_its_mass():
-    pts, r_sphere, cl = melt.build_cluster(7, 101, (1e-6, 2e-6), GRAIN_R, 5, COEF)
+    pts, r_sphere, cl = melt.build_cluster(7, 101, (1e-6, 2e-6), GRAIN_R, 2 * GRAIN_R / 5, COEF)
     assert len(pts) == 19 and r_sphere == pytest.approx(0.1e-6)
     assert np.allclose(pts.mean(axis=0), (1e-6, 2e-6), atol=1e-12 * GRAIN_R)
     assert np.max(np.hypot(pts[:, 0] - 1e-6, pts[:, 1] - 2e-6)) + r_sphere <= GRAIN_R * (1 + 1e-12)
@@ -232,7 +233,7 @@ def test_free_cluster_with_dashpots_turns_the_lost_energy_into_its_heat(tmp_path
     p = m * np.array([init["vx"].sum(), init["vy"].sum()])
     ke_cm = 0.5 * (p @ p) / (m * len(init["vx"]))
     assert ke[-1] - ke_cm < 0.01 * e0
-    assert np.max(np.abs(ke + eb + ea + qd + wc - e0)) / e0 < 0.02
+    assert np.max(np.abs(ke + eb + ea + qd + wc - e0)) / e0 < 1e-3
     # all heat (dashpots, and the contacts of the cluster's spheres with each other) is on the
     # spheres: the per-atom heat is heat/friction's (contacts) plus melt/cluster's (dashpots)
     assert atoms[:, 10].sum() == pytest.approx(qh[-1] + qd[-1], rel=1e-12)

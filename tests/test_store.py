@@ -48,7 +48,7 @@ def test_round_trip(shear_dir, tmp_path):
     out = tmp_path / "store.h5"
     info = store.build(shear_dir, out, friction=0.8, length=1e-5, slab=1e-6, normal_stress=1e8,
                        attrs={"timestep_s": 1e-10, "velocity_m_per_s": 2.0})
-    assert info == {"samples": 2, "atoms": 4, "contacts_stored": 5, "max_overlap_m": 3e-8}
+    assert info == {"samples": 2, "atoms": 4, "melt_spheres": 0, "contacts_stored": 5, "max_overlap_m": 3e-8}
     with Store(out) as st:
         assert st.attrs["units"] == "SI" and st.attrs["slab_thickness_m"] == 1e-6
         assert list(st.steps) == [10, 20]
@@ -101,5 +101,5 @@ def test_wall_series_of_the_first_version(shear_dir, tmp_path):
         assert list(w["W_slide_J"]) == [1e-14, 2e-14]
     wall[:, 13] = np.nan
     np.savetxt(shear_dir / "wall.txt", wall[:, :13])
-    with pytest.raises(ValueError, match="13 columns, expected 16"):
+    with pytest.raises(ValueError, match="13 columns, expected 20"):
         store.build(shear_dir, tmp_path / "bad.h5", friction=0.8, length=1e-5, slab=1e-6, normal_stress=1e8)

@@ -105,8 +105,13 @@ def run(args):
         cp = material.specific_heat(mat)
         dt = st.attrs["timestep_s"]
         k_a, k_b = int(np.argmax(plateau)), ns - 1
-        e_el = {k: en.hertz_elastic_energy(c["fn"], c["overlap"])
-                for k, c in ((k_, st.contacts(k_)) for k_ in sorted({0, k_a, k_b}))}
+        if "contact_elastic_J" in st.f["samples"]:
+            # the atoms' own contacts (a melt cluster's spheres included), summed by the store
+            e_series = st.f["samples/contact_elastic_J"][()]
+            e_el = {k: float(e_series[k]) for k in sorted({0, k_a, k_b})}
+        else:
+            e_el = {k: en.hertz_elastic_energy(c["fn"], c["overlap"])
+                    for k, c in ((k_, st.contacts(k_)) for k_ in sorted({0, k_a, k_b}))}
         rows = w["step"] >= st.steps[k_a]
         requested = mat.get("heat_sources", "coulomb")      # scene.json of the first version: coulomb
         sources = en.heat_sources_of_run(requested, w)

@@ -1,6 +1,8 @@
 """Stage `shear`: the upper wall slides at V under constant normal stress, grain friction
-and rolling resistance on (SPEC 1-2).  scene.json + packing.h5 -> shear/ (raw LIGGGHTS
-output: wall series, grain and contact dumps, restart files; manifest.json last)."""
+and rolling resistance on (SPEC 1-2); with melt.fraction > 0, that share of the grains of
+the central layer is molten first (SPEC 6: each replaced by a cluster of melt spheres).
+scene.json + packing.h5 -> shear/ (raw LIGGGHTS output: wall series, grain and contact
+dumps, restart files, the melt's topology.txt and clusters.json; manifest.json last)."""
 from __future__ import annotations
 
 import sys
@@ -9,13 +11,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import dem, geometry as geo, liggghts, material, stage
+from coupling import atomtypes, dem, geometry as geo, liggghts, material, melt, stage
 from coupling.scene import read_json, write_json
 from coupling.store import WALL_COLUMNS
 
 
 RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder holds
-PATH_VARS = ("datafile", "outdir")
+PATH_VARS = ("datafile", "outdir", "topology")
 
 
 def interrupted_run(out: Path, variables: dict):
@@ -63,29 +65,43 @@ def run(args):
     with h5py.File(args.packing) as f:
         atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
         attrs = dict(f.attrs)
+    clusters = []
+    if scene["melt"]["fraction"] > 0:
+        y_centre = 0.5 * (attrs["y_wall_bottom_m"] + attrs["y_wall_top_m"])
+        molten = melt.choose_molten(atoms, y_centre, scene)
+        atoms, clusters = melt.melt_packing(atoms, molten, scene, s.slab)
+        print(f"[shear] {len(clusters)} molten grains ({scene['melt']['fraction']:.0%} of the central "
+              f"{scene['melt']['layer_um']:g} um), {sum(len(c.tags) for c in clusters)} melt spheres",
+              file=sys.stderr, flush=True)
     thickness = attrs["thickness_m"]
     y_high = attrs["y_wall_top_m"] + 0.5 * thickness + 10 * s.d50
     n_top = int(np.count_nonzero(atoms["type"] == geo.WALL_TOP))
     v = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
                           wall_atom_mass=float(atoms["mass"][atoms["type"] == geo.WALL_TOP].mean()))
     v.update(fy_atom=-s.normal_force / n_top, V=s.velocity, nsteps=s.nsteps, nthermo=s.nthermo,
-             nsample=s.nsample, nrestart=s.nrestart)
+             nsample=s.nsample, nrestart=s.nrestart, melttype=atomtypes.MELT, melt=int(bool(clusters)))
     previous = interrupted_run(out, v) if args.resume else None
     with stage.atomic_dir(out, resume_from=previous[0] if previous else None) as work:
         (work / "restart").mkdir(exist_ok=True)
         v.update(datafile=work / "start.data", outdir=work)
+        if clusters:
+            v.update(topology=work / "topology.txt")
+            if not previous:
+                melt.write_topology(work / "topology.txt", clusters)
+                write_json(work / "clusters.json", melt.cluster_table(clusters))
         if previous:
             row = truncate_after(work, previous[2])
             col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
             # the heat fix's totals restart at zero: the deck's offsets carry them on
             v.update(resume=1, restartfile=work / "restart" / previous[1].name, wallmode="append",
                      wc0=col["W_slide_J"], wr0=col["W_roll_J"], wk0=col["W_contacts_J"],
-                     wd0=col["W_damp_J"], wa0=col["W_dissipated_J"])
+                     wd0=col["W_damp_J"], wa0=col["W_dissipated_J"], wm0=col["W_melt_contacts_J"],
+                     qv0=col["Q_dashpot_J"])
             print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
                   file=sys.stderr, flush=True)
         else:
             write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in PATH_VARS})
-        geo.write_liggghts_data(work / "start.data", x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
+        geo.write_liggghts_data(work / "start.data", ids=atoms["id"], x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
                                 kind=atoms["type"], mass=atoms["mass"], length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
                                 title=f"{scene['name']} compacted")
