@@ -11,7 +11,7 @@ os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
 
 #: fixtures that run LIGGGHTS: a test that uses one is slow (make test-fast leaves it out)
-SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run"}
+SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run", "tiny_melt"}
 
 
 def pytest_configure(config):
@@ -38,6 +38,22 @@ def tiny(tmp_path_factory):
     """The tiny scene run through every stage once; returns its results folder."""
     out = tmp_path_factory.mktemp("tiny")
     run_stage("validate", ROOT / "tests/scenes/tiny.toml", "--outdir", out)
+    sc = out / "scene.json"
+    run_stage("pack", "--scene", sc, "--out", out / "packing.h5")
+    run_stage("shear", "--scene", sc, "--packing", out / "packing.h5", "--out", out / "shear")
+    run_stage("store", "--scene", sc, "--shear", out / "shear", "--out", out / "store.h5")
+    run_stage("analyse", "--scene", sc, "--store", out / "store.h5", "--out", out / "analysis.h5")
+    run_stage("render", "--scene", sc, "--store", out / "store.h5", "--analysis", out / "analysis.h5",
+              "--out", out / "figures/index.json")
+    run_stage("summary", "--scene", sc, "--out", out / "summary.json")
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_melt(tmp_path_factory):
+    """The tiny scene with half of its central layer molten, through every mechanics stage."""
+    out = tmp_path_factory.mktemp("tiny_melt")
+    run_stage("validate", ROOT / "tests/scenes/tiny_melt.toml", "--outdir", out)
     sc = out / "scene.json"
     run_stage("pack", "--scene", sc, "--out", out / "packing.h5")
     run_stage("shear", "--scene", sc, "--packing", out / "packing.h5", "--out", out / "shear")

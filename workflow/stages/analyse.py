@@ -120,6 +120,12 @@ def run(args):
                   "got the Coulomb heat only): auditing the 'coulomb' heat", file=sys.stderr)
         q_series = en.grain_heat(w, sources)
         aud = en.audit(w, dt, rows, e_el[k_a], e_el[k_b], heat=sources)
+        # SPEC 6: the dissipated power over the plateau as friction coefficients, F = (W_c + W_v)
+        # / (sigma_n V) = (W_c + W_v) / (sigma_n L t slip); the Coulomb part W_c at the contacts
+        # of solid grains, the viscous part W_v in the melt (its dashpots and its contacts)
+        rows_idx = np.nonzero(rows)[0]
+        work_scale = sigma * L * t * float(slip[rows_idx[-1]] - slip[rows_idx[0]])
+        f_c, f_v = aud["W_c_J"] / work_scale, aud["W_v_J"] / work_scale
         if st.steps[0] == 0:
             # from the start: the store's first sample is step 0 (the compacted packing, at rest)
             s0 = st.sample(0, "vx", "vy", "omegaz")
@@ -224,6 +230,13 @@ def run(args):
         "T_adiabatic_max_K": round(float(t_ad[-1].max()), 2),
         "T_adiabatic_mean_K": round(float(t_ad[-1].mean()), 2),
         "c_p_J_per_kgK": round(cp, 2),
+        "phi_m": scene["melt"]["fraction"],
+        "molten_grains": int(np.count_nonzero(st.molten)),
+        "melt_spheres": int(st.attrs.get("melt_spheres", 0)),
+        "cluster_spheres": round(int(st.attrs.get("melt_spheres", 0)) / max(1, int(np.count_nonzero(st.molten))), 2),
+        "cluster_spheres_across_d50": scene["melt"]["spheres_across"],
+        "melt_density_scale": 1.0,
+        "F": round(f_c + f_v, 4), "F_c": round(f_c, 4), "F_v": round(f_v, 4),
     }
 
 

@@ -39,6 +39,13 @@ def run(args):
             files.append(render.grain_map(folder / "grains_T_adiabatic.png", smp["x"][g], smp["y"][g],
                                           st.radius[g], t_ad[-1], label="adiabatic T (K)", walls=walls,
                                           cmap="inferno", title=f"{name}: adiabatic temperature at the final slip"))
+        if st.molten.any():
+            # SPEC 6: where the melt is (molten grains 1, solid 0), at the final slip
+            files.append(render.grain_map(folder / "grains_molten.png", smp["x"][g], smp["y"][g],
+                                          st.radius[g], st.molten[g].astype(float), label="molten (1) / solid (0)",
+                                          walls=walls, cmap="coolwarm", clim=(0.0, 1.0),
+                                          title=f"{name}: molten grains (phi_m = {scene['melt']['fraction']:.0%} of "
+                                                f"the central {scene['melt']['layer_um']:g} um)"))
         fr, pr = an["friction"], an["profiles"]
         mu = fr["mu"][()]
         slip = fr["slip_m"][()]

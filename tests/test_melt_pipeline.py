@@ -1,0 +1,56 @@
+"""The tiny melt scene end to end: clusters placed, run, put back together as grains,
+audited (SPEC 6)."""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from coupling import atomtypes
+from coupling.store import Store
+
+
+def test_melt_scene_audit_closes_with_the_melt_heat(tiny_melt):
+    s = json.loads((tiny_melt / "summary.json").read_text())
+    assert abs(s["energy_audit_rel_error"]) < 1e-3
+    assert abs(s["energy_audit_whole_run"]["rel_error"]) < 1e-3
+    a = s["energy_audit"]
+    # the heat is the contacts' and the dashpots'; W_c + W_v is all of it
+    assert a["Q_J"] == pytest.approx(a["W_dissipated_J"] + a["Q_dashpot_J"], rel=1e-12)
+    assert a["W_c_J"] + a["W_v_J"] == pytest.approx(a["Q_J"], rel=1e-12)
+    assert a["Q_dashpot_J"] > 0 and a["W_v_J"] > 0
+    # F, F_c, F_v: the split of the plateau's dissipation per unit slip and normal force
+    assert s["F"] == pytest.approx(s["F_c"] + s["F_v"], abs=2e-4)
+    assert 0 < s["F_v"] < s["F"]
+
+
+def test_clusters_are_their_grains_again_in_the_store(tiny_melt):
+    s = json.loads((tiny_melt / "summary.json").read_text())
+    with Store(tiny_melt / "store.h5") as st, h5py.File(tiny_melt / "packing.h5") as pk:
+        table = json.loads((tiny_melt / "shear" / "clusters.json").read_text())
+        # one node per grain of the packing, the same ids, masses and radii
+        assert np.array_equal(st.ids, pk["id"][()])
+        assert np.allclose(st.mass, pk["mass"][()], rtol=1e-12, atol=0)
+        assert np.allclose(st.radius, pk["radius"][()], rtol=0, atol=0)
+        assert st.molten.sum() == len(table["molten_grains"]) == s["molten_grains"] > 0
+        assert np.array_equal(st.ids[st.molten], np.sort(table["molten_grains"]))
+        assert set(np.unique(st.type)) <= {atomtypes.GRAIN, atomtypes.WALL_BOTTOM, atomtypes.WALL_TOP}
+        # half of the central layer's grains, as asked
+        y_c = 0.5 * (pk.attrs["y_wall_bottom_m"] + pk.attrs["y_wall_top_m"])
+        layer = (pk["type"][()] == atomtypes.GRAIN) & (np.abs(pk["y"][()] - y_c) <= 1.5e-6)
+        assert st.molten.sum() == round(0.5 * layer.sum())
+        # a cluster's heat is its spheres' and all heat is on the grains
+        w = st.wall()
+        heat = st.field("heat_J")[-1]
+        # (every atom's: the grains', and the walls' half of the grain-wall contacts)
+        assert heat.sum() == pytest.approx(w["W_dissipated_J"][-1] + w["Q_dashpot_J"][-1], rel=1e-6)
+        assert heat[st.molten].min() > 0
+        # no contact within a cluster, one per pair of grains
+        c = st.contacts(st.steps.size - 1)
+        assert np.all(c["id1"] != c["id2"])
+        pairs = np.stack([np.minimum(c["id1"], c["id2"]), np.maximum(c["id1"], c["id2"])], axis=1)
+        assert np.unique(pairs, axis=0).shape[0] == pairs.shape[0]
+        # a contact with melt never slides (frictionless)
+        assert not np.any(c["sliding"] & (st.molten[np.searchsorted(st.ids, c["id1"])]
+                                          | st.molten[np.searchsorted(st.ids, c["id2"])]))
+    assert (tiny_melt / "figures" / "grains_molten.png").exists()
