@@ -173,3 +173,34 @@ def cluster_table(clusters) -> dict:
     grains = [cl.grain for cl in clusters for _ in cl.tags]
     return {"sphere_id": tags, "grain_id": grains, "molten_grains": [cl.grain for cl in clusters],
             "grain_radius_m": [cl.radius for cl in clusters]}
+
+
+def stiffness_matrix(pts: np.ndarray, cl: Cluster) -> np.ndarray:
+    """Hessian of the cluster's elastic energy (bond springs and area terms) at rest, (2n, 2n)."""
+    n = len(pts)
+    H = np.zeros((2 * n, 2 * n))
+    for a, b, r0, k, c in cl.bonds:
+        d = pts[a] - pts[b]
+        e = d / np.linalg.norm(d)
+        K = k * np.outer(e, e)
+        for i, j, sign in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+            H[2 * i:2 * i + 2, 2 * j:2 * j + 2] += sign * K
+    for a, b, c, area0, kappa in cl.triangles:
+        xa, xb, xc = pts[a], pts[b], pts[c]
+        grad = {a: 0.5 * np.array([xb[1] - xc[1], xc[0] - xb[0]]),
+                b: 0.5 * np.array([xc[1] - xa[1], xa[0] - xc[0]]),
+                c: 0.5 * np.array([xa[1] - xb[1], xb[0] - xa[0]])}
+        for i in (a, b, c):
+            for j in (a, b, c):
+                H[2 * i:2 * i + 2, 2 * j:2 * j + 2] += kappa / area0 * np.outer(grad[i], grad[j])
+    return H
+
+
+def stable_timestep(scene: dict, slab: float) -> float:
+    """Velocity Verlet's bound 2 / omega_max for the springs and area terms of a cluster of
+    the median grain (the dashpots are integrated exactly and set no bound)."""
+    g = scene["geometry"]
+    radius = 0.5 * g["d50_um"] * 1e-6
+    pts, _, cl = build_cluster(0, 1, (0.0, 0.0), radius, lattice_spacing(scene), scene_coefficients(scene, slab))
+    m = scene["material"]["density_kg_m3"] * math.pi * radius ** 2 * slab / len(pts)
+    return 2.0 / math.sqrt(np.linalg.eigvalsh(stiffness_matrix(pts, cl)).max() / m)

@@ -22,6 +22,9 @@ from .pipeline import MECHANICS, NAMES as STAGES, NETWORK
 #: apart (``dem.json``) so that these costly stages depend on them only: a change of an
 #: analysis or thermal key, or a new key of the schema there, does not rerun the DEM.
 DEM_SECTIONS = ("geometry", "material", "loading", "dem", "melt")
+#: the DEM step of a melt scene stays below this share of the clusters' stability bound
+#: (stretched lattices are stiffer than at rest)
+MELT_STEP_SAFETY = 0.5
 
 
 class SceneError(ValueError):
@@ -234,6 +237,13 @@ def _cross_checks(s: dict, path: str) -> None:
             _fail(path, "melt.bulk_modulus_GPa", mt["bulk_modulus_GPa"],
                   f"must be at least 2 x melt.shear_modulus_MPa = {2 * mt['shear_modulus_MPa'] / 1e3:g} GPa "
                   "(the springs' own bulk modulus)")
+        from .melt import stable_timestep
+        bound = stable_timestep(s, g["d50_um"] * 1e-6)
+        if dem["timestep_s"] > MELT_STEP_SAFETY * bound:
+            _fail(path, "dem.timestep_s", dem["timestep_s"],
+                  f"must be at most {MELT_STEP_SAFETY:g} x {bound:.3g} s, the stability bound of the melt clusters' "
+                  f"springs and area terms (melt.bulk_modulus_GPa = {mt['bulk_modulus_GPa']:g}, "
+                  f"melt.spheres_across = {mt['spheres_across']}): lower the step or the bulk modulus")
     stages = s["scene"]["stages"]
     order = [st for st in STAGES if st in stages]
     if order != stages:

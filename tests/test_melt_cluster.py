@@ -190,18 +190,6 @@ def free_cluster(tmp_path, *, coef=COEF, dt=5e-12, nsteps=400, ranks=1, scale=1.
     return series, atoms, dict(x=x, y=y, vx=vx, vy=vy, m=GRAIN_M / len(pts), cl=cl)
 
 
-def test_cluster_fills_the_grain_with_its_mass():
-    pts, r_sphere, cl = melt.build_cluster(7, 101, (1e-6, 2e-6), GRAIN_R, 2 * GRAIN_R / 5, COEF)
-    assert len(pts) == 19 and r_sphere == pytest.approx(0.1e-6)
-    assert np.allclose(pts.mean(axis=0), (1e-6, 2e-6), atol=1e-12 * GRAIN_R)
-    assert np.max(np.hypot(pts[:, 0] - 1e-6, pts[:, 1] - 2e-6)) + r_sphere <= GRAIN_R * (1 + 1e-12)
-    assert cl.tags == list(range(101, 120)) and len(cl.bonds) == 42 and len(cl.triangles) == 24
-    # every triangle counter-clockwise, every bond at the lattice spacing
-    for a, b, c, area0, kappa in cl.triangles:
-        e1, e2 = pts[b] - pts[a], pts[c] - pts[a]
-        assert 0.5 * (e1[0] * e2[1] - e1[1] * e2[0]) == pytest.approx(area0, rel=1e-9)
-
-
 def test_free_cluster_keeps_momentum_angular_momentum_and_energy(tmp_path):
     """No dashpot: velocity Verlet keeps KE + bond + area + contact energy; central forces keep
     momentum and angular momentum to round-off; the spheres never spin (frictionless)."""
@@ -267,3 +255,22 @@ def test_two_ranks_give_the_serial_cluster(tmp_path):
     assert np.allclose(a2[:, 1:3], a1[:, 1:3], rtol=0, atol=1e-9 * GRAIN_R)
     assert s2[-1, 2] == pytest.approx(s1[-1, 2], rel=1e-9)
     assert s2[-1, 5] == pytest.approx(s1[-1, 5], rel=1e-9)
+
+
+@pytest.mark.parametrize("factor, stable", [(0.9, True), (1.1, False)])
+def test_the_stability_bound_of_the_springs_is_the_one_liggghts_meets(tmp_path, factor, stable):
+    """coupling.melt.stable_timestep's bound, 2 / omega_max of the cluster's stiffness: just
+    below it a free cluster (no dashpot) keeps its energy, just above it the energy grows."""
+    coef = melt.Coefficients(k=COEF.k, c=0.0, kappa=COEF.kappa)
+    pts, r_sphere, cl = melt.build_cluster(1, 1, (0.0, 0.0), GRAIN_R, 2 * GRAIN_R / 5, coef)
+    m = GRAIN_M / len(pts)
+    bound = 2.0 / math.sqrt(np.linalg.eigvalsh(melt.stiffness_matrix(pts, cl)).max() / m)
+    nsteps = 3000 if stable else 12         # an unstable cluster flies apart within tens of steps
+    series, atoms, init = free_cluster(tmp_path, coef=coef, dt=factor * bound, nsteps=nsteps, v0=1e-3,
+                                       every=1)
+    e0 = 0.5 * m * np.sum(init["vx"] ** 2 + init["vy"] ** 2)
+    energy = series[:, 1] + series[:, 3] + series[:, 4] + series[:, 10]
+    if stable:      # bounded (velocity Verlet's energy error near its bound is large, not growing)
+        assert np.max(energy) / e0 < 2.0 and abs(energy[-1] / e0 - 1) < 0.1
+    else:
+        assert energy[-1] / e0 > 10

@@ -37,6 +37,10 @@ def test_defaults_filled(tmp_path):
     ("[scene]\nstages = ['pack', 'melt']\n", "scene.stages", "['pack', 'melt']", "allowed: pack"),
     ("[geometry]\nwall_wavelength_um = 3.0\n", "geometry.wall_wavelength_um", "3.0", "must divide"),
     ("[scene]\nstages = ['pack', 'store']\n", "scene.stages", "['pack', 'store']", "needs shear"),
+    ("[melt]\nfraction = 0.5\nbulk_modulus_GPa = 40.0\n", "dem.timestep_s", "5e-11", "stability bound of the melt"),
+    ("[melt]\nfraction = 0.5\n[material]\nheat_sources = 'coulomb'\n", "material.heat_sources", "'coulomb'",
+     "must be 'all'"),
+    ("[melt]\nfraction = 1.5\n", "melt.fraction", "1.5", "must be in [0, 1]"),
 ])
 def test_error_names_file_key_value_allowed(tmp_path, text, key, value, allowed):
     p = write(tmp_path, text)

@@ -1,0 +1,55 @@
+"""coupling.melt: the lattice of a molten grain, its coefficients and stiffness (no LIGGGHTS)."""
+import math
+
+import numpy as np
+import pytest
+
+from coupling import melt
+from coupling.scene import load_scene
+from conftest import ROOT
+
+SLAB = 1e-6
+GRAIN_R = 0.5e-6
+COEF = melt.coefficients(shear_modulus=1e8, bulk_modulus=1e10, viscosity=10.0, slab=SLAB)
+
+
+def test_cluster_fills_the_grain_with_its_mass():
+    pts, r_sphere, cl = melt.build_cluster(7, 101, (1e-6, 2e-6), GRAIN_R, 2 * GRAIN_R / 5, COEF)
+    assert len(pts) == 19 and r_sphere == pytest.approx(0.1e-6)
+    assert np.allclose(pts.mean(axis=0), (1e-6, 2e-6), atol=1e-12 * GRAIN_R)
+    assert np.max(np.hypot(pts[:, 0] - 1e-6, pts[:, 1] - 2e-6)) + r_sphere <= GRAIN_R * (1 + 1e-12)
+    assert cl.tags == list(range(101, 120)) and len(cl.bonds) == 42 and len(cl.triangles) == 24
+    # every triangle counter-clockwise, every bond at the lattice spacing
+    for a, b, c, area0, kappa in cl.triangles:
+        e1, e2 = pts[b] - pts[a], pts[c] - pts[a]
+        assert 0.5 * (e1[0] * e2[1] - e1[1] * e2[0]) == pytest.approx(area0, rel=1e-9)
+
+
+def test_stiffness_of_one_bond_and_one_triangle():
+    """One bond: the largest eigenvalue of the Hessian is 2 k (the stretch mode); one
+    equilateral triangle with its area term alone: sqrt(3) kappa (kappa |grad A|^2 / A0)."""
+    s = 0.2e-6
+    cl = melt.Cluster(grain=1, tags=[1, 2], bonds=[(0, 1, s, 7.0, 0.0)])
+    pts = np.array([[0.0, 0.0], [s, 0.0]])
+    assert np.linalg.eigvalsh(melt.stiffness_matrix(pts, cl)).max() == pytest.approx(14.0, rel=1e-12)
+    tri = np.array([[0.0, 0.0], [s, 0.0], [0.5 * s, s * math.sqrt(3) / 2]])
+    cl = melt.Cluster(grain=1, tags=[1, 2, 3], triangles=[(0, 1, 2, math.sqrt(3) / 4 * s ** 2, 5.0)])
+    assert np.linalg.eigvalsh(melt.stiffness_matrix(tri, cl)).max() == pytest.approx(math.sqrt(3) * 5.0, rel=1e-12)
+
+
+def test_the_default_melt_scene_step_is_within_its_bound():
+    s = load_scene(ROOT / "tests" / "scenes" / "tiny_melt.toml")
+    assert s["dem"]["timestep_s"] <= 0.5 * melt.stable_timestep(s, SLAB)
+
+
+def test_molten_grains_are_picked_in_the_layer_by_fraction_and_seed():
+    rng = np.random.default_rng(0)
+    n = 400
+    atoms = {"id": np.arange(1, n + 1), "type": np.ones(n, dtype=int), "y": rng.uniform(0, 20e-6, n)}
+    scene = {"melt": {"fraction": 0.3, "layer_um": 8.0, "seed": 5}}
+    a = melt.choose_molten(atoms, 10e-6, scene)
+    layer = np.abs(atoms["y"] - 10e-6) <= 4e-6
+    assert a.size == round(0.3 * layer.sum()) and np.all(layer[a - 1])
+    assert np.array_equal(a, melt.choose_molten(atoms, 10e-6, scene))
+    scene["melt"]["seed"] = 6
+    assert not np.array_equal(a, melt.choose_molten(atoms, 10e-6, scene))
