@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        bench-dem bench-thermal bench-rock calibrate-angularity clean-scene
+        bench-dem bench-thermal bench-rock calibrate-angularity calibrate-melt clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -26,6 +26,7 @@ help:
 	@echo "make verify-rock           the rock operators of thermal_rock against the erf half-space (rates in h, dt)"
 	@echo "make dry-profiles          velocity profiles and accommodation zones of the four dry scenes"
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
+	@echo "make calibrate-melt        bond damping of the melt clusters for 10 Pa s (SPEC 6)"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
@@ -96,6 +97,12 @@ dry-profiles: setup
 calibrate-angularity: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(PY) -m workflow.calibrate_angularity --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/angularity_calibration
+
+# SPEC 6: the bond damping that gives the fully molten layer 10 Pa s (runs resume; ~1 h on 2 cores)
+calibrate-melt: setup
+	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
+	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
+	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit $(if $(VALUES),--values $(VALUES))
 
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45

@@ -243,3 +243,20 @@ def undeformed_fraction(y: np.ndarray, disp: np.ndarray, weights: np.ndarray, ed
     with np.errstate(invalid="ignore"):
         still = np.isfinite(d) & (np.abs(d) < threshold * abs(slip))
     return float(np.sum(inner[still]) / (y_top - y_bot))
+
+
+def layer_shear_rate(xu: np.ndarray, y: np.ndarray, mass: np.ndarray, times: np.ndarray,
+                     members: np.ndarray, intervals: np.ndarray) -> np.ndarray:
+    """Shear rate d v_x / d y of a set of grains (``members``, e.g. the molten layer) in each
+    interval between two samples: the mass-weighted least-squares slope of their velocities
+    (displacement over the interval, so that no vibration enters) against their height (the
+    mean of the interval's two).  ``xu``, ``y``: (samples, grains) unwrapped x and y;
+    returns one rate per selected interval (``intervals``: boolean over samples - 1)."""
+    out = []
+    for k in np.nonzero(intervals)[0]:
+        v = (xu[k + 1, members] - xu[k, members]) / (times[k + 1] - times[k])
+        h = 0.5 * (y[k + 1, members] + y[k, members])
+        m = mass[members]
+        hm, vm = np.average(h, weights=m), np.average(v, weights=m)
+        out.append(np.sum(m * (h - hm) * (v - vm)) / np.sum(m * (h - hm) ** 2))
+    return np.array(out)

@@ -7,7 +7,8 @@ stage on by naming it in ``[scene] stages``; a stage it does not name is not bui
 
 File names are relative to ``results/<scene>/``.  ``{src}`` is the results folder of the
 scene whose store a network stage reads (``network.source_scene``), ``{kc}`` the k_c file
-the thermal passes use.  Every stage is a file-in/file-out CLI, ``python -m <module>``,
+the thermal passes use, ``{pk}`` the folder of the packing the shear stage starts from (the
+scene's own, or that of ``scene.packing_scene``: the melt campaign shears dry_H45's packing).  Every stage is a file-in/file-out CLI, ``python -m <module>``,
 that writes ``<stage>.json`` (its figures and wall-clock time) beside the scene.
 """
 from __future__ import annotations
@@ -38,7 +39,7 @@ BINARY = "build/gouge-liggghts"
 STAGES: tuple[Stage, ...] = (
     Stage("pack", "packing.h5", "--out $@", inputs=(f"{DECKS}/pack.in", f"{DECKS}/common.in"),
           scene_file="dem.json", doc="grains between two rough walls, compacted frictionless under sigma_n"),
-    Stage("shear", "shear/manifest.json", "--packing {r}/packing.h5 --out {r}/shear", needs=("pack",),
+    Stage("shear", "shear/manifest.json", "--packing {pk}/packing.h5 --out {r}/shear", needs=("pack",),
           inputs=(f"{DECKS}/shear.in", f"{DECKS}/common.in", BINARY), scene_file="dem.json",
           doc="the upper wall slides at V; heat of every contact inside the run (fix heat/friction)"),
     Stage("store", "store.h5", "--shear {r}/shear --out $@", needs=("shear",), scene_file="dem.json",

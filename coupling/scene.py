@@ -47,6 +47,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
     "scene": {
         "description": Param(S, "", doc="free text"),
         "stages": Param(L, list(MECHANICS), choices=STAGES, doc="stages to build, any of " + ", ".join(STAGES)),
+        "packing_scene": Param(S, "", doc="shear the packing of this scene (same geometry) instead of packing "
+                               "anew; then the scene has no pack stage"),
     },
     "geometry": {
         "length_um": Param(F, 100.0, 5.0, 2000.0, "periodic length L"),
@@ -248,9 +250,19 @@ def _cross_checks(s: dict, path: str) -> None:
     order = [st for st in STAGES if st in stages]
     if order != stages:
         _fail(path, "scene.stages", stages, f"must be in pipeline order {', '.join(STAGES)}")
+    pk = s["scene"]["packing_scene"]
+    if pk:
+        if "pack" in stages:
+            _fail(path, "scene.stages", stages, f"must not list 'pack' with scene.packing_scene = {pk!r}")
+        other = Path(path).parent / f"{pk}.toml"
+        if not other.exists():
+            _fail(path, "scene.packing_scene", pk, f"no scene file {other}")
+        theirs = load_scene(other)
+        if theirs["geometry"] != g or theirs["scene"]["packing_scene"]:
+            _fail(path, "scene.packing_scene", pk, f"must be a scene that packs the same [geometry] (see {other})")
     for st in stages:
         if st in MECHANICS:
-            need = MECHANICS[:MECHANICS.index(st)]
+            need = [n for n in MECHANICS[:MECHANICS.index(st)] if not (pk and n == "pack")]
             missing = [n for n in need if n not in stages]
             if missing:
                 _fail(path, "scene.stages", stages, f"stage '{st}' needs {', '.join(missing)}")

@@ -210,3 +210,23 @@ def test_undeformed_fraction_of_a_step_displacement():
     # moving backwards is moving: grains below 4 that went back by 10 % of the slip
     disp = np.where(y < 4.0, -0.1 * slip, slip)
     assert an.undeformed_fraction(y, disp, np.ones_like(y), edges, 0.2, 9.7, slip) == 0.0
+
+
+def test_layer_shear_rate_of_an_affine_flow_is_exact():
+    """Grains moving with v_x = a + gdot y (any masses, any heights): the slope is gdot in
+    every interval, whatever the grains outside the layer do."""
+    from coupling.analysis import layer_shear_rate
+    rng = np.random.default_rng(2)
+    n, ns, gdot = 50, 4, 3.7e5
+    times = np.array([0.0, 1e-7, 2.5e-7, 3e-7])
+    y = np.repeat(rng.uniform(0, 1e-5, n)[None, :], ns, axis=0) + 1e-8 * np.arange(ns)[:, None]
+    mass = rng.uniform(1, 3, n)
+    xu = np.zeros((ns, n))
+    for k in range(1, ns):
+        h = 0.5 * (y[k] + y[k - 1])
+        xu[k] = xu[k - 1] + (2.0 + gdot * h) * (times[k] - times[k - 1])
+    members = np.zeros(n, dtype=bool)
+    members[:30] = True
+    xu[:, 30:] += rng.normal(0, 1e-6, (ns, n - 30))          # the others move anyhow
+    rates = layer_shear_rate(xu, y, mass, times, members, np.array([True, False, True]))
+    assert rates.shape == (2,) and np.allclose(rates, gdot, rtol=1e-9)

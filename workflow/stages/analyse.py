@@ -126,6 +126,14 @@ def run(args):
         rows_idx = np.nonzero(rows)[0]
         work_scale = sigma * L * t * float(slip[rows_idx[-1]] - slip[rows_idx[0]])
         f_c, f_v = aud["W_c_J"] / work_scale, aud["W_v_J"] / work_scale
+        # SPEC 6 calibration: the melt layer's equivalent viscosity, the plateau's mean shear
+        # stress over the mean shear rate of the molten grains (their velocities between samples
+        # against their height)
+        eta_eq, melt_rate = None, None
+        if st.molten.sum() >= 3:
+            melt_rates = an.layer_shear_rate(xu, y, st.mass, times, st.molten, plateau_int)
+            melt_rate = float(np.mean(melt_rates))
+            eta_eq = float(np.mean(w["shear_stress_Pa"][plateau_rows])) / melt_rate
         if st.steps[0] == 0:
             # from the start: the store's first sample is step 0 (the compacted packing, at rest)
             s0 = st.sample(0, "vx", "vy", "omegaz")
@@ -237,6 +245,8 @@ def run(args):
         "cluster_spheres_across_d50": scene["melt"]["spheres_across"],
         "melt_density_scale": 1.0,
         "F": round(f_c + f_v, 4), "F_c": round(f_c, 4), "F_v": round(f_v, 4),
+        "eta_eq_Pa_s": _num(eta_eq) if eta_eq is not None else None,
+        "melt_layer_shear_rate_per_s": _num(melt_rate) if melt_rate is not None else None,
     }
 
 

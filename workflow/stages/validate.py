@@ -36,12 +36,13 @@ def _rule(target: str, prereqs: list[str], recipe: list[str]) -> str:
     return f"{target}: {' '.join(prereqs)}\n" + "".join(f"\t{line}\n" for line in recipe)
 
 
-def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | None) -> str:
-    """Make rules of one stage of the scene whose results folder is ``r``."""
+def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | None, pk: str) -> str:
+    """Make rules of one stage of the scene whose results folder is ``r`` (``pk``: the
+    folder of the packing it shears)."""
     sc = f"{r}/{st.scene_file}"
-    fmt = {"r": r, "src": src, "kc": kc or "none"}
+    fmt = {"r": r, "src": src, "kc": kc or "none", "pk": pk}
     inputs = [i.format(**fmt) for i in st.inputs if kc is not None or "{kc}" not in i]
-    prereqs = [sc] + [f"{r}/{pipeline.BY_NAME[n].output}" for n in st.needs] + inputs
+    prereqs = [sc] + [f"{pk if n == 'pack' else r}/{pipeline.BY_NAME[n].output}" for n in st.needs] + inputs
     log = f"{r}/logs/{st.name}.txt"
     if st.name == "thermal_rock":
         return _thermal_rock_rules(scene, r, src, kc, prereqs)
@@ -84,13 +85,17 @@ def make_rules(scene: dict, scene_file: Path, outdir: Path) -> str:
     stages = [pipeline.BY_NAME[s] for s in scene["scene"]["stages"]]
     others, kc = _sources(scene, scene_file, res)
     src = f"{res}/{scene['network']['source_scene']}" if others else r
+    packing = scene["scene"]["packing_scene"]
+    pk = f"{res}/{packing}" if packing else r
+    if packing:
+        others.append(packing)
     guard = f"SCENE_MK_{name}"
     out = [f"# written by workflow/stages/validate.py from {scene_file}: do not edit",
            f"ifndef {guard}", f"{guard} := 1"]
     out += [f"-include {res}/{o}/scene.mk" for o in others]
     outputs = []
     for st in stages:
-        out.append(_stage_rules(st, scene, r, src, kc).rstrip("\n"))
+        out.append(_stage_rules(st, scene, r, src, kc, pk).rstrip("\n"))
         outputs.append(f"{r}/{st.output}")
     out.append(f"SUMMARY_DEPS_{name} := {' '.join(outputs)}")
     out.append(_rule(f"{r}/summary.json", [f"{r}/scene.json", f"$(SUMMARY_DEPS_{name})"],

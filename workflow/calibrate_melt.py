@@ -1,0 +1,126 @@
+"""`make calibrate-melt`: choose the bond damping of the melt clusters (the lattice viscosity
+that sets the dashpots, melt.lattice_viscosity_Pa_s) so that the fully molten layer of the
+melt_calibration scene has the equivalent viscosity of SPEC 6 (10 Pa s).
+
+Runs the shear, store and analyse stages of that scene for several lattice viscosities
+(one LIGGGHTS run per core at a time, over a shorter slip than the scene's), takes each
+run's eta_eq (plateau shear stress over the molten grains' mean shear rate), fits
+log eta_eq against log lattice viscosity and solves for the target.  Each run resumes from
+its restart files when the target is made again.  Writes calibration.json and
+calibration.png in --out; the value found goes into the melt scenes by hand (a scene states
+its parameters; nothing is rewritten behind the user's back)."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling.scene import write_json
+
+
+def job(base: dict, d: Path, packing: Path, *, viscosity: float, slip_um: float, plateau_um: float,
+        velocity: float | None = None) -> list[str]:
+    """Write the run's scene and return the shell command of its three stages."""
+    sc = json.loads(json.dumps(base))
+    sc["melt"]["lattice_viscosity_Pa_s"] = viscosity
+    sc["loading"]["slip_um"] = slip_um
+    if velocity is not None:
+        sc["loading"]["velocity_m_per_s"] = velocity
+    sc["analysis"]["plateau_from_um"] = plateau_um
+    sc["dem"]["ranks"] = 1
+    sc["dem"]["sample_every_um"] = min(sc["dem"]["sample_every_um"], slip_um / 20)
+    sc["dem"]["restart_every_um"] = min(sc["dem"]["restart_every_um"], slip_um / 4)
+    sc["name"] = d.name
+    d.mkdir(parents=True, exist_ok=True)
+    write_json(d / "scene.json", sc)
+    py = sys.executable
+    return ["sh", "-c", f"{py} -m workflow.stages.shear --scene {d}/scene.json --packing {packing} --out {d}/shear"
+                        f" && {py} -m workflow.stages.store --scene {d}/scene.json --shear {d}/shear --out {d}/store.h5"
+                        f" && {py} -m workflow.stages.analyse --scene {d}/scene.json --store {d}/store.h5"
+                        f" --out {d}/analysis.h5"]
+
+
+def run_all(jobs: list[tuple[str, Path, list[str]]], parallel: int) -> None:
+    pending, running = list(jobs), []
+    while pending or running:
+        while pending and len(running) < parallel:
+            label, d, cmd = pending.pop(0)
+            if (d / "analyse.json").exists():
+                print(f"calibrate-melt: {label} already done", flush=True)
+                continue
+            log = open(d / "run.txt", "a")
+            running.append((label, d, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)))
+            print(f"calibrate-melt: started {label}", flush=True)
+        time.sleep(5)
+        for item in list(running):
+            label, d, proc = item
+            if proc.poll() is not None:
+                running.remove(item)
+                if proc.returncode != 0:
+                    raise SystemExit(f"calibrate-melt: {label} failed; tail of {d / 'run.txt'}:\n"
+                                     + (d / "run.txt").read_text(errors="replace")[-3000:])
+                print(f"calibrate-melt: finished {label}", flush=True)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
+    p.add_argument("--packing", required=True, type=Path)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--values", default="3,10", help="lattice viscosities (Pa s) to run")
+    p.add_argument("--slip-um", type=float, default=100.0)
+    p.add_argument("--plateau-from-um", type=float, default=40.0)
+    p.add_argument("--target", type=float, default=10.0, help="equivalent viscosity aimed at (Pa s)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    args = p.parse_args(argv)
+    base = json.loads(args.scene.read_text())
+    values = [float(v) for v in args.values.split(",")]
+    jobs = []
+    for v in values:
+        d = args.out / f"eta_lattice_{v:g}"
+        jobs.append((f"lattice viscosity {v:g} Pa s", d,
+                     job(base, d, args.packing, viscosity=v, slip_um=args.slip_um, plateau_um=args.plateau_from_um)))
+    run_all(jobs, args.jobs)
+    rows = []
+    for v, (_, d, _) in zip(values, jobs):
+        a = json.loads((d / "analyse.json").read_text())
+        rows.append({"lattice_viscosity_Pa_s": v, "eta_eq_Pa_s": a["eta_eq_Pa_s"], "mu_steady": a["mu_steady"],
+                     "melt_layer_shear_rate_per_s": a["melt_layer_shear_rate_per_s"],
+                     "energy_audit_rel_error": a["energy_audit_rel_error"], "shear_wall_clock_s":
+                     json.loads((d / "shear.json").read_text())["wall_clock_s"]})
+        print(f"lattice viscosity {v:g} Pa s: eta_eq = {a['eta_eq_Pa_s']:.4g} Pa s, mu = {a['mu_steady']:.4f}")
+    x = np.log([r["lattice_viscosity_Pa_s"] for r in rows])
+    y = np.log([r["eta_eq_Pa_s"] for r in rows])
+    slope, icpt = np.polyfit(x, y, 1) if len(rows) > 1 else (1.0, y[0] - x[0])
+    best = float(np.exp((np.log(args.target) - icpt) / slope))
+    print(f"eta_eq = {np.exp(icpt):.4g} x lattice^{slope:.3f}: lattice viscosity {best:.4g} Pa s gives "
+          f"{args.target:g} Pa s")
+    write_json(args.out / "calibration.json", {
+        "target_eta_eq_Pa_s": args.target, "slip_um": args.slip_um, "plateau_from_um": args.plateau_from_um,
+        "runs": rows, "fit": {"exponent": float(slope), "prefactor": float(np.exp(icpt))},
+        "lattice_viscosity_at_target_Pa_s": best})
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.loglog(np.exp(x), np.exp(y), "o", label="runs")
+    xx = np.linspace(x.min() - 0.3, x.max() + 0.3, 20)
+    ax.loglog(np.exp(xx), np.exp(icpt + slope * xx), "-", label=f"fit, exponent {slope:.2f}")
+    ax.axhline(args.target, color="C3", ls="--", label=f"target {args.target:g} Pa s")
+    ax.set_xlabel("lattice viscosity of the bond dashpots (Pa s)")
+    ax.set_ylabel("equivalent viscosity of the melt layer (Pa s)")
+    ax.set_title("melt calibration (phi_m = 100 %)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(args.out / "calibration.png", dpi=120)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
