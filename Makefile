@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        bench-dem bench-thermal bench-rock calibrate-angularity calibrate-melt clean-scene
+        bench-dem bench-thermal bench-rock calibrate-angularity calibrate-melt melt clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -27,6 +27,7 @@ help:
 	@echo "make dry-profiles          velocity profiles and accommodation zones of the four dry scenes"
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
 	@echo "make calibrate-melt        bond damping of the melt clusters for 10 Pa s (SPEC 6)"
+	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
@@ -97,6 +98,16 @@ dry-profiles: setup
 calibrate-angularity: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(PY) -m workflow.calibrate_angularity --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/angularity_calibration
+
+# SPEC 6 melt campaign: phi_m = 0..100 % of the central 8 um of dry_H45, 300 um each
+# (make -j 2 melt runs two scenes side by side; each resumes from its restart files)
+MELT_SCENES := melt_phi00 melt_phi05 melt_phi10 melt_phi20 melt_phi30 melt_phi40 melt_phi50 \
+               melt_phi60 melt_phi70 melt_phi80 melt_phi90 melt_phi100
+melt: setup
+	$(MAKE) $(addprefix melt-scene-,$(MELT_SCENES))
+	$(PY) -m workflow.melt_campaign --summaries $(foreach s,$(MELT_SCENES),results/$(s)/summary.json) --out results/melt
+melt-scene-%:
+	$(MAKE) scene SCENE=$*
 
 # SPEC 6: the bond damping that gives the fully molten layer 10 Pa s (runs resume; ~1 h on 2 cores)
 calibrate-melt: setup

@@ -53,3 +53,23 @@ def test_molten_grains_are_picked_in_the_layer_by_fraction_and_seed():
     assert np.array_equal(a, melt.choose_molten(atoms, 10e-6, scene))
     scene["melt"]["seed"] = 6
     assert not np.array_equal(a, melt.choose_molten(atoms, 10e-6, scene))
+
+
+def test_melt_campaign_gathers_the_runs_and_the_mixing_laws(tmp_path):
+    """results/melt/summary.json: lists in phi_m order, and the laws of SPEC 6 from the end members."""
+    import json
+    from workflow import melt_campaign
+    files = []
+    for phi in (1.0, 0.0, 0.5):
+        f = tmp_path / f"s{phi}.json"
+        f.write_text(json.dumps({"phi_m": phi, "F": 0.5 - 0.2 * phi, "F_c": 0.5 * (1 - phi), "F_v": 0.3 * phi,
+                                 "mu_steady": 0.4, "scene": f"melt_{phi}", "wall_clock_s": {"shear": 10.0},
+                                 "accommodation_zone_um": 5.0, "T_adiabatic_max_K": 900.0}))
+        files.append(f)
+    assert melt_campaign.main(["--summaries", *map(str, files), "--out", str(tmp_path / "melt")]) == 0
+    s = json.loads((tmp_path / "melt" / "summary.json").read_text())
+    assert s["phi_m"] == [0.0, 0.5, 1.0] and s["scenes"] == ["melt_0.0", "melt_0.5", "melt_1.0"]
+    laws = s["mixing_laws"]
+    assert laws["F_c_linear"] == [0.5, 0.25, 0.0] and laws["F_v_linear"] == [0.0, 0.15, 0.3]
+    assert laws["F_einstein"] == [pytest.approx(0.3 * 3.5), pytest.approx(0.3 * 2.25), pytest.approx(0.3)]
+    assert (tmp_path / "melt" / "figures" / "melt_campaign.png").exists()
