@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        bench-dem bench-thermal bench-rock calibrate-angularity calibrate-melt melt clean-scene
+        bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -30,6 +30,7 @@ help:
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
+	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
 	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
 
 setup: .venv/.setup-done build/gouge-liggghts
@@ -114,6 +115,11 @@ calibrate-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
 	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit $(if $(VALUES),--values $(VALUES))
+
+bench-melt: setup
+	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
+	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
+	$(PY) -m workflow.bench_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/bench_melt
 
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
