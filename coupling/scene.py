@@ -146,6 +146,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "moving_average_um": Param(F, 10.0, 0.0, 1e4, "window of the moving average of friction (slip)"),
         "plateau_from_um": Param(F, 100.0, 0.0, 1e5, "steady state is averaged from this slip to the end"),
         "shear_band_fraction": Param(F, 0.5, 0.01, 0.99, "band = slices whose shear rate exceeds this fraction of the maximum"),
+        "maps_at_um": Param(F, 0.0, 0.0, 1e5, "slip of the displacement and melt maps (the sample nearest to it); "
+                            "0 = the last sample"),
     },
 }
 

@@ -54,3 +54,14 @@ def test_clusters_are_their_grains_again_in_the_store(tiny_melt):
         assert not np.any(c["sliding"] & (st.molten[np.searchsorted(st.ids, c["id1"])]
                                           | st.molten[np.searchsorted(st.ids, c["id2"])]))
     assert (tiny_melt / "figures" / "grains_molten.png").exists()
+
+
+def test_maps_are_drawn_at_the_slip_asked(tiny_melt):
+    """analysis.maps_at_um = 8: the displacement and melt maps use the sample nearest 8 um."""
+    with h5py.File(tiny_melt / "analysis.h5") as f:
+        g = f["grains"]
+        assert g.attrs["map_slip_um"] == pytest.approx(8.0, abs=0.51)      # samples every 1 um
+        with Store(tiny_melt / "store.h5") as st:
+            k = int(g.attrs["map_sample"])
+            xu = st.field("xu")
+            assert np.array_equal(g["map_displacement_x_m"][()], xu[k] - xu[0])

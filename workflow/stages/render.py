@@ -26,10 +26,16 @@ def run(args):
         last = st.steps.size - 1
         smp = st.sample(last, "x", "y")
         walls = (smp["x"][~g], smp["y"][~g], st.radius[~g])
-        disp = an["grains/displacement_x_m"][()] / 1e-6
-        files.append(render.grain_map(folder / "grains_displacement.png", smp["x"][g], smp["y"][g],
-                                      st.radius[g], disp[g], label="x displacement (um)", walls=walls,
-                                      cmap="coolwarm", title=f"{name}: final horizontal displacement"))
+        # the maps' sample (analysis.maps_at_um; analyses of earlier versions: the last one)
+        gr = an["grains"]
+        k_map = int(gr.attrs.get("map_sample", last))
+        mp = st.sample(k_map, "x", "y")
+        map_walls = (mp["x"][~g], mp["y"][~g], st.radius[~g])
+        disp = (gr["map_displacement_x_m"][()] if "map_displacement_x_m" in gr else gr["displacement_x_m"][()]) / 1e-6
+        at = f"at {gr.attrs['map_slip_um']:.0f} um of slip" if "map_slip_um" in gr.attrs else "final"
+        files.append(render.grain_map(folder / "grains_displacement.png", mp["x"][g], mp["y"][g],
+                                      st.radius[g], disp[g], label="x displacement (um)", walls=map_walls,
+                                      cmap="coolwarm", title=f"{name}: horizontal displacement {at}"))
         phi = an["grains/local_solid_fraction"][()]
         files.append(render.grain_map(folder / "grains_solid_fraction.png", smp["x"][g], smp["y"][g],
                                       st.radius[g], phi[g], label="local solid fraction", walls=walls,
@@ -41,11 +47,12 @@ def run(args):
                                           cmap="inferno", title=f"{name}: adiabatic temperature at the final slip"))
         if st.molten.any():
             # SPEC 6: where the melt is (molten grains 1, solid 0), at the final slip
-            files.append(render.grain_map(folder / "grains_molten.png", smp["x"][g], smp["y"][g],
+            files.append(render.grain_map(folder / "grains_molten.png", mp["x"][g], mp["y"][g],
                                           st.radius[g], st.molten[g].astype(float), label="molten (1) / solid (0)",
-                                          walls=walls, cmap="coolwarm", clim=(0.0, 1.0),
-                                          title=f"{name}: molten grains (phi_m = {scene['melt']['fraction']:.0%} of "
-                                                f"the central {scene['melt']['layer_um']:g} um)"))
+                                          walls=map_walls, cmap="coolwarm", clim=(0.0, 1.0),
+                                          title=f"{name}: molten grains {at} (phi_m = "
+                                                f"{scene['melt']['fraction']:.0%} of the central "
+                                                f"{scene['melt']['layer_um']:g} um)"))
         fr, pr = an["friction"], an["profiles"]
         mu = fr["mu"][()]
         slip = fr["slip_m"][()]
