@@ -78,7 +78,14 @@ def main(argv=None) -> int:
     p.add_argument("--plateau-from-um", type=float, default=40.0)
     p.add_argument("--target", type=float, default=10.0, help="equivalent viscosity aimed at (Pa s)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--rates", default="2.5,5,10,20", help="wall velocities (m/s) of the rate check at the "
+                   "calibrated value ('' for none)")
+    p.add_argument("--rate-slip-um", type=float, default=40.0)
+    p.add_argument("--rate-plateau-from-um", type=float, default=15.0)
+    p.add_argument("--summary", type=Path, help="also write the calibration's keys here (the melt_calibration "
+                   "scene's calibration.json, which its summary takes in)")
     args = p.parse_args(argv)
+    t0 = time.time()
     base = json.loads(args.scene.read_text())
     values = [float(v) for v in args.values.split(",")]
     jobs = []
@@ -101,10 +108,41 @@ def main(argv=None) -> int:
     best = float(np.exp((np.log(args.target) - icpt) / slope))
     print(f"eta_eq = {np.exp(icpt):.4g} x lattice^{slope:.3f}: lattice viscosity {best:.4g} Pa s gives "
           f"{args.target:g} Pa s")
-    write_json(args.out / "calibration.json", {
-        "target_eta_eq_Pa_s": args.target, "slip_um": args.slip_um, "plateau_from_um": args.plateau_from_um,
-        "runs": rows, "fit": {"exponent": float(slope), "prefactor": float(np.exp(icpt))},
-        "lattice_viscosity_at_target_Pa_s": best})
+    t_fit = time.time() - t0
+    # a liquid's viscosity does not depend on the rate: eta_eq at several wall velocities,
+    # at the calibrated lattice viscosity (rounded to 3 digits, the value the scenes take)
+    chosen = float(f"{best:.3g}")
+    by_rate = []
+    rates = [float(v) for v in args.rates.split(",") if v.strip()]
+    rjobs = []
+    for vel in rates:
+        d = args.out / f"rate_{vel:g}_eta_lattice_{chosen:g}"
+        rjobs.append((vel, d, job(base, d, args.packing, viscosity=chosen, slip_um=args.rate_slip_um,
+                                  plateau_um=args.rate_plateau_from_um, velocity=vel)))
+    run_all([(f"rate {vel:g} m/s", d, cmd) for vel, d, cmd in rjobs], args.jobs)
+    for vel, d, _ in rjobs:
+        a = json.loads((d / "analyse.json").read_text())
+        by_rate.append({"V_m_per_s": vel, "eta_Pa_s": a["eta_eq_Pa_s"],
+                        "shear_rate_per_s": a["melt_layer_shear_rate_per_s"], "mu_steady": a["mu_steady"]})
+        print(f"V = {vel:g} m/s: eta_eq = {a['eta_eq_Pa_s']:.4g} Pa s at {a['melt_layer_shear_rate_per_s']:.3g} 1/s")
+    spread = None
+    if by_rate:
+        etas = np.array([r["eta_Pa_s"] for r in by_rate])
+        spread = float((etas.max() - etas.min()) / etas.mean())
+    coef = base["melt"]
+    result = {
+        "target_eta_eq_Pa_s": args.target, "calibration_slip_um": args.slip_um,
+        "calibration_plateau_from_um": args.plateau_from_um, "calibration_runs": rows,
+        "calibration_fit": {"exponent": float(slope), "prefactor_Pa_s": float(np.exp(icpt))},
+        "lattice_viscosity_at_target_Pa_s": best, "lattice_viscosity_chosen_Pa_s": chosen,
+        "eta_eq_by_rate": by_rate, "eta_eq_rate_spread": spread,
+        "rate_slip_um": args.rate_slip_um, "rate_plateau_from_um": args.rate_plateau_from_um,
+        "cluster_parameters": {k: coef[k] for k in ("spheres_across", "shear_modulus_MPa", "bulk_modulus_GPa",
+                                                     "youngs_modulus_GPa", "poisson_ratio", "restitution")},
+        "wall_clock_s": {"fit_runs": round(t_fit, 1), "rate_runs": round(time.time() - t0 - t_fit, 1)}}
+    write_json(args.out / "calibration.json", result)
+    if args.summary:
+        write_json(args.summary, result)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -37,6 +37,15 @@ def collect(folder: Path, stages) -> dict:
                 out["wall_clock_s"][f"{st}_{part}"] = sec
         for k, v in m.items():
             out.setdefault(k, v)
+    # a calibration a heavier target wrote beside the scene (make calibrate-melt:
+    # calibration.json) joins the summary under its own keys
+    cal = folder / "calibration.json"
+    if cal.exists():
+        c = read_json(cal)
+        for part, sec in (c.pop("wall_clock_s", None) or {}).items():
+            out["wall_clock_s"][f"calibration_{part}"] = sec
+        for k, v in c.items():
+            out.setdefault(k, v)
     out["wall_clock_s"]["total"] = round(sum(out["wall_clock_s"].values()), 2)
     return out
 
