@@ -82,10 +82,21 @@ class FixHeatFriction : public Fix {
   int nslide_, slide_cap_, nroll_, roll_cap_;
   void grow_limits(double *&list, int &cap, int width, const char *name);
   double limit_heat(int c, double limit, double *rel, double dt);
-  // the same heat to both atoms of a contact (j only if this rank owns it)
+  // a contact's heat to its two atoms, half and half (j only if this rank owns it); with a
+  // melt sphere on one side only, all of it to the melt sphere (SPEC 6: a molten grain's
+  // heat is every dissipation of its cluster and its contacts; a solid grain's stays the
+  // frictional work of its contacts with solids)
   void give(int i, int j, double half) {
-    if (mask_[i] & groupbit_) q_[i] += half;
-    if (j < nlocal_ && (mask_[j] & groupbit_)) q_[j] += half;
+    double hi = half, hj = half;
+    if (melt_type_) {
+      const bool mi = type_[i] == melt_type_, mj = type_[j] == melt_type_;
+      if (mi != mj) {
+        hi = mi ? 2.0 * half : 0.0;
+        hj = 2.0 * half - hi;
+      }
+    }
+    if (mask_[i] & groupbit_) q_[i] += hi;
+    if (j < nlocal_ && (mask_[j] & groupbit_)) q_[j] += hj;
   }
   double slide_lo_, slide_hi_;     // (1 -+ tol)^2
   double roll_lo_, roll_hi_;       // (1 -+ 1e-6)^2

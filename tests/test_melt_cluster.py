@@ -21,7 +21,7 @@ SLAB = 1e-6
 
 
 def run(tmp_path, *, x, y, radius, mass, clusters, dt, nsteps, every=1, vx=None, vy=None,
-        length=20e-6, y_low=-10e-6, y_high=10e-6, ybound="p", ranks=1, ghostcut=0.0):
+        length=20e-6, y_low=-10e-6, y_high=10e-6, ybound="p", ranks=1, ghostcut=0.0, kinds=None):
     """Melt spheres (type MELT) with the given clusters; returns (series, atoms) where series
     rows are step, KE, dashpot heat, bond energy, area energy, heat given, p_x, p_y, and
     x_2 - x_1, y_2 - y_1 (atoms 1 and 2)."""
@@ -32,7 +32,8 @@ def run(tmp_path, *, x, y, radius, mass, clusters, dt, nsteps, every=1, vx=None,
     far = (x[0] + 0.5 * length, y_low + 0.8 * (y_high - y_low))
     geo.write_liggghts_data(tmp_path / "melt.data", x=np.append(x, far[0]), y=np.append(y, far[1]),
                             radius=np.append(np.broadcast_to(radius, (n - 1,)), 0.5e-6),
-                            kind=np.append(np.full(n - 1, atomtypes.MELT), atomtypes.GRAIN),
+                            kind=np.append(np.full(n - 1, atomtypes.MELT) if kinds is None else kinds,
+                                           atomtypes.GRAIN),
                             mass=np.append(np.broadcast_to(mass, (n - 1,)), 1e-15), length=length,
                             y_low=y_low, y_high=y_high, depth=SLAB,
                             vx=zeros if vx is None else np.append(vx, 0.0),
@@ -50,7 +51,7 @@ def run(tmp_path, *, x, y, radius, mass, clusters, dt, nsteps, every=1, vx=None,
     if proc.returncode != 0:
         raise AssertionError(f"LIGGGHTS failed:\n{tail(tmp_path / 'log', 5)}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
     series = np.loadtxt(out, ndmin=2) if nsteps > 0 else None
-    atoms = np.loadtxt(str(out) + ".atoms", skiprows=9, ndmin=2)[:-1]   # the melt spheres
+    atoms = np.loadtxt(str(out) + ".atoms", skiprows=9, ndmin=2)[:-1]   # all but the far grain
     return series, atoms
 
 
@@ -274,3 +275,19 @@ def test_the_stability_bound_of_the_springs_is_the_one_liggghts_meets(tmp_path, 
         assert np.max(energy) / e0 < 2.0 and abs(energy[-1] / e0 - 1) < 0.1
     else:
         assert energy[-1] / e0 > 10
+
+
+def test_a_melt_solid_contact_heats_the_melt_only(tmp_path):
+    """SPEC 6: a molten grain's heat is every dissipation of its contacts too, a solid grain's
+    the frictional work of its contacts with solids: the damping of a melt-solid collision
+    all goes to the melt sphere."""
+    cl = melt.Cluster(grain=1, tags=[1, 2], bonds=[(0, 1, 0.5e-6, 10.0, 1e-9)])
+    # sphere 2 of a two-sphere cluster runs into a solid grain (atom 3) at rest
+    x, y = [2e-6, 2.5e-6], [0.0, 0.0]
+    series, atoms = run(tmp_path, x=x + [3.21e-6], y=y + [0.0], radius=[0.1e-6, 0.1e-6, 0.6e-6],
+                        mass=[1e-16, 1e-16, 3e-15], clusters=[cl], dt=2e-12, nsteps=6000, every=100,
+                        vx=[5.0, 5.0, 0.0], kinds=[atomtypes.MELT, atomtypes.MELT, atomtypes.GRAIN])
+    heat = atoms[:, 10]
+    assert series[-1, 5] > 0                   # the collision dissipated (restitution < 1)
+    assert heat[2] == 0.0                      # the solid grain got none of it
+    assert heat[:2].sum() == pytest.approx(series[-1, 5] + series[-1, 2], rel=1e-9)
