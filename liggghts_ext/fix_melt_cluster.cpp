@@ -18,7 +18,11 @@
    triangle the energy kappa (A - A0)^2 / (2 A0), A the signed area: with kappa = K_A t the
    area term adds K_A to the 2D bulk modulus of a lattice under uniform dilation.  All
    forces are central or in-plane: no torque, nothing out of the plane (fix enforce2d may
-   run before or after).
+   run before or after).  The springs' and area terms' energy changed over the drift with
+   the velocities before this step's dashpot update; velocity Verlet's kinetic energy pairs
+   their forces with the full-step velocities instead, which differ by half the update dv:
+   each sphere's -F.dv dt / 2 goes with the dashpots' heat (to the sphere and to [1]), so
+   that the energy balance closes to second order in dt.
 
    Dashpots (pre_force): integrated exactly, pair by pair, in the splitting of Shardlow
    (2003), as LAMMPS' fix shardlow does for DPD: for each bond in turn, the relative
