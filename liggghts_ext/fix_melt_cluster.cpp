@@ -144,6 +144,8 @@ void FixMeltCluster::read_topology(const char *path) {
     for (int b = 0; b < cl.n_bonds; b++) {
       Bond bd;
       body >> bd.a >> bd.b >> bd.r0 >> bd.k >> bd.c;
+      bd.h = -1.0;
+      bd.decay = 1.0;
       bool ok = body && bd.a >= 0 && bd.b >= 0 && bd.a < cl.n_members && bd.b < cl.n_members &&
                 bd.a != bd.b && bd.r0 > 0.0 && bd.k >= 0.0 && bd.c >= 0.0;
       if (!ok) {
@@ -278,10 +280,10 @@ void FixMeltCluster::pre_force(int) {
       vel[2 * m + 1] = v[idx[m]][1];
       heat[m] = 0.0;
     }
-    const Bond *bonds = &bonds_[cl.first_bond];
+    Bond *bonds = &bonds_[cl.first_bond];
     for (int sweep = 0; sweep < 2; sweep++) {
       for (int k = 0; k < cl.n_bonds; k++) {
-        const Bond &b = bonds[sweep == 0 ? k : cl.n_bonds - 1 - k];
+        Bond &b = bonds[sweep == 0 ? k : cl.n_bonds - 1 - k];
         if (b.c == 0.0) continue;
         const int ia = idx[b.a], ib = idx[b.b];
         double dx = x[ia][0] - x[ib][0], dy = x[ia][1] - x[ib][1], dz = 0.0;
@@ -291,7 +293,11 @@ void FixMeltCluster::pre_force(int) {
         double *va = &vel[2 * b.a], *vb = &vel[2 * b.b];
         const double u = (va[0] - vb[0]) * ex + (va[1] - vb[1]) * ey;
         const double ma = mass[ia], mb = mass[ib], mu = ma * mb / (ma + mb);
-        const double u1 = u * exp(-b.c * half / mu);
+        if (b.h != half) {
+          b.decay = exp(-b.c * half / mu);
+          b.h = half;
+        }
+        const double u1 = u * b.decay;
         const double J = mu * (u - u1);          // impulse on b along e_ab (on a: -J)
         va[0] -= J / ma * ex;
         va[1] -= J / ma * ey;

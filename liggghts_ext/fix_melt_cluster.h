@@ -39,7 +39,9 @@ class FixMeltCluster : public Fix {
   const double *dashpot_dv() const { return dash_; }
 
  private:
-  struct Bond { int a, b; double r0, k, c; };              // member indices in the cluster
+  // member indices in the cluster; decay = exp(-c h / mu) of the last half step h it was
+  // used with (the masses never change, so it is computed once per step size)
+  struct Bond { int a, b; double r0, k, c, h, decay; };
   struct Triangle { int a, b, c; double area0, kappa; };    // counter-clockwise at rest
   struct Cluster {
     int grain;                       // id of the grain it stands for
