@@ -40,8 +40,11 @@ def job(base: dict, d: Path, packing: Path, *, viscosity: float, slip_um: float,
     d.mkdir(parents=True, exist_ok=True)
     write_json(d / "scene.json", sc)
     py = sys.executable
-    return ["sh", "-c", f"{py} -m workflow.stages.shear --scene {d}/scene.json --packing {packing} --out {d}/shear"
-                        f" && {py} -m workflow.stages.store --scene {d}/scene.json --shear {d}/shear --out {d}/store.h5"
+    # a stage whose output exists is not redone (a run of 100 um costs half an hour)
+    return ["sh", "-c", f"( [ -f {d}/shear/manifest.json ] || {py} -m workflow.stages.shear --scene {d}/scene.json"
+                        f" --packing {packing} --out {d}/shear )"
+                        f" && ( [ -f {d}/store.h5 ] || {py} -m workflow.stages.store --scene {d}/scene.json"
+                        f" --shear {d}/shear --out {d}/store.h5 )"
                         f" && {py} -m workflow.stages.analyse --scene {d}/scene.json --store {d}/store.h5"
                         f" --out {d}/analysis.h5"]
 

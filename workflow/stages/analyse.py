@@ -193,7 +193,8 @@ def run(args):
             gg = f.create_group("grains")
             gg.create_dataset("displacement_x_m", data=disp)
             # the maps' sample (analysis.maps_at_um, e.g. 200 um for the melt campaign)
-            k_map = ns - 1 if A["maps_at_um"] <= 0 else int(np.argmin(np.abs(sample_slip - A["maps_at_um"] * UM)))
+            at_um = A.get("maps_at_um", 0.0)        # scene.json of earlier versions: the last sample
+            k_map = ns - 1 if at_um <= 0 else int(np.argmin(np.abs(sample_slip - at_um * UM)))
             gg.create_dataset("map_displacement_x_m", data=xu[k_map] - xu[0])
             gg.attrs.update(map_sample=k_map, map_slip_um=float(sample_slip[k_map] / UM))
             gg.create_dataset("local_solid_fraction", data=phi_local)
