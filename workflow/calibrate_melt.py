@@ -108,15 +108,25 @@ def main(argv=None) -> int:
     x = np.log([r["lattice_viscosity_Pa_s"] for r in rows])
     y = np.log([r["eta_eq_Pa_s"] for r in rows])
     slope, icpt = np.polyfit(x, y, 1) if len(rows) > 1 else (1.0, y[0] - x[0])
-    best = float(np.exp((np.log(args.target) - icpt) / slope))
-    print(f"eta_eq = {np.exp(icpt):.4g} x lattice^{slope:.3f}: lattice viscosity {best:.4g} Pa s gives "
-          f"{args.target:g} Pa s")
+    print(f"eta_eq = {np.exp(icpt):.4g} x lattice^{slope:.3f}")
+    # only inside the range the runs span: the layer's stress need not follow the damping
+    # (frictionless clusters sliding under sigma_n carry a rate-independent stress)
+    best = None
+    if len(rows) > 1 and y.min() <= np.log(args.target) <= y.max() and abs(slope) > 1e-3:
+        best = float(np.exp((np.log(args.target) - icpt) / slope))
+        print(f"lattice viscosity {best:.4g} Pa s gives {args.target:g} Pa s")
+    else:
+        side = "below" if y.min() > np.log(args.target) else "above"
+        print(f"calibrate-melt: the target {args.target:g} Pa s is {side} every run's eta_eq "
+              f"({', '.join(f'{np.exp(v):.3g}' for v in y)} Pa s) and the fit's exponent is {slope:.3f}: "
+              "no bond damping in this range reaches it; add values (--values) or change the clusters' "
+              "stiffness", file=sys.stderr)
     t_fit = time.time() - t0
     # a liquid's viscosity does not depend on the rate: eta_eq at several wall velocities,
     # at the calibrated lattice viscosity (rounded to 3 digits, the value the scenes take)
-    chosen = float(f"{best:.3g}")
+    chosen = float(f"{best:.3g}") if best is not None else None
     by_rate = []
-    rates = [float(v) for v in args.rates.split(",") if v.strip()]
+    rates = [float(v) for v in args.rates.split(",") if v.strip()] if chosen is not None else []
     rjobs = []
     for vel in rates:
         d = args.out / f"rate_{vel:g}_eta_lattice_{chosen:g}"
