@@ -114,7 +114,7 @@ melt-scene-%:
 calibrate-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
-	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit --summary results/melt_calibration/calibration.json $(if $(VALUES),--values $(VALUES))
+	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit --summary results/melt_calibration/calibration.json $(if $(VALUES),--values $(VALUES)) $(if $(SET),--set $(SET))
 
 bench-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45

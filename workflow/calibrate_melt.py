@@ -87,13 +87,23 @@ def main(argv=None) -> int:
     p.add_argument("--rate-plateau-from-um", type=float, default=15.0)
     p.add_argument("--summary", type=Path, help="also write the calibration's keys here (the melt_calibration "
                    "scene's calibration.json, which its summary takes in)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="other [melt] keys of every run, e.g. shear_modulus_MPa=10 bulk_modulus_GPa=1")
     args = p.parse_args(argv)
     t0 = time.time()
     base = json.loads(args.scene.read_text())
+    suffix = ""
+    for item in args.set:
+        key, _, value = item.partition("=")
+        if key not in base["melt"] or key in ("lattice_viscosity_Pa_s", "fraction") or not value:
+            raise SystemExit(f"calibrate-melt: --set {item!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(k for k in base['melt'] if k not in ('lattice_viscosity_Pa_s', 'fraction'))}")
+        base["melt"][key] = type(base["melt"][key])(float(value)) if not isinstance(base["melt"][key], str) else value
+        suffix += f"_{key}_{value}"
     values = [float(v) for v in args.values.split(",")]
     jobs = []
     for v in values:
-        d = args.out / f"eta_lattice_{v:g}"
+        d = args.out / f"eta_lattice_{v:g}{suffix}"
         jobs.append((f"lattice viscosity {v:g} Pa s", d,
                      job(base, d, args.packing, viscosity=v, slip_um=args.slip_um, plateau_um=args.plateau_from_um)))
     run_all(jobs, args.jobs)
@@ -129,7 +139,7 @@ def main(argv=None) -> int:
     rates = [float(v) for v in args.rates.split(",") if v.strip()] if chosen is not None else []
     rjobs = []
     for vel in rates:
-        d = args.out / f"rate_{vel:g}_eta_lattice_{chosen:g}"
+        d = args.out / f"rate_{vel:g}_eta_lattice_{chosen:g}{suffix}"
         rjobs.append((vel, d, job(base, d, args.packing, viscosity=chosen, slip_um=args.rate_slip_um,
                                   plateau_um=args.rate_plateau_from_um, velocity=vel)))
     run_all([(f"rate {vel:g} m/s", d, cmd) for vel, d, cmd in rjobs], args.jobs)
