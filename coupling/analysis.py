@@ -54,10 +54,30 @@ def disc_area_below(yc: np.ndarray, r: np.ndarray, y: float | np.ndarray) -> np.
     return r * r * (np.arccos(-h) + h * np.sqrt(1.0 - h * h))
 
 
-def solid_fraction_profile(yc, r, edges, length) -> np.ndarray:
-    """Area fraction of discs in each horizontal slice [edges[i], edges[i+1]] of width L."""
-    below = np.array([disc_area_below(yc, r, e).sum() for e in edges])
+def solid_fraction_profile(yc, r, edges, length, weights=None) -> np.ndarray:
+    """Area fraction of discs in each horizontal slice [edges[i], edges[i+1]] of width L
+    (``weights``: a factor per disc on its area, e.g. the melt spheres' share of their
+    grain's area)."""
+    w = 1.0 if weights is None else np.asarray(weights, dtype=float)
+    below = np.array([(w * disc_area_below(yc, r, e)).sum() for e in edges])
     return np.diff(below) / (np.diff(edges) * length)
+
+
+def triangle_area_profile(x, y, triangles, weights, edges, length) -> np.ndarray:
+    """Area fraction of triangles (vertex rows into x, y; periodic in x of ``length``) in
+    each horizontal slice, each triangle's area (times its weight) counted in the slice of
+    its centroid."""
+    t = np.asarray(triangles)
+    xa, ya = x[t[:, 0]], y[t[:, 0]]
+    e1x, e1y = x[t[:, 1]] - xa, y[t[:, 1]] - ya
+    e2x, e2y = x[t[:, 2]] - xa, y[t[:, 2]] - ya
+    e1x -= length * np.round(e1x / length)
+    e2x -= length * np.round(e2x / length)
+    area = 0.5 * np.abs(e1x * e2y - e2x * e1y) * weights
+    yc = ya + (e1y + e2y) / 3.0
+    idx = np.searchsorted(edges, yc, side="right") - 1
+    ok = (idx >= 0) & (idx < edges.size - 1)
+    return np.bincount(idx[ok], weights=area[ok], minlength=edges.size - 1) / (np.diff(edges) * length)
 
 
 def slice_mean(y, values, weights, edges) -> np.ndarray:

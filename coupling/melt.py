@@ -92,6 +92,28 @@ def build_cluster(grain: int, first_tag: int, centre, radius: float, spacing: fl
     return pts + np.asarray(centre, dtype=float), 0.5 * spacing, cl
 
 
+def read_topology(path) -> list:
+    """The clusters of a topology file (``write_topology``'s format); radius unknown (0)."""
+    words = [w for line in Path(path).read_text().splitlines() if not line.startswith("#") for w in line.split()]
+    if words[:3] != ["melt/cluster", "topology", "1"] or words[3] != "clusters":
+        raise ValueError(f"{path}: not a melt/cluster topology file of version 1")
+    pos, out = 5, []
+    for _ in range(int(words[4])):
+        _, grain, nm, nb, nt = words[pos:pos + 5]
+        nm, nb, nt = int(nm), int(nb), int(nt)
+        pos += 5
+        tags = [int(w) for w in words[pos:pos + nm]]
+        pos += nm
+        bonds = [(int(words[pos + 5 * i]), int(words[pos + 5 * i + 1]), *map(float, words[pos + 5 * i + 2:pos + 5 * i + 5]))
+                 for i in range(nb)]
+        pos += 5 * nb
+        tris = [(int(words[pos + 5 * i]), int(words[pos + 5 * i + 1]), int(words[pos + 5 * i + 2]),
+                 float(words[pos + 5 * i + 3]), float(words[pos + 5 * i + 4])) for i in range(nt)]
+        pos += 5 * nt
+        out.append(Cluster(grain=int(grain), tags=tags, bonds=bonds, triangles=tris))
+    return out
+
+
 def write_topology(path, clusters) -> None:
     """The file ``fix melt/cluster file <path>`` reads (format: liggghts_ext/fix_melt_cluster.cpp)."""
     path = Path(path)

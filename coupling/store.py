@@ -162,7 +162,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
     table = shear_dir / "clusters.json"
     clusters = None
     if table.exists():
-        clusters = Clusters(json.loads(table.read_text()), atom_ids, atom_kinds, first[:, ci["radius"]],
+        tab = json.loads(table.read_text())
+        clusters = Clusters(tab, atom_ids, atom_kinds, first[:, ci["radius"]],
                             first[:, ci["mass"]], length)
         ids, kinds, n = clusters.node_ids, clusters.type, clusters.n
     else:
@@ -201,6 +202,34 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         a.create_dataset("radius", data=clusters.radius if clusters else first[:, ci["radius"]])
         a.create_dataset("mass", data=clusters.mass if clusters else first[:, ci["mass"]])
         a.create_dataset("molten", data=clusters.molten if clusters else np.zeros(n, dtype=bool))
+        if clusters:
+            # the melt spheres themselves, for what a grain's centre cannot say (where a
+            # deformed cluster's area lies: the solid-fraction profile)
+            sp = f.create_group("spheres")
+            rows = np.nonzero(clusters.is_sphere)[0]
+            r_s = first[rows, ci["radius"]]
+            node = clusters.node[rows]
+            share = clusters.radius[node] ** 2 / np.bincount(node, weights=r_s ** 2, minlength=n)[node]
+            sp.create_dataset("id", data=atom_ids[rows])
+            sp.create_dataset("node", data=node)
+            sp.create_dataset("radius", data=r_s)
+            sp.create_dataset("area_weight", data=share)
+            # the lattice triangles (rows of /spheres), which tile each cluster without
+            # overlap, and the factor that makes a cluster's triangles its grain's area
+            topo = shear_dir / "topology.txt"
+            if topo.exists():
+                from .melt import read_topology
+                tri, weight = [], []
+                radius_of = dict(zip(tab["molten_grains"], tab["grain_radius_m"]))
+                for cl in read_topology(topo):
+                    a0 = sum(t[3] for t in cl.triangles)
+                    for a, b, c, area0, _ in cl.triangles:
+                        tri.append([cl.tags[a], cl.tags[b], cl.tags[c]])
+                        weight.append(np.pi * radius_of[cl.grain] ** 2 / a0)
+                sp.create_dataset("triangles", data=np.searchsorted(atom_ids[rows], np.array(tri, dtype=np.int64)))
+                sp.create_dataset("triangle_weight", data=np.array(weight))
+            sph = {c: sp.create_dataset(c, shape=(len(steps), rows.size), dtype="f8", chunks=(1, rows.size),
+                                        compression="gzip", compression_opts=1) for c in ("x", "y")}
         f.attrs["melt_spheres"] = int(clusters.is_sphere.sum()) if clusters else 0
         # -- samples ------------------------------------------------------------
         s = f.create_group("samples")
@@ -228,6 +257,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             if g.shape[0] != n_atoms or not np.array_equal(g[:, gcols.index("id")].astype(np.int64), atom_ids):
                 raise ValueError(f"{gpath}: atom count or ids changed (expected {n_atoms} atoms)")
             if clusters:
+                for c_ in ("x", "y"):
+                    sph[c_][k] = g[rows, gcols.index(c_)]
                 node_fields = clusters.fields(g, {c: i for i, c in enumerate(gcols)})
                 for col in GRAIN_COLUMNS:
                     ds[col][k] = node_fields[col]

@@ -54,9 +54,19 @@ def run(args):
         gouge = an.in_gouge(centres, y_bot, y_top)                   # (samples, slices)
         vxp = np.full((ns, nsl), np.nan)
         phip = np.full((ns, nsl), np.nan)
+        # molten grains: their spheres' area (each sphere's share of its grain's), not a disc
+        # at the cluster's centre (a sheared cluster is no disc)
+        spheres = st.f["spheres"] if "spheres" in st.f and "triangles" in st.f["spheres"] else None
+        solid = g & ~st.molten if spheres is not None else g
         for k in range(ns):
             vxp[k] = np.where(gouge[k], an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges), np.nan)
-            phip[k] = np.where(gouge[k], an.solid_fraction_profile(y[k, g], r[g], edges, L), np.nan)
+            phi_k = an.solid_fraction_profile(y[k, solid], r[solid], edges, L)
+            if spheres is not None:
+                # the molten grains' area: their lattice triangles' (a sheared cluster is no
+                # disc, and its spheres overlap where the lattice is compressed)
+                phi_k = phi_k + an.triangle_area_profile(spheres["x"][k], spheres["y"][k], spheres["triangles"][()],
+                                                         spheres["triangle_weight"][()], edges, L)
+            phip[k] = np.where(gouge[k], phi_k, np.nan)
         rate = np.array([an.shear_rate(centres, v) for v in vxp])
         v_top = st.attrs["velocity_m_per_s"]
         # slip of each sample (the wall series has no row at step 0, where the slip is 0)
