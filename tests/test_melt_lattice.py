@@ -73,3 +73,19 @@ def test_melt_campaign_gathers_the_runs_and_the_mixing_laws(tmp_path):
     assert laws["F_c_linear"] == [0.5, 0.25, 0.0] and laws["F_v_linear"] == [0.0, 0.15, 0.3]
     assert laws["F_einstein"] == [pytest.approx(0.3 * 3.5), pytest.approx(0.3 * 2.25), pytest.approx(0.3)]
     assert (tmp_path / "melt" / "figures" / "melt_campaign.png").exists()
+
+
+def test_topology_file_round_trip(tmp_path):
+    """write_topology then read_topology: the same members, bonds and triangles (what the
+    store reads back for the clusters' area)."""
+    coef = melt.coefficients(shear_modulus=5e7, bulk_modulus=5e9, viscosity=10.0, slab=SLAB)
+    clusters = [melt.build_cluster(g, 1 + 40 * k, (k * 2e-6, 0.0), GRAIN_R * (1 + 0.2 * k), 0.2e-6, coef)[2]
+                for k, g in enumerate((17, 4))]
+    melt.write_topology(tmp_path / "t.txt", clusters)
+    back = melt.read_topology(tmp_path / "t.txt")
+    assert [c.grain for c in back] == [17, 4]
+    for a, b in zip(clusters, back):
+        assert a.tags == b.tags and a.bonds == b.bonds and a.triangles == b.triangles
+    (tmp_path / "bad.txt").write_text("melt/cluster topology 2\nclusters 0\n")
+    with pytest.raises(ValueError, match="version 1"):
+        melt.read_topology(tmp_path / "bad.txt")
