@@ -214,20 +214,25 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             sp.create_dataset("node", data=node)
             sp.create_dataset("radius", data=r_s)
             sp.create_dataset("area_weight", data=share)
-            # the lattice triangles (rows of /spheres), which tile each cluster without
-            # overlap, and the factor that makes a cluster's triangles its grain's area
+            # where a cluster's area lies: its lattice triangles (rows of /spheres), which
+            # tile its interior without overlap, and the ring between them and the grain's
+            # outline (grain area less the triangles' rest area), shared by its boundary
+            # spheres (those with fewer than 6 bonds)
             topo = shear_dir / "topology.txt"
             if topo.exists():
                 from .melt import read_topology
-                tri, weight = [], []
+                tri, ring = [], np.zeros(rows.size)
                 radius_of = dict(zip(tab["molten_grains"], tab["grain_radius_m"]))
+                row_of = {int(t): k for k, t in enumerate(atom_ids[rows])}
                 for cl in read_topology(topo):
                     a0 = sum(t[3] for t in cl.triangles)
-                    for a, b, c, area0, _ in cl.triangles:
-                        tri.append([cl.tags[a], cl.tags[b], cl.tags[c]])
-                        weight.append(np.pi * radius_of[cl.grain] ** 2 / a0)
+                    tri += [[cl.tags[a], cl.tags[b], cl.tags[c]] for a, b, c, _, _ in cl.triangles]
+                    bonds = np.bincount([m for a, b, *_ in cl.bonds for m in (a, b)], minlength=len(cl.tags))
+                    edge = [cl.tags[m] for m in np.nonzero(bonds < 6)[0]] or cl.tags
+                    for t in edge:
+                        ring[row_of[t]] = (np.pi * radius_of[cl.grain] ** 2 - a0) / len(edge)
                 sp.create_dataset("triangles", data=np.searchsorted(atom_ids[rows], np.array(tri, dtype=np.int64)))
-                sp.create_dataset("triangle_weight", data=np.array(weight))
+                sp.create_dataset("ring_area_m2", data=ring)
             sph = {c: sp.create_dataset(c, shape=(len(steps), rows.size), dtype="f8", chunks=(1, rows.size),
                                         compression="gzip", compression_opts=1) for c in ("x", "y")}
         f.attrs["melt_spheres"] = int(clusters.is_sphere.sum()) if clusters else 0

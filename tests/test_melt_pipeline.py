@@ -65,3 +65,17 @@ def test_maps_are_drawn_at_the_slip_asked(tiny_melt):
             k = int(g.attrs["map_sample"])
             xu = st.field("xu")
             assert np.array_equal(g["map_displacement_x_m"][()], xu[k] - xu[0])
+
+
+def test_the_melt_area_of_the_store_is_the_molten_grains_area(tiny_melt):
+    """/spheres: at step 0 (clusters at rest) their triangles plus the ring shared by the
+    boundary spheres are exactly the molten grains' discs; the solid-fraction profile uses
+    them."""
+    from coupling.analysis import triangle_area_profile
+    with Store(tiny_melt / "store.h5") as st:
+        sp = st.f["spheres"]
+        L = st.attrs["length_m"]
+        edges = np.linspace(-20e-6, 40e-6, 61)
+        phi = triangle_area_profile(sp["x"][0], sp["y"][0], sp["triangles"][()], 1.0, edges, L)
+        total = phi.sum() * 1e-6 * L + sp["ring_area_m2"][()].sum()
+        assert total == pytest.approx(np.sum(np.pi * st.radius[st.molten] ** 2), rel=1e-9)

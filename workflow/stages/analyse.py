@@ -56,7 +56,7 @@ def run(args):
         phip = np.full((ns, nsl), np.nan)
         # molten grains: their spheres' area (each sphere's share of its grain's), not a disc
         # at the cluster's centre (a sheared cluster is no disc)
-        spheres = st.f["spheres"] if "spheres" in st.f and "triangles" in st.f["spheres"] else None
+        spheres = st.f["spheres"] if "spheres" in st.f and "ring_area_m2" in st.f["spheres"] else None
         solid = g & ~st.molten if spheres is not None else g
         for k in range(ns):
             vxp[k] = np.where(gouge[k], an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges), np.nan)
@@ -64,8 +64,12 @@ def run(args):
             if spheres is not None:
                 # the molten grains' area: their lattice triangles' (a sheared cluster is no
                 # disc, and its spheres overlap where the lattice is compressed)
-                phi_k = phi_k + an.triangle_area_profile(spheres["x"][k], spheres["y"][k], spheres["triangles"][()],
-                                                         spheres["triangle_weight"][()], edges, L)
+                ys = spheres["y"][k]
+                idx = np.searchsorted(edges, ys, side="right") - 1
+                ok = (idx >= 0) & (idx < nsl)
+                ring = np.bincount(idx[ok], weights=spheres["ring_area_m2"][()][ok], minlength=nsl)
+                phi_k = (phi_k + an.triangle_area_profile(spheres["x"][k], ys, spheres["triangles"][()], 1.0, edges, L)
+                         + ring / (np.diff(edges) * L))
             phip[k] = np.where(gouge[k], phi_k, np.nan)
         rate = np.array([an.shear_rate(centres, v) for v in vxp])
         v_top = st.attrs["velocity_m_per_s"]
