@@ -207,13 +207,9 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             # deformed cluster's area lies: the solid-fraction profile)
             sp = f.create_group("spheres")
             rows = np.nonzero(clusters.is_sphere)[0]
-            r_s = first[rows, ci["radius"]]
-            node = clusters.node[rows]
-            share = clusters.radius[node] ** 2 / np.bincount(node, weights=r_s ** 2, minlength=n)[node]
             sp.create_dataset("id", data=atom_ids[rows])
-            sp.create_dataset("node", data=node)
-            sp.create_dataset("radius", data=r_s)
-            sp.create_dataset("area_weight", data=share)
+            sp.create_dataset("node", data=clusters.node[rows])
+            sp.create_dataset("radius", data=first[rows, ci["radius"]])
             # where a cluster's area lies: its lattice triangles (rows of /spheres), which
             # tile its interior without overlap, and the ring between them and the grain's
             # outline (grain area less the triangles' rest area), shared by its boundary

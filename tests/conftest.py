@@ -33,11 +33,10 @@ def run_stage(module, *args, check=True, env=None):
     return proc
 
 
-@pytest.fixture(scope="session")
-def tiny(tmp_path_factory):
-    """The tiny scene run through every stage once; returns its results folder."""
-    out = tmp_path_factory.mktemp("tiny")
-    run_stage("validate", ROOT / "tests/scenes/tiny.toml", "--outdir", out)
+def run_mechanics(tmp_path_factory, scene: str):
+    """A test scene through every mechanics stage and its summary; returns its results folder."""
+    out = tmp_path_factory.mktemp(scene)
+    run_stage("validate", ROOT / f"tests/scenes/{scene}.toml", "--outdir", out)
     sc = out / "scene.json"
     run_stage("pack", "--scene", sc, "--out", out / "packing.h5")
     run_stage("shear", "--scene", sc, "--packing", out / "packing.h5", "--out", out / "shear")
@@ -47,19 +46,15 @@ def tiny(tmp_path_factory):
               "--out", out / "figures/index.json")
     run_stage("summary", "--scene", sc, "--out", out / "summary.json")
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    """The tiny scene run through every stage once; returns its results folder."""
+    return run_mechanics(tmp_path_factory, "tiny")
 
 
 @pytest.fixture(scope="session")
 def tiny_melt(tmp_path_factory):
     """The tiny scene with half of its central layer molten, through every mechanics stage."""
-    out = tmp_path_factory.mktemp("tiny_melt")
-    run_stage("validate", ROOT / "tests/scenes/tiny_melt.toml", "--outdir", out)
-    sc = out / "scene.json"
-    run_stage("pack", "--scene", sc, "--out", out / "packing.h5")
-    run_stage("shear", "--scene", sc, "--packing", out / "packing.h5", "--out", out / "shear")
-    run_stage("store", "--scene", sc, "--shear", out / "shear", "--out", out / "store.h5")
-    run_stage("analyse", "--scene", sc, "--store", out / "store.h5", "--out", out / "analysis.h5")
-    run_stage("render", "--scene", sc, "--store", out / "store.h5", "--analysis", out / "analysis.h5",
-              "--out", out / "figures/index.json")
-    run_stage("summary", "--scene", sc, "--out", out / "summary.json")
-    return out
+    return run_mechanics(tmp_path_factory, "tiny_melt")

@@ -11,14 +11,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from coupling.scene import write_json
+from workflow.jobs import run_parallel
 
 
 def plateau_mu(shear_dir: Path, normal_force: float, plateau_from_steps: int) -> tuple[float, float]:
@@ -41,38 +40,22 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     base = json.loads(args.scene.read_text())
     args.out.mkdir(parents=True, exist_ok=True)
-    pending, running, done = [float(v) for v in args.values.split(",")], [], {}
-    while pending or running:
-        while pending and len(running) < args.jobs:
-            mr = pending.pop(0)
-            d = args.out / f"mu_r_{mr:g}"
-            d.mkdir(exist_ok=True)
-            sc = json.loads(json.dumps(base))
-            sc["material"]["rolling_friction"] = mr
-            sc["loading"]["slip_um"] = args.slip_um
-            sc["dem"]["ranks"] = 1
-            sc["dem"]["sample_every_um"] = args.slip_um / 3
-            sc["name"] = f"{base['name']}_mu_r_{mr:g}"
-            write_json(d / "scene.json", sc)
-            if (d / "shear" / "manifest.json").exists():
-                done[mr] = d
-                continue
-            log = open(d / "run.txt", "w")
-            proc = subprocess.Popen([sys.executable, "-m", "workflow.stages.shear", "--scene", str(d / "scene.json"),
-                                     "--packing", str(args.packing), "--out", str(d / "shear")],
-                                    stdout=log, stderr=subprocess.STDOUT)
-            running.append((mr, d, proc))
-            print(f"calibration: started mu_r = {mr:g}", flush=True)
-        time.sleep(5)
-        for item in list(running):
-            mr, d, proc = item
-            if proc.poll() is not None:
-                running.remove(item)
-                if proc.returncode != 0:
-                    print((d / "run.txt").read_text(errors="replace")[-3000:], file=sys.stderr)
-                    return 1
-                done[mr] = d
-                print(f"calibration: finished mu_r = {mr:g}", flush=True)
+    jobs, done = [], {}
+    for mr in [float(v) for v in args.values.split(",")]:
+        d = args.out / f"mu_r_{mr:g}"
+        d.mkdir(exist_ok=True)
+        sc = json.loads(json.dumps(base))
+        sc["material"]["rolling_friction"] = mr
+        sc["loading"]["slip_um"] = args.slip_um
+        sc["dem"]["ranks"] = 1
+        sc["dem"]["sample_every_um"] = args.slip_um / 3
+        sc["name"] = f"{base['name']}_mu_r_{mr:g}"
+        write_json(d / "scene.json", sc)
+        jobs.append((f"mu_r = {mr:g}", d, [sys.executable, "-m", "workflow.stages.shear", "--scene",
+                                           str(d / "scene.json"), "--packing", str(args.packing),
+                                           "--out", str(d / "shear")]))
+        done[mr] = d
+    run_parallel(jobs, args.jobs, lambda d: (d / "shear" / "manifest.json").exists(), "calibration")
     v = base["loading"]["velocity_m_per_s"] * base["dem"]["timestep_s"]
     nf = base["loading"]["normal_stress_MPa"] * 1e6 * base["geometry"]["length_um"] * 1e-6 * base["geometry"]["d50_um"] * 1e-6
     rows = []

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.scene import write_json
+from workflow.jobs import run_parallel
 
 
 def job(base: dict, d: Path, packing: Path, *, viscosity: float, slip_um: float, plateau_um: float,
@@ -50,25 +50,8 @@ def job(base: dict, d: Path, packing: Path, *, viscosity: float, slip_um: float,
 
 
 def run_all(jobs: list[tuple[str, Path, list[str]]], parallel: int) -> None:
-    pending, running = list(jobs), []
-    while pending or running:
-        while pending and len(running) < parallel:
-            label, d, cmd = pending.pop(0)
-            if (d / "analyse.json").exists():
-                print(f"calibrate-melt: {label} already done", flush=True)
-                continue
-            log = open(d / "run.txt", "a")
-            running.append((label, d, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)))
-            print(f"calibrate-melt: started {label}", flush=True)
-        time.sleep(5)
-        for item in list(running):
-            label, d, proc = item
-            if proc.poll() is not None:
-                running.remove(item)
-                if proc.returncode != 0:
-                    raise SystemExit(f"calibrate-melt: {label} failed; tail of {d / 'run.txt'}:\n"
-                                     + (d / "run.txt").read_text(errors="replace")[-3000:])
-                print(f"calibrate-melt: finished {label}", flush=True)
+    """The runs whose analysis is missing, ``parallel`` at a time."""
+    run_parallel(jobs, parallel, lambda d: (d / "analyse.json").exists(), "calibrate-melt")
 
 
 def main(argv=None) -> int:

@@ -58,6 +58,8 @@ def run(args):
         # at the cluster's centre (a sheared cluster is no disc)
         spheres = st.f["spheres"] if "spheres" in st.f and "ring_area_m2" in st.f["spheres"] else None
         solid = g & ~st.molten if spheres is not None else g
+        if spheres is not None:
+            triangles, ring_area = spheres["triangles"][()], spheres["ring_area_m2"][()]
         for k in range(ns):
             vxp[k] = np.where(gouge[k], an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges), np.nan)
             phi_k = an.solid_fraction_profile(y[k, solid], r[solid], edges, L)
@@ -67,8 +69,8 @@ def run(args):
                 ys = spheres["y"][k]
                 idx = np.searchsorted(edges, ys, side="right") - 1
                 ok = (idx >= 0) & (idx < nsl)
-                ring = np.bincount(idx[ok], weights=spheres["ring_area_m2"][()][ok], minlength=nsl)
-                phi_k = (phi_k + an.triangle_area_profile(spheres["x"][k], ys, spheres["triangles"][()], 1.0, edges, L)
+                ring = np.bincount(idx[ok], weights=ring_area[ok], minlength=nsl)
+                phi_k = (phi_k + an.triangle_area_profile(spheres["x"][k], ys, triangles, 1.0, edges, L)
                          + ring / (np.diff(edges) * L))
             phip[k] = np.where(gouge[k], phi_k, np.nan)
         rate = np.array([an.shear_rate(centres, v) for v in vxp])
