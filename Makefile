@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt clean-scene
+        bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -28,6 +28,7 @@ help:
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
 	@echo "make calibrate-melt        bond damping of the melt clusters for 10 Pa s (SPEC 6)"
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
+	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
@@ -115,6 +116,13 @@ calibrate-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
 	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit --summary results/melt_calibration/calibration.json $(if $(VALUES),--values $(VALUES)) $(if $(SET),--set $(SET))
+
+# SPEC 6 checks: cluster resolution (3 levels at phi_m = 100 and 30 %) and the density
+# scaling halved, 100 um runs of melt_calibration (runs resume; about 4 h on 2 cores)
+melt-convergence: setup
+	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
+	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
+	$(PY) -m workflow.melt_convergence --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_convergence $(if $(LEVELS),--levels $(LEVELS))
 
 bench-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45

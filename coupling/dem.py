@@ -52,13 +52,22 @@ def setup(scene: dict) -> DemSetup:
         nsteps=nsteps, nsample=nsample, nrestart=nrestart, nthermo=nthermo)
 
 
-def material_vars(scene: dict, *, friction: float, rolling: float, wall_atom_mass: float) -> dict:
-    """The deck variables of the model: ``materials`` (the generated include of atom types
-    and contact coefficients, ``coupling.atomtypes``), damping, heat mode, step, skin."""
+#: the atom style of runs with melt clusters: granular plus molecule ids (one per cluster)
+MELT_ATOM_STYLE = "hybrid granular molecular"
+
+
+def material_vars(scene: dict, *, friction: float, rolling: float, wall_atom_mass: float,
+                  melt: bool = False) -> dict:
+    """The deck variables of the model: ``atomstyle`` (granular, or with ``melt`` hybrid
+    granular molecular, whose molecule ids let the melt clusters' own spheres out of the
+    neighbour lists: one command-line value with spaces), ``materials`` (the generated
+    include of atom types and contact coefficients, ``coupling.atomtypes``), damping, heat
+    mode, step, skin."""
     m, dem, g = scene["material"], scene["dem"], scene["geometry"]
     tau = dem["wall_damping_time_s"]
     from .liggghts import Include
-    return {"materials": Include("materials.in", atomtypes.deck(scene, friction=friction, rolling=rolling)),
+    return {"atomstyle": MELT_ATOM_STYLE if melt else "granular",
+            "materials": Include("materials.in", atomtypes.deck(scene, friction=friction, rolling=rolling)),
             "gamma_wall": wall_atom_mass / tau if tau > 0 else 0.0,
             "damp_t": "on" if m["tangential_damping"] else "off", "heat": m["heat_sources"],
             "dt": dem["timestep_s"], "skin": dem["neighbor_skin_d50"] * g["d50_um"] * UM}

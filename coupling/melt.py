@@ -53,9 +53,11 @@ def coefficients(*, shear_modulus: float, bulk_modulus: float, viscosity: float,
                         kappa=(bulk_modulus - 2.0 * shear_modulus) * slab)
 
 
-def lattice_in_disc(radius: float, spacing: float):
-    """Sites of a triangular lattice of spacing s centred on the origin within radius - s/2,
-    its bonds (i, j) at distance s and its triangles (i, j, k), counter-clockwise."""
+def lattice_in_disc(radius: float, spacing: float, inset: float | None = None):
+    """Sites of a triangular lattice of spacing s centred on the origin within radius - inset
+    (default s/2: spheres of radius s/2 stay inside the disc), its bonds (i, j) at distance
+    s and its triangles (i, j, k), counter-clockwise."""
+    inset = 0.5 * spacing if inset is None else inset
     if spacing <= 0 or spacing > 2 * radius:
         raise ValueError(f"lattice spacing {spacing:g} m must be in (0, grain diameter {2 * radius:g} m]")
     n = int(math.ceil(radius / spacing)) + 1
@@ -63,7 +65,7 @@ def lattice_in_disc(radius: float, spacing: float):
     for j in range(-n, n + 1):
         for i in range(-n - abs(j), n + abs(j) + 1):
             x, y = (i + 0.5 * j) * spacing, j * spacing * SQRT3 / 2
-            if math.hypot(x, y) <= radius - 0.5 * spacing + 1e-12 * spacing:
+            if math.hypot(x, y) <= radius - inset + 1e-12 * spacing:
                 pts.append((x, y))
     pts = np.array(sorted(set(pts), key=lambda p: (round(p[1] / spacing, 6), round(p[0] / spacing, 6))))
     d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
@@ -80,16 +82,19 @@ def lattice_in_disc(radius: float, spacing: float):
 
 
 def build_cluster(grain: int, first_tag: int, centre, radius: float, spacing: float,
-                  coef: Coefficients):
+                  coef: Coefficients, contact_radius_factor: float = 1.0):
     """The cluster that replaces a grain of radius ``radius`` at ``centre``, on a lattice of
     spacing ``spacing``: positions of its spheres, their radius, and the Cluster (tags from
-    ``first_tag``)."""
-    pts, bonds, tris = lattice_in_disc(radius, spacing)
+    ``first_tag``).  The spheres' contact radius is ``contact_radius_factor`` x s/2 (above 1
+    neighbours overlap, which the run never counts as contacts: the cluster's outline is
+    smoother), and they stay inside the grain's disc."""
+    r_sphere = 0.5 * spacing * contact_radius_factor
+    pts, bonds, tris = lattice_in_disc(radius, spacing, inset=r_sphere)
     area0 = SQRT3 / 4 * spacing ** 2
     cl = Cluster(grain=grain, tags=list(range(first_tag, first_tag + len(pts))), radius=radius,
                  bonds=[(a, b, spacing, coef.k, coef.c) for a, b in bonds],
                  triangles=[(a, b, c, area0, coef.kappa) for a, b, c in tris])
-    return pts + np.asarray(centre, dtype=float), 0.5 * spacing, cl
+    return pts + np.asarray(centre, dtype=float), r_sphere, cl
 
 
 def read_topology(path) -> list:
@@ -163,9 +168,11 @@ def melt_packing(atoms: dict, molten_ids, scene: dict, slab: float):
     ``atoms``: id, type, x, y, radius, mass (the packing's).  Returns (atoms, clusters):
     the new atoms (the others keep their ids; the spheres get ids after the largest, type
     MELT, each the grain's mass / its number of spheres), and one Cluster per molten grain
-    (``grain`` = the grain's id)."""
+    (``grain`` = the grain's id).  The spheres' masses are scaled by ``melt.density_scale``
+    (their inertia only: the store gives the grain back its own mass and heat capacity)."""
     from .atomtypes import MELT
     coef = scene_coefficients(scene, slab)
+    scale = float(scene["melt"]["density_scale"])
     spacing = lattice_spacing(scene)
     molten = np.isin(atoms["id"], molten_ids)
     keep = {k: np.asarray(v)[~molten] for k, v in atoms.items()}
@@ -174,27 +181,37 @@ def melt_packing(atoms: dict, molten_ids, scene: dict, slab: float):
     clusters = []
     for i in np.nonzero(molten)[0]:
         pts, r_sphere, cl = build_cluster(int(atoms["id"][i]), next_tag, (atoms["x"][i], atoms["y"][i]),
-                                          float(atoms["radius"][i]), spacing, coef)
+                                          float(atoms["radius"][i]), spacing, coef,
+                                          scene["melt"]["contact_radius_factor"])
         n = len(pts)
         add["id"].append(np.arange(next_tag, next_tag + n))
         add["type"].append(np.full(n, MELT))
         add["x"].append(pts[:, 0])
         add["y"].append(pts[:, 1])
         add["radius"].append(np.full(n, r_sphere))
-        add["mass"].append(np.full(n, atoms["mass"][i] / n))
+        add["mass"].append(np.full(n, scale * atoms["mass"][i] / n))
         clusters.append(cl)
         next_tag += n
     out = {k: np.concatenate([keep[k]] + [np.asarray(a, dtype=keep[k].dtype) for a in add[k]]) for k in atoms}
     return out, clusters
 
 
-def cluster_table(clusters) -> dict:
+def molecule_ids(atoms: dict, clusters) -> np.ndarray:
+    """Molecule id of every atom of a melted packing (``melt_packing``'s atoms): a melt
+    sphere has its grain's id, every other atom its own (the packing's ids, so all are
+    distinct).  The shear deck leaves pairs of one molecule among the melt spheres out of
+    the neighbour lists: a cluster's spheres never touch each other."""
+    grain_of = {t: cl.grain for cl in clusters for t in cl.tags}
+    return np.array([grain_of.get(int(i), int(i)) for i in atoms["id"]], dtype=np.int64)
+
+
+def cluster_table(clusters, density_scale: float = 1.0) -> dict:
     """What the store needs to put a cluster back together as its grain: per sphere its id
-    and the id of its grain; per molten grain its radius."""
+    and the id of its grain; per molten grain its radius; the spheres' mass scaling."""
     tags = [t for cl in clusters for t in cl.tags]
     grains = [cl.grain for cl in clusters for _ in cl.tags]
     return {"sphere_id": tags, "grain_id": grains, "molten_grains": [cl.grain for cl in clusters],
-            "grain_radius_m": [cl.radius for cl in clusters]}
+            "grain_radius_m": [cl.radius for cl in clusters], "density_scale": float(density_scale)}
 
 
 def stiffness_matrix(pts: np.ndarray, cl: Cluster) -> np.ndarray:
@@ -223,6 +240,34 @@ def stable_timestep(scene: dict, slab: float) -> float:
     the median grain (the dashpots are integrated exactly and set no bound)."""
     g = scene["geometry"]
     radius = 0.5 * g["d50_um"] * 1e-6
-    pts, _, cl = build_cluster(0, 1, (0.0, 0.0), radius, lattice_spacing(scene), scene_coefficients(scene, slab))
-    m = scene["material"]["density_kg_m3"] * math.pi * radius ** 2 * slab / len(pts)
+    pts, _, cl = build_cluster(0, 1, (0.0, 0.0), radius, lattice_spacing(scene), scene_coefficients(scene, slab),
+                               scene["melt"]["contact_radius_factor"])
+    m = median_sphere_mass(scene, slab, len(pts))
     return 2.0 / math.sqrt(np.linalg.eigvalsh(stiffness_matrix(pts, cl)).max() / m)
+
+
+def median_sphere_mass(scene: dict, slab: float, n: int | None = None) -> float:
+    """Mass of one melt sphere of a cluster of the median grain (``n`` spheres), density
+    scaling included: what the spheres' dynamics see."""
+    radius = 0.5 * scene["geometry"]["d50_um"] * 1e-6
+    if n is None:
+        s = lattice_spacing(scene)
+        n = len(lattice_in_disc(radius, s, inset=0.5 * s * scene["melt"]["contact_radius_factor"])[0])
+    return (scene["melt"]["density_scale"] * scene["material"]["density_kg_m3"] * math.pi * radius ** 2 * slab / n)
+
+
+def dashpot_ratio(scene: dict, slab: float) -> float:
+    """c dt / m of a bond of the median cluster: the DEM step over the dashpot's relaxation
+    time of one sphere.  Far above 1, each split update stops the pair's relative motion
+    and the bonds act as rigid whatever their damping; density scaling lowers it."""
+    coef = scene_coefficients(scene, slab)
+    return coef.c * scene["dem"]["timestep_s"] / median_sphere_mass(scene, slab)
+
+
+def reynolds_numbers(scene: dict, eta: float, shear_rate: float) -> dict:
+    """The melt's Reynolds numbers with the scaled density: of a grain (rho gamma_dot d50^2
+    / eta, the particle Stokes number of suspension rheology) and of the layer (rho
+    gamma_dot H_m^2 / eta)."""
+    rho = scene["melt"]["density_scale"] * scene["material"]["density_kg_m3"]
+    d, h = scene["geometry"]["d50_um"] * 1e-6, scene["melt"]["layer_um"] * 1e-6
+    return {"grain": rho * shear_rate * d * d / eta, "layer": rho * shear_rate * h * h / eta}

@@ -25,6 +25,8 @@ DEM_SECTIONS = ("geometry", "material", "loading", "dem", "melt")
 #: the DEM step of a melt scene stays below this share of the clusters' stability bound
 #: (stretched lattices are stiffer than at rest)
 MELT_STEP_SAFETY = 0.5
+#: the largest Reynolds number of the melt layer density scaling may give (SPEC 6: viscous)
+MELT_REYNOLDS_MAX = 0.5
 
 
 class SceneError(ValueError):
@@ -112,6 +114,13 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "poisson_ratio": Param(F, 0.45, 0.0, 0.49, "Poisson ratio of the melt spheres' contacts"),
         "restitution": Param(F, 0.9, 0.05, 1.0, "restitution of every contact with melt (frictionless, no rolling "
                              "resistance)"),
+        "contact_radius_factor": Param(F, 1.0, 1.0, 2.0, "contact radius of the melt spheres over half the "
+                                       "lattice spacing: 1 = neighbours just touch; above, they overlap "
+                                       "(a cluster's own spheres are never in contact) and the outline "
+                                       "of a cluster is smoother"),
+        "density_scale": Param(F, 1.0, 1.0, 1e4, "mass scaling of the melt spheres only (their inertia; the "
+                               "heat capacity stays the grain's): resolves the bond dashpots' time m / c "
+                               "at the DEM step (README, 'Melt: density scaling')"),
     },
     "network": {
         "source_scene": Param(S, "", doc="scene whose store the network stages read (e.g. dry_H45)"),
@@ -241,6 +250,16 @@ def _cross_checks(s: dict, path: str) -> None:
             _fail(path, "melt.bulk_modulus_GPa", mt["bulk_modulus_GPa"],
                   f"must be at least 2 x melt.shear_modulus_MPa = {2 * mt['shear_modulus_MPa'] / 1e3:g} GPa "
                   "(the springs' own bulk modulus)")
+        # density scaling must leave the melt layer viscous: its Reynolds number with the
+        # scaled density, the wall's velocity across the layer and the lattice viscosity
+        re = (mt["density_scale"] * s["material"]["density_kg_m3"] * lo["velocity_m_per_s"]
+              * mt["layer_um"] * 1e-6 / mt["lattice_viscosity_Pa_s"])
+        if re > MELT_REYNOLDS_MAX:
+            _fail(path, "melt.density_scale", mt["density_scale"],
+                  f"gives the melt layer a Reynolds number rho V H_m / eta = {re:.3g} (scaled density, "
+                  f"loading.velocity_m_per_s = {lo['velocity_m_per_s']:g}, melt.layer_um = {mt['layer_um']:g}, "
+                  f"melt.lattice_viscosity_Pa_s = {mt['lattice_viscosity_Pa_s']:g}): it must stay at most "
+                  f"{MELT_REYNOLDS_MAX:g} (a viscous layer); lower the scaling")
         from .melt import stable_timestep
         bound = stable_timestep(s, g["d50_um"] * 1e-6)
         if dem["timestep_s"] > MELT_STEP_SAFETY * bound:

@@ -66,7 +66,11 @@ class Clusters:
         self.length = length
         self.is_sphere = is_sphere
         self.molten = np.isin(self.node_ids, molten)
-        self.mass = np.bincount(self.node, weights=mass, minlength=self.n)
+        #: the spheres' mass scaling (melt.density_scale): their dynamics use the scaled
+        #: masses; a molten grain's node gets its own (unscaled) mass, its heat capacity's
+        self.density_scale = float(table.get("density_scale", 1.0))
+        self.dynamic_mass = np.bincount(self.node, weights=mass, minlength=self.n)
+        self.mass = np.where(self.molten, self.dynamic_mass / self.density_scale, self.dynamic_mass)
         self.atom_mass = mass
         self.atom_radius = radius
         self.type = np.zeros(self.n, dtype=np.int32)
@@ -83,7 +87,7 @@ class Clusters:
     def fields(self, g: np.ndarray, col: dict) -> dict:
         """Node values of GRAIN_COLUMNS from one grains dump (``col``: column index)."""
         m, node = self.atom_mass, self.node
-        msum = self.mass
+        msum = self.dynamic_mass
 
         def mean(a):
             return np.bincount(node, weights=m * a, minlength=self.n) / msum
@@ -202,6 +206,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         a.create_dataset("radius", data=clusters.radius if clusters else first[:, ci["radius"]])
         a.create_dataset("mass", data=clusters.mass if clusters else first[:, ci["mass"]])
         a.create_dataset("molten", data=clusters.molten if clusters else np.zeros(n, dtype=bool))
+        # the mass the dynamics used: /atoms/mass times melt.density_scale for molten grains
+        a.create_dataset("dynamic_mass", data=clusters.dynamic_mass if clusters else first[:, ci["mass"]])
         if clusters:
             # the melt spheres themselves, for what a grain's centre cannot say (where a
             # deformed cluster's area lies: the solid-fraction profile)
@@ -232,6 +238,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             sph = {c: sp.create_dataset(c, shape=(len(steps), rows.size), dtype="f8", chunks=(1, rows.size),
                                         compression="gzip", compression_opts=1) for c in ("x", "y")}
         f.attrs["melt_spheres"] = int(clusters.is_sphere.sum()) if clusters else 0
+        f.attrs["melt_density_scale"] = clusters.density_scale if clusters else 1.0
         # -- samples ------------------------------------------------------------
         s = f.create_group("samples")
         s.create_dataset("step", data=np.array(steps, dtype=np.int64))
@@ -311,6 +318,8 @@ class Store:
         self.type = a["type"][()]
         self.radius = a["radius"][()]
         self.mass = a["mass"][()]
+        #: the masses the DEM used (melt.density_scale on molten grains); older stores: mass
+        self.dynamic_mass = a["dynamic_mass"][()] if "dynamic_mass" in a else self.mass
         # molten grains (their nodes put together from melt spheres); none in older stores
         self.molten = a["molten"][()] if "molten" in a else np.zeros(self.ids.size, dtype=bool)
         self.steps = self.f["samples/step"][()]

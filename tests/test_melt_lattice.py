@@ -25,6 +25,22 @@ def test_cluster_fills_the_grain_with_its_mass():
         assert 0.5 * (e1[0] * e2[1] - e1[1] * e2[0]) == pytest.approx(area0, rel=1e-9)
 
 
+@pytest.mark.parametrize("factor", [1.0, 1.5, 2.0])
+def test_larger_contact_spheres_stay_inside_the_grain(factor):
+    """melt.contact_radius_factor: spheres of radius factor x s/2, their centres pulled in
+    so that the outermost ones touch the grain's outline from inside, and still a lattice
+    of spacing s (bonds at s)."""
+    s = 2 * GRAIN_R / 5
+    pts, r_sphere, cl = melt.build_cluster(7, 1, (0.0, 0.0), GRAIN_R, s, COEF, factor)
+    assert r_sphere == pytest.approx(0.5 * s * factor, rel=1e-15)
+    reach = np.max(np.hypot(pts[:, 0], pts[:, 1])) + r_sphere
+    assert reach <= GRAIN_R * (1 + 1e-12)
+    assert reach >= GRAIN_R - s            # the outline is not left far inside either
+    assert all(r0 == s for _, _, r0, _, _ in cl.bonds)
+    if factor > 1.0:
+        assert len(pts) < 19               # fewer sites than with touching spheres
+
+
 def test_stiffness_of_one_bond_and_one_triangle():
     """One bond: the largest eigenvalue of the Hessian is 2 k (the stretch mode); one
     equilateral triangle with its area term alone: sqrt(3) kappa (kappa |grad A|^2 / A0)."""

@@ -31,6 +31,10 @@ def test_clusters_are_their_grains_again_in_the_store(tiny_melt):
         # one node per grain of the packing, the same ids, masses and radii
         assert np.array_equal(st.ids, pk["id"][()])
         assert np.allclose(st.mass, pk["mass"][()], rtol=1e-12, atol=0)
+        # the spheres moved with melt.density_scale times their share of the grain's mass
+        scale = np.where(st.molten, 4.0, 1.0)
+        assert table["density_scale"] == 4.0 and st.attrs["melt_density_scale"] == 4.0
+        assert np.allclose(st.dynamic_mass, scale * pk["mass"][()], rtol=1e-12, atol=0)
         assert np.allclose(st.radius, pk["radius"][()], rtol=0, atol=0)
         assert st.molten.sum() == len(table["molten_grains"]) == s["molten_grains"] > 0
         assert np.array_equal(st.ids[st.molten], np.sort(table["molten_grains"]))
@@ -79,3 +83,21 @@ def test_the_melt_area_of_the_store_is_the_molten_grains_area(tiny_melt):
         phi = triangle_area_profile(sp["x"][0], sp["y"][0], sp["triangles"][()], 1.0, edges, L)
         total = phi.sum() * 1e-6 * L + sp["ring_area_m2"][()].sum()
         assert total == pytest.approx(np.sum(np.pi * st.radius[st.molten] ** 2), rel=1e-9)
+
+
+def test_the_spheres_of_a_cluster_never_touch_each_other(tiny_melt):
+    """Inside a cluster the bonds and area terms are the material: its spheres (one molecule
+    id per cluster) are left out of the neighbour lists, so no LIGGGHTS contact joins two
+    of them, while the spheres of different clusters and the solid grains do touch them."""
+    from coupling.dem import read_text_dump
+    table = json.loads((tiny_melt / "shear" / "clusters.json").read_text())
+    grain_of = dict(zip(table["sphere_id"], table["grain_id"]))
+    melt_contacts = 0
+    for f in sorted((tiny_melt / "shear").glob("contacts.*.dump")):
+        _, cols, a = read_text_dump(f)
+        i1, i2 = a[:, 0].astype(np.int64), a[:, 1].astype(np.int64)
+        g1 = np.array([grain_of.get(int(i), -1) for i in i1])
+        g2 = np.array([grain_of.get(int(i), -2) for i in i2])
+        assert not np.any(g1 == g2), f"{f.name}: contacts between spheres of one cluster"
+        melt_contacts += int(np.count_nonzero((g1 >= 0) | (g2 >= 0)))
+    assert melt_contacts > 0

@@ -41,6 +41,8 @@ def test_defaults_filled(tmp_path):
     ("[melt]\nfraction = 0.5\n[material]\nheat_sources = 'coulomb'\n", "material.heat_sources", "'coulomb'",
      "must be 'all'"),
     ("[melt]\nfraction = 1.5\n", "melt.fraction", "1.5", "must be in [0, 1]"),
+    # 2700 x 30 x 10 m/s x 8 um / 10 Pa s = 0.65: no longer a viscous layer
+    ("[melt]\nfraction = 0.5\ndensity_scale = 30.0\n", "melt.density_scale", "30.0", "Reynolds number"),
 ])
 def test_error_names_file_key_value_allowed(tmp_path, text, key, value, allowed):
     p = write(tmp_path, text)

@@ -24,11 +24,14 @@ from coupling.scene import write_json
 from workflow.jobs import run_parallel
 
 
-def job(base: dict, d: Path, packing: Path, *, viscosity: float, slip_um: float, plateau_um: float,
-        velocity: float | None = None) -> list[str]:
-    """Write the run's scene and return the shell command of its three stages."""
+def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, slip_um: float,
+        plateau_um: float, velocity: float | None = None, melt: dict | None = None) -> list[str]:
+    """Write the run's scene (``base`` with the lattice viscosity, the other ``melt`` keys,
+    the slip and the wall velocity given) and return the shell command of its three stages."""
     sc = json.loads(json.dumps(base))
-    sc["melt"]["lattice_viscosity_Pa_s"] = viscosity
+    if viscosity is not None:
+        sc["melt"]["lattice_viscosity_Pa_s"] = viscosity
+    sc["melt"].update(melt or {})
     sc["loading"]["slip_um"] = slip_um
     if velocity is not None:
         sc["loading"]["velocity_m_per_s"] = velocity
@@ -144,7 +147,8 @@ def main(argv=None) -> int:
         "eta_eq_by_rate": by_rate, "eta_eq_rate_spread": spread,
         "rate_slip_um": args.rate_slip_um, "rate_plateau_from_um": args.rate_plateau_from_um,
         "cluster_parameters": {k: coef[k] for k in ("spheres_across", "shear_modulus_MPa", "bulk_modulus_GPa",
-                                                     "youngs_modulus_GPa", "poisson_ratio", "restitution")},
+                                                     "youngs_modulus_GPa", "poisson_ratio", "restitution",
+                                                     "density_scale")},
         "wall_clock_s": {"fit_runs": round(t_fit, 1), "rate_runs": round(time.time() - t0 - t_fit, 1)}}
     write_json(args.out / "calibration.json", result)
     if args.summary:

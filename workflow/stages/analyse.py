@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import analysis as an, energy as en, material, stage
+from coupling import analysis as an, energy as en, material, melt, stage
 from coupling.geometry import GRAIN, WALL_BOTTOM, WALL_TOP
 from coupling.store import Store
 
@@ -150,11 +150,13 @@ def run(args):
             melt_rates = an.layer_shear_rate(xu, y, st.mass, times, st.molten, plateau_int)
             melt_rate = float(np.mean(melt_rates))
             eta_eq = float(np.mean(w["shear_stress_Pa"][plateau_rows])) / melt_rate
+            re = melt.reynolds_numbers(scene, eta_eq, melt_rate)
         if st.steps[0] == 0:
             # from the start: the store's first sample is step 0 (the compacted packing, at rest)
             s0 = st.sample(0, "vx", "vy", "omegaz")
-            ke0 = float(np.sum(0.5 * st.mass[g] * (s0["vx"][g] ** 2 + s0["vy"][g] ** 2)
-                               + 0.5 * material.inertia(st.mass[g], r[g]) * s0["omegaz"][g] ** 2))
+            md = st.dynamic_mass[g]
+            ke0 = float(np.sum(0.5 * md * (s0["vx"][g] ** 2 + s0["vy"][g] ** 2)
+                               + 0.5 * material.inertia(md, r[g]) * s0["omegaz"][g] ** 2))
             whole = en.audit_whole_run(w, dt, e_el[0], e_el[k_b], heat=sources, ke_start=ke0)
             whole_from = "step 0"
         else:
@@ -264,10 +266,13 @@ def run(args):
         "melt_spheres": int(st.attrs.get("melt_spheres", 0)),
         "cluster_spheres": round(int(st.attrs.get("melt_spheres", 0)) / max(1, int(np.count_nonzero(st.molten))), 2),
         "cluster_spheres_across_d50": scene["melt"]["spheres_across"],
-        "melt_density_scale": 1.0,
+        "melt_density_scale": float(st.attrs.get("melt_density_scale", 1.0)),
+        "melt_dashpot_ratio": _num(melt.dashpot_ratio(scene, t)) if st.molten.any() else None,
         "F": round(f_c + f_v, 4), "F_c": round(f_c, 4), "F_v": round(f_v, 4),
         "eta_eq_Pa_s": _num(eta_eq) if eta_eq is not None else None,
         "melt_layer_shear_rate_per_s": _num(melt_rate) if melt_rate is not None else None,
+        **({"melt_reynolds_grain": _num(re["grain"]), "melt_reynolds_layer": _num(re["layer"])}
+           if eta_eq else {}),
     }
 
 

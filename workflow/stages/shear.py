@@ -77,7 +77,8 @@ def run(args):
     y_high = attrs["y_wall_top_m"] + 0.5 * thickness + 10 * s.d50
     n_top = int(np.count_nonzero(atoms["type"] == geo.WALL_TOP))
     v = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
-                          wall_atom_mass=float(atoms["mass"][atoms["type"] == geo.WALL_TOP].mean()))
+                          wall_atom_mass=float(atoms["mass"][atoms["type"] == geo.WALL_TOP].mean()),
+                          melt=bool(clusters))
     v.update(fy_atom=-s.normal_force / n_top, V=s.velocity, nsteps=s.nsteps, nthermo=s.nthermo,
              nsample=s.nsample, nrestart=s.nrestart, melttype=atomtypes.MELT, melt=int(bool(clusters)))
     previous = interrupted_run(out, v) if args.resume else None
@@ -88,7 +89,7 @@ def run(args):
             v.update(topology=work / "topology.txt")
             if not previous:
                 melt.write_topology(work / "topology.txt", clusters)
-                write_json(work / "clusters.json", melt.cluster_table(clusters))
+                write_json(work / "clusters.json", melt.cluster_table(clusters, scene["melt"]["density_scale"]))
         if previous:
             row = truncate_after(work, previous[2])
             col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
@@ -104,7 +105,9 @@ def run(args):
         geo.write_liggghts_data(work / "start.data", ids=atoms["id"], x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
                                 kind=atoms["type"], mass=atoms["mass"], length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
-                                title=f"{scene['name']} compacted")
+                                title=f"{scene['name']} compacted",
+                                **({"atom_style": dem.MELT_ATOM_STYLE, "molecule": melt.molecule_ids(atoms, clusters)}
+                                   if clusters else {}))
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
                             total_steps=s.nsteps, label="shear", project=True, cwd=work,
                             resume=previous is not None)

@@ -1,0 +1,127 @@
+"""`make melt-convergence`: the melt clusters' numerics (SPEC 6 checks, issue "molten grains").
+
+1. Resolution: eta_eq and mu_steady at phi_m = 100 % and 30 % for three cluster resolutions
+   (melt.spheres_across), everything else at the scene's values; each against the finest,
+   the default must be within 5 %.
+2. The time-step remedy halved: melt.density_scale at the scene's value and at half of it
+   (phi_m = 100 %, default resolution); eta_eq and mu_steady must move by less than 3 %.
+
+Each run is the shear, store and analyse stages of the melt_calibration scene (its packing,
+dry_H45's) over a shorter slip than the scene's, one per core at a time; a run resumes
+from its restart files when the target is made again.  Writes summary.json and
+convergence.png in --out, with the wall-clock of every run."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from coupling.scene import write_json
+from workflow.calibrate_melt import job, run_all
+
+#: what the issue allows
+RESOLUTION_TOL = 0.05
+REMEDY_TOL = 0.03
+
+
+def rel(a, b):
+    return None if a is None or b is None or b == 0 else float(abs(a - b) / abs(b))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
+    p.add_argument("--packing", required=True, type=Path)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--levels", default="3,5,7", help="melt.spheres_across of the resolution study")
+    p.add_argument("--fractions", default="1.0,0.3", help="phi_m of the resolution study")
+    p.add_argument("--slip-um", type=float, default=100.0)
+    p.add_argument("--plateau-from-um", type=float, default=40.0)
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    args = p.parse_args(argv)
+    t0 = time.time()
+    base = json.loads(args.scene.read_text())
+    mt = base["melt"]
+    levels = sorted(int(v) for v in args.levels.split(","))
+    fractions = [float(v) for v in args.fractions.split(",")]
+    if mt["spheres_across"] not in levels:
+        raise SystemExit(f"melt-convergence: --levels {args.levels} must include the scene's "
+                         f"melt.spheres_across = {mt['spheres_across']}")
+    runs = []                    # (kind, keys, folder)
+    for phi in fractions:
+        for lv in levels:
+            runs.append(("resolution", {"fraction": phi, "spheres_across": lv},
+                         args.out / f"phi{round(100 * phi):03d}_across{lv}"))
+    s_half = 0.5 * mt["density_scale"]
+    remedy_ok = s_half >= 1.0
+    if remedy_ok:
+        runs.append(("remedy", {"fraction": 1.0, "density_scale": s_half},
+                     args.out / f"phi100_across{mt['spheres_across']}_density_scale_{s_half:g}"))
+    jobs = []
+    for kind, keys, d in runs:
+        label = ", ".join(f"{k} {v:g}" for k, v in keys.items())
+        jobs.append((label, d, job(base, d, args.packing, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
+                                   melt=keys)))
+    run_all(jobs, args.jobs)
+
+    def result(d: Path) -> dict:
+        a = json.loads((d / "analyse.json").read_text())
+        return {"eta_eq_Pa_s": a["eta_eq_Pa_s"], "mu_steady": a["mu_steady"], "cluster_spheres": a["cluster_spheres"],
+                "melt_dashpot_ratio": a.get("melt_dashpot_ratio"), "energy_audit_rel_error": a["energy_audit_rel_error"],
+                "shear_wall_clock_s": json.loads((d / "shear.json").read_text())["wall_clock_s"]}
+
+    table = []
+    for kind, keys, d in runs:
+        if kind == "resolution":
+            table.append({"phi_m": keys["fraction"], "spheres_across": keys["spheres_across"], **result(d)})
+    for row in table:
+        finest = next(r for r in table if r["phi_m"] == row["phi_m"] and r["spheres_across"] == levels[-1])
+        row["eta_rel_diff_to_finest"] = rel(row["eta_eq_Pa_s"], finest["eta_eq_Pa_s"])
+        row["mu_rel_diff_to_finest"] = rel(row["mu_steady"], finest["mu_steady"])
+    default_rows = [r for r in table if r["spheres_across"] == mt["spheres_across"]]
+    default_within = all((r["eta_rel_diff_to_finest"] or 0) <= RESOLUTION_TOL and
+                         (r["mu_rel_diff_to_finest"] or 0) <= RESOLUTION_TOL for r in default_rows)
+    out = {"slip_um": args.slip_um, "plateau_from_um": args.plateau_from_um, "levels_spheres_across": levels,
+           "default_spheres_across": mt["spheres_across"], "resolution": table,
+           "default_within_5pct_of_finest": default_within}
+    if remedy_ok:
+        ref = next(r for r in table if r["phi_m"] == 1.0 and r["spheres_across"] == mt["spheres_across"])
+        half = result(runs[-1][2])
+        out["remedy"] = {"density_scale": mt["density_scale"], "density_scale_halved": s_half,
+                         "default": {k: ref[k] for k in ("eta_eq_Pa_s", "mu_steady", "melt_dashpot_ratio")},
+                         "halved": half,
+                         "eta_rel_change": rel(half["eta_eq_Pa_s"], ref["eta_eq_Pa_s"]),
+                         "mu_rel_change": rel(half["mu_steady"], ref["mu_steady"])}
+        out["remedy"]["within_3pct"] = bool(out["remedy"]["eta_rel_change"] is not None
+                                            and out["remedy"]["eta_rel_change"] < REMEDY_TOL
+                                            and out["remedy"]["mu_rel_change"] < REMEDY_TOL)
+    out["wall_clock_s"] = round(time.time() - t0, 1)
+    for r in table:
+        print(f"phi_m {r['phi_m']:.0%}, {r['spheres_across']} across ({r['cluster_spheres']} per grain): "
+              f"eta_eq {r['eta_eq_Pa_s']:.4g} Pa s, mu {r['mu_steady']:.4f} "
+              f"({r['shear_wall_clock_s']:.0f} s)")
+    write_json(args.out / "summary.json", out)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for phi in fractions:
+        rows = [r for r in table if r["phi_m"] == phi]
+        for ax, key in zip(axes, ("eta_eq_Pa_s", "mu_steady")):
+            ax.plot([r["spheres_across"] for r in rows], [r[key] for r in rows], "o-", label=f"phi_m {phi:.0%}")
+    for ax, lab in zip(axes, ("equivalent viscosity of the melt layer (Pa s)", "steady friction")):
+        ax.axvline(mt["spheres_across"], color="0.6", ls=":", label="default")
+        ax.set_xlabel("melt spheres across d50")
+        ax.set_ylabel(lab)
+        ax.legend(fontsize=8)
+    fig.suptitle("melt cluster resolution")
+    fig.tight_layout()
+    fig.savefig(args.out / "convergence.png", dpi=120)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
