@@ -27,6 +27,8 @@ DEM_SECTIONS = ("geometry", "material", "loading", "dem", "melt")
 MELT_STEP_SAFETY = 0.5
 #: the largest Reynolds number of the melt layer density scaling may give (SPEC 6: viscous)
 MELT_REYNOLDS_MAX = 0.5
+#: SPEC 6's melt viscosity, the reference of that Reynolds number
+MELT_VISCOSITY_PA_S = 10.0
 
 
 class SceneError(ValueError):
@@ -101,20 +103,20 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "fraction": Param(F, 0.0, 0.0, 1.0, "phi_m: share of the grains of the central layer that are molten (SPEC 6)"),
         "layer_um": Param(F, 8.0, 0.0, 1e4, "thickness H_m of the central layer, centred between the walls"),
         "seed": Param(I, 1, 0, 2**31 - 1, "random seed of the choice of molten grains"),
-        "spheres_across": Param(I, 5, 2, 40, "cluster resolution: lattice spheres across the diameter d50 (one spacing for all clusters)"),
-        "lattice_viscosity_Pa_s": Param(F, 10.0, 1e-6, 1e9, "viscosity that sets the bond dashpots through the "
+        "spheres_across": Param(I, 7, 2, 40, "cluster resolution: lattice spheres across the diameter d50 (one spacing for all clusters)"),
+        "lattice_viscosity_Pa_s": Param(F, 0.3, 1e-6, 1e9, "viscosity that sets the bond dashpots through the "
                                         "lattice formula eta = sqrt(3) c / (4 t); the layer's equivalent "
                                         "viscosity is measured (melt_calibration)"),
         "shear_modulus_MPa": Param(F, 50.0, 1e-3, 1e6, "shear modulus of the cluster lattice (bond springs, "
                                    "G = sqrt(3) k / (4 t))"),
         "bulk_modulus_GPa": Param(F, 5.0, 1e-3, 1e4, "bulk modulus of the clusters (springs 2 G plus the "
                                   "area term of each lattice triangle)"),
-        "youngs_modulus_GPa": Param(F, 20.0, 0.01, 1000.0, "Young's modulus of the melt spheres' contacts (Hertz, "
+        "youngs_modulus_GPa": Param(F, 50.0, 0.01, 1000.0, "Young's modulus of the melt spheres' contacts (Hertz, "
                                     "combined per pair: a contact with melt is as soft as the melt)"),
         "poisson_ratio": Param(F, 0.45, 0.0, 0.49, "Poisson ratio of the melt spheres' contacts"),
         "restitution": Param(F, 0.9, 0.05, 1.0, "restitution of every contact with melt (frictionless, no rolling "
                              "resistance)"),
-        "contact_radius_factor": Param(F, 1.0, 1.0, 2.0, "contact radius of the melt spheres over half the "
+        "contact_radius_factor": Param(F, 2.0, 1.0, 2.0, "contact radius of the melt spheres over half the "
                                        "lattice spacing: 1 = neighbours just touch; above, they overlap "
                                        "(a cluster's own spheres are never in contact) and the outline "
                                        "of a cluster is smoother"),
@@ -251,14 +253,14 @@ def _cross_checks(s: dict, path: str) -> None:
                   f"must be at least 2 x melt.shear_modulus_MPa = {2 * mt['shear_modulus_MPa'] / 1e3:g} GPa "
                   "(the springs' own bulk modulus)")
         # density scaling must leave the melt layer viscous: its Reynolds number with the
-        # scaled density, the wall's velocity across the layer and the lattice viscosity
+        # scaled density, the wall's velocity across the layer and SPEC 6's melt viscosity
         re = (mt["density_scale"] * s["material"]["density_kg_m3"] * lo["velocity_m_per_s"]
-              * mt["layer_um"] * 1e-6 / mt["lattice_viscosity_Pa_s"])
+              * mt["layer_um"] * 1e-6 / MELT_VISCOSITY_PA_S)
         if re > MELT_REYNOLDS_MAX:
             _fail(path, "melt.density_scale", mt["density_scale"],
                   f"gives the melt layer a Reynolds number rho V H_m / eta = {re:.3g} (scaled density, "
                   f"loading.velocity_m_per_s = {lo['velocity_m_per_s']:g}, melt.layer_um = {mt['layer_um']:g}, "
-                  f"melt.lattice_viscosity_Pa_s = {mt['lattice_viscosity_Pa_s']:g}): it must stay at most "
+                  f"eta = {MELT_VISCOSITY_PA_S:g} Pa s, SPEC 6's melt): it must stay at most "
                   f"{MELT_REYNOLDS_MAX:g} (a viscous layer); lower the scaling")
         from .melt import stable_timestep
         bound = stable_timestep(s, g["d50_um"] * 1e-6)

@@ -119,10 +119,17 @@ def main(argv=None) -> int:
               "stiffness", file=sys.stderr)
     t_fit = time.time() - t0
     # a liquid's viscosity does not depend on the rate: eta_eq at several wall velocities,
-    # at the calibrated lattice viscosity (rounded to 3 digits, the value the scenes take)
-    chosen = float(f"{best:.3g}") if best is not None else None
+    # at the calibrated lattice viscosity (rounded to 3 digits, the value the scenes take);
+    # when no run's range holds the target, at the run nearest to it (what the scenes take
+    # then), so that the rate check says what the layer is instead
+    reached = best is not None
+    chosen = (float(f"{best:.3g}") if reached else
+              float(rows[int(np.argmin(np.abs(y - np.log(args.target))))]["lattice_viscosity_Pa_s"]))
+    if not reached:
+        print(f"calibrate-melt: the run nearest to the target is the lattice viscosity {chosen:g} Pa s; "
+              "the rate check is made there", file=sys.stderr)
     by_rate = []
-    rates = [float(v) for v in args.rates.split(",") if v.strip()] if chosen is not None else []
+    rates = [float(v) for v in args.rates.split(",") if v.strip()]
     rjobs = []
     for vel in rates:
         d = args.out / f"rate_{vel:g}_eta_lattice_{chosen:g}{suffix}"
@@ -144,12 +151,14 @@ def main(argv=None) -> int:
         "calibration_plateau_from_um": args.plateau_from_um, "calibration_runs": rows,
         "calibration_fit": {"exponent": float(slope), "prefactor_Pa_s": float(np.exp(icpt))},
         "lattice_viscosity_at_target_Pa_s": best, "lattice_viscosity_chosen_Pa_s": chosen,
+        "target_reached": reached,
         "eta_eq_by_rate": by_rate, "eta_eq_rate_spread": spread,
         "rate_slip_um": args.rate_slip_um, "rate_plateau_from_um": args.rate_plateau_from_um,
         "cluster_parameters": {k: coef[k] for k in ("spheres_across", "shear_modulus_MPa", "bulk_modulus_GPa",
                                                      "youngs_modulus_GPa", "poisson_ratio", "restitution",
-                                                     "density_scale")},
+                                                     "density_scale", "contact_radius_factor", "lattice_viscosity_Pa_s")},
         "wall_clock_s": {"fit_runs": round(t_fit, 1), "rate_runs": round(time.time() - t0 - t_fit, 1)}}
+    result["cluster_parameters"]["lattice_viscosity_Pa_s"] = chosen      # the value the scenes take
     write_json(args.out / "calibration.json", result)
     if args.summary:
         write_json(args.summary, result)
