@@ -62,9 +62,9 @@ def main(argv=None) -> int:
     p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
     p.add_argument("--packing", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
-    p.add_argument("--values", default="3,10", help="lattice viscosities (Pa s) to run")
-    p.add_argument("--slip-um", type=float, default=100.0)
-    p.add_argument("--plateau-from-um", type=float, default=40.0)
+    p.add_argument("--values", default="0.3,1", help="lattice viscosities (Pa s) to run")
+    p.add_argument("--slip-um", type=float, default=60.0)
+    p.add_argument("--plateau-from-um", type=float, default=30.0)
     p.add_argument("--target", type=float, default=10.0, help="equivalent viscosity aimed at (Pa s)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     p.add_argument("--rates", default="2.5,5,10,20", help="wall velocities (m/s) of the rate check at the "

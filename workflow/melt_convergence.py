@@ -3,8 +3,10 @@
 1. Resolution: eta_eq and mu_steady at phi_m = 100 % and 30 % for three cluster resolutions
    (melt.spheres_across), everything else at the scene's values; each against the finest,
    the default must be within 5 %.
-2. The time-step remedy halved: melt.density_scale at the scene's value and at half of it
-   (phi_m = 100 %, default resolution); eta_eq and mu_steady must move by less than 3 %.
+2. The time-step remedy halved (phi_m = 100 %, default resolution): melt.density_scale at
+   half the scene's value, or, with no density scaling (1), the DEM step halved (the exact
+   split dashpots at half the step: c dt / m halved either way); eta_eq and mu_steady must
+   move by less than 3 %.
 
 Each run is the shear, store and analyse stages of the melt_calibration scene (its packing,
 dry_H45's) over a shorter slip than the scene's, one per core at a time; a run resumes
@@ -19,12 +21,18 @@ import sys
 import time
 from pathlib import Path
 
-from coupling.scene import write_json
+from coupling.melt import stable_timestep
+from coupling.scene import MELT_STEP_SAFETY, write_json
 from workflow.calibrate_melt import job, run_all
 
 #: what the issue allows
 RESOLUTION_TOL = 0.05
 REMEDY_TOL = 0.03
+
+
+def slab_of(scene: dict) -> float:
+    """The slab thickness of a scene's runs (d50, coupling.dem.setup)."""
+    return scene["geometry"]["d50_um"] * 1e-6
 
 
 def rel(a, b):
@@ -36,10 +44,10 @@ def main(argv=None) -> int:
     p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
     p.add_argument("--packing", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
-    p.add_argument("--levels", default="3,5,7", help="melt.spheres_across of the resolution study")
+    p.add_argument("--levels", default="5,7,9", help="melt.spheres_across of the resolution study")
     p.add_argument("--fractions", default="1.0,0.3", help="phi_m of the resolution study")
-    p.add_argument("--slip-um", type=float, default=100.0)
-    p.add_argument("--plateau-from-um", type=float, default=40.0)
+    p.add_argument("--slip-um", type=float, default=60.0, help="as make calibrate-melt's runs")
+    p.add_argument("--plateau-from-um", type=float, default=30.0)
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     args = p.parse_args(argv)
     t0 = time.time()
@@ -55,15 +63,27 @@ def main(argv=None) -> int:
         for lv in levels:
             runs.append(("resolution", {"fraction": phi, "spheres_across": lv},
                          args.out / f"phi{round(100 * phi):03d}_across{lv}"))
-    s_half = 0.5 * mt["density_scale"]
-    remedy_ok = s_half >= 1.0
-    if remedy_ok:
-        runs.append(("remedy", {"fraction": 1.0, "density_scale": s_half},
-                     args.out / f"phi100_across{mt['spheres_across']}_density_scale_{s_half:g}"))
-    jobs = []
+    remedy_ok = True
+    if mt["density_scale"] >= 2.0:
+        remedy = ("density_scale", 0.5 * mt["density_scale"])
+        runs.append(("remedy", {"fraction": 1.0, "density_scale": remedy[1]},
+                     args.out / f"phi100_across{mt['spheres_across']}_density_scale_{remedy[1]:g}"))
+    else:
+        remedy = ("timestep_s", 0.5 * base["dem"]["timestep_s"])
+        runs.append(("remedy", {"fraction": 1.0},
+                     args.out / f"phi100_across{mt['spheres_across']}_timestep_{remedy[1]:g}"))
+    jobs, steps = [], {}
     for kind, keys, d in runs:
         label = ", ".join(f"{k} {v:g}" for k, v in keys.items())
-        jobs.append((label, d, job(base, d, args.packing, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
+        b = json.loads(json.dumps(base))
+        b["melt"].update(keys)
+        # a finer lattice is stiffer: its step stays within validate's share of its bound
+        b["dem"]["timestep_s"] = min(b["dem"]["timestep_s"], MELT_STEP_SAFETY * stable_timestep(b, slab_of(b)))
+        if kind == "remedy" and remedy[0] == "timestep_s":
+            b["dem"]["timestep_s"] = remedy[1]
+        steps[d] = b["dem"]["timestep_s"]
+        label += f", step {b['dem']['timestep_s']:.3g} s"
+        jobs.append((label, d, job(b, d, args.packing, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
                                    melt=keys)))
     run_all(jobs, args.jobs)
 
@@ -71,6 +91,7 @@ def main(argv=None) -> int:
         a = json.loads((d / "analyse.json").read_text())
         return {"eta_eq_Pa_s": a["eta_eq_Pa_s"], "mu_steady": a["mu_steady"], "cluster_spheres": a["cluster_spheres"],
                 "melt_dashpot_ratio": a.get("melt_dashpot_ratio"), "energy_audit_rel_error": a["energy_audit_rel_error"],
+                "timestep_s": steps[d],
                 "shear_wall_clock_s": json.loads((d / "shear.json").read_text())["wall_clock_s"]}
 
     table = []
@@ -90,9 +111,10 @@ def main(argv=None) -> int:
     if remedy_ok:
         ref = next(r for r in table if r["phi_m"] == 1.0 and r["spheres_across"] == mt["spheres_across"])
         half = result(runs[-1][2])
-        out["remedy"] = {"density_scale": mt["density_scale"], "density_scale_halved": s_half,
+        out["remedy"] = {"halved": remedy[0], "value": mt["density_scale"] if remedy[0] == "density_scale"
+                         else base["dem"]["timestep_s"], "value_halved": remedy[1],
                          "default": {k: ref[k] for k in ("eta_eq_Pa_s", "mu_steady", "melt_dashpot_ratio")},
-                         "halved": half,
+                         "at_half": half,
                          "eta_rel_change": rel(half["eta_eq_Pa_s"], ref["eta_eq_Pa_s"]),
                          "mu_rel_change": rel(half["mu_steady"], ref["mu_steady"])}
         out["remedy"]["within_3pct"] = bool(out["remedy"]["eta_rel_change"] is not None
