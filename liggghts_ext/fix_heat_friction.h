@@ -45,6 +45,16 @@ class FixHeatFriction : public Fix {
                       const LIGGGHTS::ContactModels::ForceData &fj);
 
  private:
+  // dimension 2 (enforce2d): positions, velocities, forces and contact normals in the
+  // plane, spins and torques along z; the z parts of the 3D terms are exactly zero, so the
+  // 2D path adds the very same nonzero terms in the same order (bit-identical results)
+  // with records of 8 doubles instead of 14
+  bool two_d_;
+  inline void contact_2d(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+                         const LIGGGHTS::ContactModels::ForceData &fi,
+                         const LIGGGHTS::ContactModels::ForceData &fj);
+  void end_of_step_2d();
+  double limit_heat_2d(int c, double limit, double *rel, double dt);
   // the pair style's coefficients per type pair (its property/global tables), flat
   // (ntypes + 1)^2 arrays indexed [type_i * stride + type_j]: Coulomb, rolling (epsd2; all 0
   // for the variant without rolling resistance)
@@ -71,6 +81,8 @@ class FixHeatFriction : public Fix {
   // this step's contacts, for the work of their forces during the second half kick:
   // atoms i, j and F_i (3), e_n (3), T_i (3), T_j (3), elastic and damping normal forces
   static const int LOAD = 14;
+  // the same in 2D: F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces
+  static const int LOAD2 = 8;
   int *pairs_;
   double *loads_;
   int ncontacts_, capacity_;
@@ -78,6 +90,7 @@ class FixHeatFriction : public Fix {
   // this step's contacts at the Coulomb limit (record, limit, v_t (3), cri, crj) and at the
   // rolling limit (record, limit, w_i - w_j (3)), all at v(n+1/2)
   static const int SLIDE = 7, ROLL = 5;
+  static const int SLIDE2 = 6, ROLL2 = 3;   // 2D: (record, limit, v_t x, y, cri, crj), (record, limit, w_i - w_j z)
   double *slides_, *rolls_;
   int nslide_, slide_cap_, nroll_, roll_cap_;
   void grow_limits(double *&list, int &cap, int width, const char *name);
@@ -120,6 +133,10 @@ class FixHeatFriction : public Fix {
 inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
                                      const LIGGGHTS::ContactModels::ForceData &fi,
                                      const LIGGGHTS::ContactModels::ForceData &fj) {
+  if (two_d_) {
+    contact_2d(sd, fi, fj);
+    return;
+  }
   const int i = sd.i, j = sd.j;
   const int pair = type_[i] * stride_ + type_[j];
   const double dt = dt_;
@@ -206,6 +223,77 @@ inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesInte
   }
   l[12] = fel;
   l[13] = fn - fel;
+}
+
+// contact() in 2D: the same arithmetic without the terms that are zero in the plane.
+inline void FixHeatFriction::contact_2d(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+                                        const LIGGGHTS::ContactModels::ForceData &fi,
+                                        const LIGGGHTS::ContactModels::ForceData &fj) {
+  const int i = sd.i, j = sd.j;
+  const int pair = type_[i] * stride_ + type_[j];
+  const double dt = dt_;
+  const double *en = sd.en;
+  const double *vi = sd.v_i, *vj = sd.v_j;
+  const double wi = sd.omega_i[2], wj = sd.omega_j[2];
+  const double *Fi = fi.delta_F;
+  const double Ti = fi.delta_torque[2], Tj = fj.delta_torque[2];
+  const double fn = Fi[0] * en[0] + Fi[1] * en[1];
+  const double vn = sd.vn;
+  const double wi_work = (Fi[0] * vi[0] + Fi[1] * vi[1] + Ti * wi) * dt;
+  const double wj_work = (Tj * wj - Fi[0] * vj[0] - Fi[1] * vj[1]) * dt;
+  const bool both = j < nlocal_;
+  const double share = both ? 1.0 : 0.5;
+  w_contact_local_ -= both ? wi_work + wj_work : wi_work;
+  const double fel = sd.kn * sd.deltan;
+  double vn_store = vn;
+  if (dash_) {
+    const double *di = dash_ + 2 * i, *dj = dash_ + 2 * j;
+    vn_store -= 0.5 * ((di[0] - dj[0]) * en[0] + (di[1] - dj[1]) * en[1]);
+  }
+  const double dissipated = -(wi_work + wj_work) + fel * vn_store * dt;
+  w_damp_local_ -= share * (fn - fel) * vn * dt;
+  w_all_local_ += share * dissipated;
+  if (melt_contact(i, j)) w_melt_local_ += share * dissipated;
+  const double ft[2] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1]};
+  if (rolling_ && mu_r_[pair] > 0.0) {
+    const double mr = Ti + sd.cri * (en[0] * ft[1] - en[1] * ft[0]);
+    const double rlimit = mu_r_[pair] * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
+    if (rlimit > 0.0 && mr * mr >= roll_lo_ * rlimit * rlimit && mr * mr <= roll_hi_ * rlimit * rlimit) {
+      if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL2, "heat/friction:rolls");
+      double *r = rolls_ + ROLL2 * nroll_++;
+      r[0] = ncontacts_;
+      r[1] = rlimit;
+      r[2] = wi - wj;
+    }
+  }
+  const double limit = mu_[pair] * fabs(fn);
+  const double ft2 = ft[0] * ft[0] + ft[1] * ft[1];
+  if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {
+    if (nslide_ == slide_cap_) grow_limits(slides_, slide_cap_, SLIDE2, "heat/friction:slides");
+    double *r = slides_ + SLIDE2 * nslide_++;
+    r[0] = ncontacts_;
+    r[1] = limit;
+    r[2] = sd.vtr1;
+    r[3] = sd.vtr2;
+    r[4] = sd.cri;
+    r[5] = sd.crj;
+    n_sliding_step_ += share;
+  }
+  if (all_) give(i, j, 0.5 * dissipated);
+  if (ncontacts_ == capacity_) grow_contacts();
+  int *p = pairs_ + 2 * ncontacts_;
+  double *l = loads_ + LOAD2 * ncontacts_;
+  ncontacts_++;
+  p[0] = i;
+  p[1] = j;
+  l[0] = Fi[0];
+  l[1] = Fi[1];
+  l[2] = en[0];
+  l[3] = en[1];
+  l[4] = Ti;
+  l[5] = Tj;
+  l[6] = fel;
+  l[7] = fn - fel;
 }
 
 }  // namespace LAMMPS_NS
