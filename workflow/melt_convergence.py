@@ -73,7 +73,9 @@ def main(argv=None) -> int:
         runs.append(("remedy", {"fraction": 1.0},
                      args.out / f"phi100_across{mt['spheres_across']}_timestep_{remedy[1]:g}"))
     jobs, steps = [], {}
-    for kind, keys, d in runs:
+    # the longest runs first (finest lattice, most melt, smallest step): two cores stay busy
+    order = sorted(runs, key=lambda r: (r[0] != "remedy", -r[1]["fraction"], -r[1].get("spheres_across", 0)))
+    for kind, keys, d in order:
         label = ", ".join(f"{k} {v:g}" for k, v in keys.items())
         b = json.loads(json.dumps(base))
         b["melt"].update(keys)
@@ -110,7 +112,7 @@ def main(argv=None) -> int:
            "default_within_5pct_of_finest": default_within}
     if remedy_ok:
         ref = next(r for r in table if r["phi_m"] == 1.0 and r["spheres_across"] == mt["spheres_across"])
-        half = result(runs[-1][2])
+        half = result(next(d for kind, _, d in runs if kind == "remedy"))
         out["remedy"] = {"halved": remedy[0], "value": mt["density_scale"] if remedy[0] == "density_scale"
                          else base["dem"]["timestep_s"], "value_halved": remedy[1],
                          "default": {k: ref[k] for k in ("eta_eq_Pa_s", "mu_steady", "melt_dashpot_ratio")},
