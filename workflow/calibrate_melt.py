@@ -52,9 +52,9 @@ def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, s
                         f" --out {d}/analysis.h5"]
 
 
-def run_all(jobs: list[tuple[str, Path, list[str]]], parallel: int) -> None:
+def run_all(jobs: list[tuple[str, Path, list[str]]], parallel: int, name: str = "calibrate-melt") -> None:
     """The runs whose analysis is missing, ``parallel`` at a time."""
-    run_parallel(jobs, parallel, lambda d: (d / "analyse.json").exists(), "calibrate-melt")
+    run_parallel(jobs, parallel, lambda d: (d / "analyse.json").exists(), name)
 
 
 def main(argv=None) -> int:

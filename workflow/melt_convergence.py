@@ -87,7 +87,7 @@ def main(argv=None) -> int:
         label += f", step {b['dem']['timestep_s']:.3g} s"
         jobs.append((label, d, job(b, d, args.packing, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
                                    melt=keys)))
-    run_all(jobs, args.jobs)
+    run_all(jobs, args.jobs, "melt-convergence")
 
     def result(d: Path) -> dict:
         a = json.loads((d / "analyse.json").read_text())
