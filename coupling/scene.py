@@ -24,7 +24,7 @@ from .pipeline import MECHANICS, NAMES as STAGES, NETWORK
 DEM_SECTIONS = ("geometry", "material", "loading", "dem", "melt")
 #: the DEM step of a melt scene stays below this share of the clusters' stability bound
 #: (stretched lattices are stiffer than at rest)
-MELT_STEP_SAFETY = 0.5
+MELT_STEP_SAFETY = 1.0 / 3.0
 #: the largest Reynolds number of the melt layer density scaling may give (SPEC 6: viscous)
 MELT_REYNOLDS_MAX = 0.5
 #: SPEC 6's melt viscosity, the reference of that Reynolds number
