@@ -105,3 +105,46 @@ def test_topology_file_round_trip(tmp_path):
     (tmp_path / "bad.txt").write_text("melt/cluster topology 2\nclusters 0\n")
     with pytest.raises(ValueError, match="version 1"):
         melt.read_topology(tmp_path / "bad.txt")
+
+
+@pytest.mark.parametrize("scale", [1.0, 4.0])
+def test_melt_convergence_plans_and_judges_its_runs(tmp_path, monkeypatch, scale):
+    """make melt-convergence without LIGGGHTS: its runs (3 levels x 2 fractions, and the
+    remedy halved: the density scaling, or the step without it), the finest level's step
+    within a third of its bound, and the summary's differences to the finest level."""
+    import json
+    from coupling.scene import MELT_STEP_SAFETY, write_json
+    from workflow import melt_convergence as mc
+    sc = load_scene(ROOT / "workflow/scenes/melt_calibration.toml")
+    sc["melt"]["density_scale"] = scale
+    write_json(tmp_path / "scene.json", sc)
+    eta = {5: 13.0, 7: 12.5, 9: 12.0}             # the default (7) 4.2 % from the finest (9)
+    seen = {}
+
+    def fake_run_all(jobs, parallel, name):
+        for label, d, cmd in jobs:
+            s = json.loads((d / "scene.json").read_text())
+            seen[d.name] = s
+            lv = s["melt"]["spheres_across"]
+            e = eta[lv] * (1.02 if d.name.endswith(("_2.5e-11", "_2")) else 1.0)
+            write_json(d / "analyse.json", {"eta_eq_Pa_s": e, "mu_steady": 0.14 * e / 12.5, "cluster_spheres": lv,
+                                            "melt_dashpot_ratio": 0.3, "energy_audit_rel_error": 1e-4})
+            write_json(d / "shear.json", {"wall_clock_s": 100.0})
+
+    monkeypatch.setattr(mc, "run_all", fake_run_all)
+    assert mc.main(["--scene", str(tmp_path / "scene.json"), "--packing", "none", "--out", str(tmp_path / "c")]) == 0
+    assert len(seen) == 7
+    for name, s in seen.items():
+        bound = melt.stable_timestep(s, s["geometry"]["d50_um"] * 1e-6)
+        assert s["dem"]["timestep_s"] <= MELT_STEP_SAFETY * bound * (1 + 1e-12), name
+    out = json.loads((tmp_path / "c" / "summary.json").read_text())
+    row = next(r for r in out["resolution"] if r["phi_m"] == 1.0 and r["spheres_across"] == 7)
+    assert row["eta_rel_diff_to_finest"] == pytest.approx(0.5 / 12.0)
+    assert out["default_within_5pct_of_finest"] is True
+    r = out["remedy"]
+    if scale == 1.0:
+        assert r["halved"] == "timestep_s" and r["value_halved"] == pytest.approx(0.5 * sc["dem"]["timestep_s"])
+    else:
+        assert r["halved"] == "density_scale" and r["value_halved"] == 2.0
+    assert r["eta_rel_change"] == pytest.approx(0.02) and r["within_3pct"] is True
+    assert (tmp_path / "c" / "convergence.png").exists()
