@@ -110,7 +110,7 @@ def pair_pattern_of(ns: NetworkSamples, k: int, ordered: bool = False) -> dict:
 
 def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
                 t0: float = 300.0, t_wall: float = 300.0, report_slips=(), method: str = "pattern",
-                backend: str | None = None, sweeps: int = 1, keep_factors: bool = True) -> dict:
+                backend: str | None = None, sweeps: int = 0, keep_factors: bool = True) -> dict:
     """Integrate the network temperatures over the whole run for one physical velocity.
 
     Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
@@ -122,7 +122,8 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     sub-step fills the values a0 (1 - w) + a1 w and refactorises a Cholesky factorisation
     whose symbolic analysis is made once per sample (``network.CholeskySolver``, ``backend``;
     by default PETSc's Cholesky on the pattern put once in an AMD order), with ``sweeps``
-    steps of iterative refinement.  The patterns, their orderings and (``keep_factors``) the
+    steps of iterative refinement (none by default: on dry_H45 at 1 m/s the pass's energy
+    error is 1.5e-14 without, 1.1e-14 with one, which cost 14 % of the pass).  The patterns, their orderings and (``keep_factors``) the
     factorisations are kept in ``ns.pairs``: the passes of the other velocities only
     refactorise numerically.  method "lu": the former path (the links
     rebuilt, a matrix assembled and a sparse LU per sub-step, ``ImplicitNetwork.step``), kept
