@@ -148,3 +148,22 @@ def test_melt_convergence_plans_and_judges_its_runs(tmp_path, monkeypatch, scale
         assert r["halved"] == "density_scale" and r["value_halved"] == 2.0
     assert r["eta_rel_change"] == pytest.approx(0.02) and r["within_3pct"] is True
     assert (tmp_path / "c" / "convergence.png").exists()
+
+
+def test_a_sweep_run_of_other_parameters_is_set_aside_not_reused(tmp_path):
+    """calibrate-melt / melt-convergence resume a run whose folder exists; one made with
+    other parameters (the scene's defaults changed since) is moved aside and run afresh."""
+    import json
+    from workflow.calibrate_melt import job
+    sc = load_scene(ROOT / "workflow/scenes/melt_calibration.toml")
+    d = tmp_path / "eta_lattice_1"
+    job(sc, d, tmp_path / "p.h5", viscosity=1.0, slip_um=60.0, plateau_um=30.0)
+    (d / "analyse.json").write_text("{}")                    # a finished run
+    job(sc, d, tmp_path / "p.h5", viscosity=1.0, slip_um=60.0, plateau_um=30.0)
+    assert (d / "analyse.json").exists()                      # the same parameters: resumed
+    sc["dem"]["timestep_s"] = 2.5e-11
+    job(sc, d, tmp_path / "p.h5", viscosity=1.0, slip_um=60.0, plateau_um=30.0)
+    assert not (d / "analyse.json").exists()
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith("eta_lattice_1.stale-")]
+    assert len(aside) == 1 and (aside[0] / "analyse.json").exists()
+    assert json.loads((d / "scene.json").read_text())["dem"]["timestep_s"] == 2.5e-11

@@ -40,6 +40,12 @@ def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, s
     sc["dem"]["sample_every_um"] = min(sc["dem"]["sample_every_um"], slip_um / 20)
     sc["dem"]["restart_every_um"] = min(sc["dem"]["restart_every_um"], slip_um / 4)
     sc["name"] = d.name
+    old = d / "scene.json"
+    if old.exists() and json.loads(old.read_text()) != json.loads(json.dumps(sc)):
+        # a run of other parameters (the defaults changed since): kept aside, never reused
+        aside = d.with_name(f"{d.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
+        d.rename(aside)
+        print(f"calibrate-melt: {d} was run with other parameters; moved to {aside.name}", file=sys.stderr)
     d.mkdir(parents=True, exist_ok=True)
     write_json(d / "scene.json", sc)
     py = sys.executable
