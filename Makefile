@@ -118,7 +118,7 @@ calibrate-melt: setup
 	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit --summary results/melt_calibration/calibration.json $(if $(VALUES),--values $(VALUES)) $(if $(SET),--set $(SET))
 
 # SPEC 6 checks: cluster resolution (3 levels at phi_m = 100 and 30 %) and the density
-# scaling or the step halved, 60 um runs of melt_calibration (runs resume; about 1.5 h on 2 cores)
+# scaling or the step halved, 60 um runs of melt_calibration (runs resume; about 3 h on 2 cores at 2.5e-11 s)
 melt-convergence: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration

@@ -256,6 +256,18 @@ def median_sphere_mass(scene: dict, slab: float, n: int | None = None) -> float:
     return (scene["melt"]["density_scale"] * scene["material"]["density_kg_m3"] * math.pi * radius ** 2 * slab / n)
 
 
+def rayleigh_time(scene: dict, slab: float) -> float:
+    """Rayleigh wave time of a melt sphere of the median cluster (s): its contact radius
+    f s / 2, the density that gives its (scaled) mass in that sphere's volume, the melt's
+    E and nu; the usual bound on the DEM step, as coupling.dem.rayleigh_time for grains."""
+    mt = scene["melt"]
+    r = 0.5 * lattice_spacing(scene) * mt["contact_radius_factor"]
+    rho = median_sphere_mass(scene, slab) / (4.0 / 3.0 * math.pi * r ** 3)
+    nu = mt["poisson_ratio"]
+    shear_mod = mt["youngs_modulus_GPa"] * 1e9 / (2.0 * (1.0 + nu))
+    return math.pi * r * math.sqrt(rho / shear_mod) / (0.1631 * nu + 0.8766)
+
+
 def dashpot_ratio(scene: dict, slab: float) -> float:
     """c dt / m of a bond of the median cluster: the DEM step over the dashpot's relaxation
     time of one sphere.  Far above 1, each split update stops the pair's relative motion

@@ -27,6 +27,9 @@ DEM_SECTIONS = ("geometry", "material", "loading", "dem", "melt")
 MELT_STEP_SAFETY = 1.0 / 3.0
 #: the largest Reynolds number of the melt layer density scaling may give (SPEC 6: viscous)
 MELT_REYNOLDS_MAX = 0.5
+#: the DEM step of a melt scene stays below this share of a melt sphere's Rayleigh time
+#: (phi_m = 30 %: at 0.145 the melt contacts created energy, at 0.072 the audit closes to 1e-5)
+MELT_RAYLEIGH_SHARE = 0.1
 #: SPEC 6's melt viscosity, the reference of that Reynolds number
 MELT_VISCOSITY_PA_S = 10.0
 
@@ -269,6 +272,14 @@ def _cross_checks(s: dict, path: str) -> None:
                   f"must be at most {MELT_STEP_SAFETY:g} x {bound:.3g} s, the stability bound of the melt clusters' "
                   f"springs and area terms (melt.bulk_modulus_GPa = {mt['bulk_modulus_GPa']:g}, "
                   f"melt.spheres_across = {mt['spheres_across']}): lower the step or the bulk modulus")
+        from .melt import rayleigh_time
+        t_r = rayleigh_time(s, g["d50_um"] * 1e-6)
+        if dem["timestep_s"] > MELT_RAYLEIGH_SHARE * t_r:
+            _fail(path, "dem.timestep_s", dem["timestep_s"],
+                  f"must be at most {MELT_RAYLEIGH_SHARE:g} x {t_r:.3g} s, the Rayleigh time of a melt sphere "
+                  f"(melt.youngs_modulus_GPa = {mt['youngs_modulus_GPa']:g}, melt.spheres_across = "
+                  f"{mt['spheres_across']}, melt.density_scale = {mt['density_scale']:g}): at 0.145 x a partly "
+                  "molten layer created energy at its melt contacts; lower the step or scale the density")
     stages = s["scene"]["stages"]
     order = [st for st in STAGES if st in stages]
     if order != stages:

@@ -126,7 +126,7 @@ def test_melt_convergence_plans_and_judges_its_runs(tmp_path, monkeypatch, scale
             s = json.loads((d / "scene.json").read_text())
             seen[d.name] = s
             lv = s["melt"]["spheres_across"]
-            e = eta[lv] * (1.02 if d.name.endswith(("_2.5e-11", "_2")) else 1.0)
+            e = eta[lv] * (1.02 if ("_timestep_" in d.name or "_density_scale_" in d.name) else 1.0)
             write_json(d / "analyse.json", {"eta_eq_Pa_s": e, "mu_steady": 0.14 * e / 12.5, "cluster_spheres": lv,
                                             "melt_dashpot_ratio": 0.3, "energy_audit_rel_error": 1e-4})
             write_json(d / "shear.json", {"wall_clock_s": 100.0})
@@ -137,6 +137,7 @@ def test_melt_convergence_plans_and_judges_its_runs(tmp_path, monkeypatch, scale
     for name, s in seen.items():
         bound = melt.stable_timestep(s, s["geometry"]["d50_um"] * 1e-6)
         assert s["dem"]["timestep_s"] <= MELT_STEP_SAFETY * bound * (1 + 1e-12), name
+        assert s["dem"]["timestep_s"] <= 0.1 * melt.rayleigh_time(s, 1e-6) * (1 + 1e-12), name
     out = json.loads((tmp_path / "c" / "summary.json").read_text())
     row = next(r for r in out["resolution"] if r["phi_m"] == 1.0 and r["spheres_across"] == 7)
     assert row["eta_rel_diff_to_finest"] == pytest.approx(0.5 / 12.0)
@@ -161,9 +162,9 @@ def test_a_sweep_run_of_other_parameters_is_set_aside_not_reused(tmp_path):
     (d / "analyse.json").write_text("{}")                    # a finished run
     job(sc, d, tmp_path / "p.h5", viscosity=1.0, slip_um=60.0, plateau_um=30.0)
     assert (d / "analyse.json").exists()                      # the same parameters: resumed
-    sc["dem"]["timestep_s"] = 2.5e-11
+    sc["dem"]["timestep_s"] = 0.5 * sc["dem"]["timestep_s"]
     job(sc, d, tmp_path / "p.h5", viscosity=1.0, slip_um=60.0, plateau_um=30.0)
     assert not (d / "analyse.json").exists()
     aside = [p for p in tmp_path.iterdir() if p.name.startswith("eta_lattice_1.stale-")]
     assert len(aside) == 1 and (aside[0] / "analyse.json").exists()
-    assert json.loads((d / "scene.json").read_text())["dem"]["timestep_s"] == 2.5e-11
+    assert json.loads((d / "scene.json").read_text())["dem"]["timestep_s"] == sc["dem"]["timestep_s"]

@@ -43,6 +43,8 @@ def test_defaults_filled(tmp_path):
     ("[melt]\nfraction = 1.5\n", "melt.fraction", "1.5", "must be in [0, 1]"),
     # 2700 x 30 x 10 m/s x 8 um / 10 Pa s = 0.65: no longer a viscous layer
     ("[melt]\nfraction = 0.5\ndensity_scale = 30.0\n", "melt.density_scale", "30.0", "Reynolds number"),
+    # the default step, 5e-11 s, is 0.145 of a melt sphere's Rayleigh time
+    ("[melt]\nfraction = 0.5\n", "dem.timestep_s", "5e-11", "Rayleigh time of a melt sphere"),
 ])
 def test_error_names_file_key_value_allowed(tmp_path, text, key, value, allowed):
     p = write(tmp_path, text)

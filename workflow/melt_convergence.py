@@ -21,8 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-from coupling.melt import stable_timestep
-from coupling.scene import MELT_STEP_SAFETY, write_json
+from coupling.melt import rayleigh_time, stable_timestep
+from coupling.scene import MELT_RAYLEIGH_SHARE, MELT_STEP_SAFETY, write_json
 from workflow.calibrate_melt import job, run_all
 
 #: what the issue allows
@@ -80,7 +80,8 @@ def main(argv=None) -> int:
         b = json.loads(json.dumps(base))
         b["melt"].update(keys)
         # a finer lattice is stiffer: its step stays within validate's share of its bound
-        b["dem"]["timestep_s"] = min(b["dem"]["timestep_s"], MELT_STEP_SAFETY * stable_timestep(b, slab_of(b)))
+        b["dem"]["timestep_s"] = min(b["dem"]["timestep_s"], MELT_STEP_SAFETY * stable_timestep(b, slab_of(b)),
+                                     MELT_RAYLEIGH_SHARE * rayleigh_time(b, slab_of(b)))
         if kind == "remedy" and remedy[0] == "timestep_s":
             b["dem"]["timestep_s"] = remedy[1]
         steps[d] = b["dem"]["timestep_s"]
