@@ -77,7 +77,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), two_d_(false), stride_(0), mu_(NULL), mu_r_(NULL), rolling_(false), type_(NULL),
+    : Fix(lmp, narg, arg), stride_(0), mu_(NULL), mu_r_(NULL), rolling_(false), type_(NULL),
       melt_(NULL),
       dash_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
@@ -119,7 +119,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   scalar_flag = 1;
   vector_flag = 1;
   size_vector = 7;
-  comm_forward = 6;
+  comm_forward = 3;
   nevery = 1;
   global_freq = 1;
   extscalar = 1;
@@ -145,7 +145,7 @@ void FixHeatFriction::grow_limits(double *&list, int &cap, int width, const char
 void FixHeatFriction::grow_contacts() {
   capacity_ = capacity_ > 0 ? 2 * capacity_ : 4 * atom->nmax + 64;
   memory->grow(pairs_, 2 * capacity_, "heat/friction:pairs");
-  memory->grow(loads_, (two_d_ ? LOAD2 : LOAD) * capacity_, "heat/friction:loads");
+  memory->grow(loads_, LOAD * capacity_, "heat/friction:loads");
 }
 
 void FixHeatFriction::post_create() {
@@ -161,6 +161,8 @@ void FixHeatFriction::post_create() {
 int FixHeatFriction::setmask() { return PRE_FORCE | END_OF_STEP; }
 
 void FixHeatFriction::init() {
+  if (domain->dimension != 2)
+    error->all(FLERR, "fix heat/friction is written for 2D runs (dimension 2 with fix enforce2d)");
   if (force->newton_pair)
     error->all(FLERR, "fix heat/friction needs newton off (each rank sees both sides of its contacts)");
   if (modify->n_fixes_style("heat/friction") != 1)
@@ -178,7 +180,6 @@ void FixHeatFriction::init() {
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
   melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
-  two_d_ = domain->dimension == 2;
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
   stride_ = nt + 1;
@@ -211,8 +212,8 @@ void FixHeatFriction::pre_force(int) {
     nmax_ = atom->nmax;
     memory->destroy(v0_);
     memory->destroy(dv_);
-    memory->create(v0_, 6 * nmax_, "heat/friction:v0");
-    memory->create(dv_, 6 * nmax_, "heat/friction:dv");
+    memory->create(v0_, 3 * nmax_, "heat/friction:v0");
+    memory->create(dv_, 3 * nmax_, "heat/friction:dv");
   }
   dt_ = update->dt;
   groupbit_ = groupbit;
@@ -221,21 +222,11 @@ void FixHeatFriction::pre_force(int) {
   dash_ = melt_ ? melt_->dashpot_dv() : NULL;
   q_ = fix_q_->vector_atom;
   double **v = atom->v, **omega = atom->omega;
-  if (two_d_) {
-    for (int i = 0; i < nlocal_; i++) {
-      double *s = v0_ + 3 * i;
-      s[0] = v[i][0];
-      s[1] = v[i][1];
-      s[2] = omega[i][2];
-    }
-  } else for (int i = 0; i < nlocal_; i++) {
-    double *s = v0_ + 6 * i;
+  for (int i = 0; i < nlocal_; i++) {
+    double *s = v0_ + 3 * i;
     s[0] = v[i][0];
     s[1] = v[i][1];
-    s[2] = v[i][2];
-    s[3] = omega[i][0];
-    s[4] = omega[i][1];
-    s[5] = omega[i][2];
+    s[2] = omega[i][2];
   }
   n_sliding_step_ = 0.0;
   ncontacts_ = 0;
@@ -250,73 +241,6 @@ void FixHeatFriction::pre_force(int) {
 // The heat of a contact, its work less its storage, is shared half and half between its two
 // atoms, so each contact needs the d of both: the ghost atoms' come from their owners.
 void FixHeatFriction::end_of_step() {
-  if (two_d_) {
-    end_of_step_2d();
-    return;
-  }
-  double **v = atom->v, **omega = atom->omega;
-  const double dt = update->dt;
-  for (int i = 0; i < nlocal_; i++) {
-    const double *s = v0_ + 6 * i;
-    double *d = dv_ + 6 * i;
-    for (int k = 0; k < 3; k++) {
-      d[k] = v[i][k] - s[k];
-      d[3 + k] = omega[i][k] - s[3 + k];
-    }
-  }
-  comm->forward_comm_fix(this);
-  double work = 0.0, stored = 0.0, damp = 0.0;
-  for (int c = 0; c < ncontacts_; c++) {
-    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-    const double *l = loads_ + LOAD * c;
-    const double *di = dv_ + 6 * i, *dj = dv_ + 6 * j;
-    const double dd[3] = {di[0] - dj[0], di[1] - dj[1], di[2] - dj[2]};
-    const double kick = l[0] * dd[0] + l[1] * dd[1] + l[2] * dd[2] + l[6] * di[3] + l[7] * di[4] +
-                        l[8] * di[5] + l[9] * dj[3] + l[10] * dj[4] + l[11] * dj[5];
-    const double dn = l[3] * dd[0] + l[4] * dd[1] + l[5] * dd[2];
-    // a ghost partner: this rank has half of the contact, its owner the other half
-    const bool both = j < nlocal_;
-    const double share = both ? 1.0 : 0.5;
-    work += share * kick;
-    stored += share * l[12] * dn;
-    damp += share * l[13] * dn;
-    if (all_) give(i, j, 0.5 * (l[12] * dn - kick) * dt);
-    if (melt_contact(i, j)) w_melt_local_ += share * (l[12] * dn - kick) * dt;
-  }
-  // Eq. 1 and the rolling limit at full-step velocities: the slip velocity of the surfaces
-  // and the relative rotation after the kick
-  for (int r = 0; r < nslide_; r++) {
-    const double *sl = slides_ + SLIDE * r;
-    const int c = (int)sl[0];
-    const double *en = loads_ + LOAD * c + 3;
-    const double *di = dv_ + 6 * pairs_[2 * c], *dj = dv_ + 6 * pairs_[2 * c + 1];
-    const double cri = sl[5], crj = sl[6];
-    // change of v_i - v_j - cri (w_i x en) - crj (w_j x en)
-    double vt[3];
-    for (int k = 0; k < 3; k++) {
-      const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
-      const double wxi = di[3 + k1] * en[k2] - di[3 + k2] * en[k1];
-      const double wxj = dj[3 + k1] * en[k2] - dj[3 + k2] * en[k1];
-      vt[k] = sl[2 + k] + di[k] - dj[k] - cri * wxi - crj * wxj;
-    }
-    w_slide_local_ += limit_heat(c, sl[1], vt, dt);
-  }
-  for (int r = 0; r < nroll_; r++) {
-    const double *rl = rolls_ + ROLL * r;
-    const int c = (int)rl[0];
-    const double *di = dv_ + 6 * pairs_[2 * c], *dj = dv_ + 6 * pairs_[2 * c + 1];
-    double wr[3];
-    for (int k = 0; k < 3; k++) wr[k] = rl[2 + k] + di[3 + k] - dj[3 + k];
-    w_roll_local_ += limit_heat(c, rl[1], wr, dt);
-  }
-  w_contact_local_ -= work * dt;
-  w_damp_local_ -= damp * dt;
-  w_all_local_ += (stored - work) * dt;
-  n_sliding_local_ = n_sliding_step_;
-}
-
-// end_of_step() in 2D: the same sums without their zero terms (see contact_2d()).
-void FixHeatFriction::end_of_step_2d() {
   double **v = atom->v, **omega = atom->omega;
   const double dt = update->dt;
   for (int i = 0; i < nlocal_; i++) {
@@ -330,7 +254,7 @@ void FixHeatFriction::end_of_step_2d() {
   double work = 0.0, stored = 0.0, damp = 0.0;
   for (int c = 0; c < ncontacts_; c++) {
     const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-    const double *l = loads_ + LOAD2 * c;
+    const double *l = loads_ + LOAD * c;
     const double *di = dv_ + 3 * i, *dj = dv_ + 3 * j;
     const double dd0 = di[0] - dj[0], dd1 = di[1] - dj[1];
     const double kick = l[0] * dd0 + l[1] * dd1 + l[4] * di[2] + l[5] * dj[2];
@@ -344,19 +268,19 @@ void FixHeatFriction::end_of_step_2d() {
     if (melt_contact(i, j)) w_melt_local_ += share * (l[6] * dn - kick) * dt;
   }
   for (int r = 0; r < nslide_; r++) {
-    const double *sl = slides_ + SLIDE2 * r;
+    const double *sl = slides_ + SLIDE * r;
     const int c = (int)sl[0];
-    const double *en = loads_ + LOAD2 * c + 2;
+    const double *en = loads_ + LOAD * c + 2;
     const double *di = dv_ + 3 * pairs_[2 * c], *dj = dv_ + 3 * pairs_[2 * c + 1];
     const double cri = sl[4], crj = sl[5];
     // change of v_i - v_j - cri (w_i x en) - crj (w_j x en), w along z
     double vt[2];
     vt[0] = sl[2] + di[0] - dj[0] - cri * -(di[2] * en[1]) - crj * -(dj[2] * en[1]);
     vt[1] = sl[3] + di[1] - dj[1] - cri * (di[2] * en[0]) - crj * (dj[2] * en[0]);
-    w_slide_local_ += limit_heat_2d(c, sl[1], vt, dt);
+    w_slide_local_ += limit_heat(c, sl[1], vt, dt);
   }
   for (int r = 0; r < nroll_; r++) {
-    const double *rl = rolls_ + ROLL2 * r;
+    const double *rl = rolls_ + ROLL * r;
     const int c = (int)rl[0];
     const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
     const double wr = rl[2] + dv_[3 * i + 2] - dv_[3 * j + 2];
@@ -370,9 +294,11 @@ void FixHeatFriction::end_of_step_2d() {
   n_sliding_local_ = n_sliding_step_;
 }
 
-// limit_heat() in 2D: rel in the plane.
-double FixHeatFriction::limit_heat_2d(int c, double limit, double *rel, double dt) {
-  const double *en = loads_ + LOAD2 * c + 2;
+// A contact at its Coulomb or rolling limit: heat limit |rel_t| dt, half to each atom
+// ("heat coulomb"), rel_t being rel without its part along the contact normal.  Returns
+// what this rank adds to the global sum (the whole, or its half with a ghost partner).
+double FixHeatFriction::limit_heat(int c, double limit, double *rel, double dt) {
+  const double *en = loads_ + LOAD * c + 2;
   const double rn = rel[0] * en[0] + rel[1] * en[1];
   rel[0] -= rn * en[0];
   rel[1] -= rn * en[1];
@@ -382,47 +308,20 @@ double FixHeatFriction::limit_heat_2d(int c, double limit, double *rel, double d
   return (j < nlocal_ ? 2.0 : 1.0) * half;
 }
 
-// A contact at its Coulomb or rolling limit: heat limit |rel_t| dt, half to each atom
-// ("heat coulomb"), rel_t being rel without its part along the contact normal.  Returns
-// what this rank adds to the global sum (the whole, or its half with a ghost partner).
-double FixHeatFriction::limit_heat(int c, double limit, double *rel, double dt) {
-  const double *en = loads_ + LOAD * c + 3;
-  const double rn = rel[0] * en[0] + rel[1] * en[1] + rel[2] * en[2];
-  for (int k = 0; k < 3; k++) rel[k] -= rn * en[k];
-  const double half = 0.5 * limit * sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]) * dt;
-  const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-  if (!all_) give(i, j, half);
-  return (j < nlocal_ ? 2.0 : 1.0) * half;
-}
-
 int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
   int m = 0;
-  if (two_d_) {
-    for (int k = 0; k < n; k++) {
-      const double *d = dv_ + 3 * list[k];
-      for (int c = 0; c < 3; c++) buf[m++] = d[c];
-    }
-    return 3;
-  }
   for (int k = 0; k < n; k++) {
-    const double *d = dv_ + 6 * list[k];
-    for (int c = 0; c < 6; c++) buf[m++] = d[c];
+    const double *d = dv_ + 3 * list[k];
+    for (int c = 0; c < 3; c++) buf[m++] = d[c];
   }
-  return 6;   // LIGGGHTS' Comm (LAMMPS of 2013) takes the datums per atom, not the total
+  return 3;   // LIGGGHTS' Comm (LAMMPS of 2013) takes the datums per atom, not the total
 }
 
 void FixHeatFriction::unpack_comm(int n, int first, double *buf) {
   int m = 0;
-  if (two_d_) {
-    for (int i = first; i < first + n; i++) {
-      double *d = dv_ + 3 * i;
-      for (int c = 0; c < 3; c++) d[c] = buf[m++];
-    }
-    return;
-  }
   for (int i = first; i < first + n; i++) {
-    double *d = dv_ + 6 * i;
-    for (int c = 0; c < 6; c++) d[c] = buf[m++];
+    double *d = dv_ + 3 * i;
+    for (int c = 0; c < 3; c++) d[c] = buf[m++];
   }
 }
 
@@ -442,5 +341,5 @@ double FixHeatFriction::compute_vector(int n) {
 }
 
 double FixHeatFriction::memory_usage() {
-  return 12.0 * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
+  return 6.0 * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
 }

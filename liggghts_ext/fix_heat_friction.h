@@ -45,16 +45,10 @@ class FixHeatFriction : public Fix {
                       const LIGGGHTS::ContactModels::ForceData &fj);
 
  private:
-  // dimension 2 (enforce2d): positions, velocities, forces and contact normals in the
-  // plane, spins and torques along z; the z parts of the 3D terms are exactly zero, so the
-  // 2D path adds the very same nonzero terms in the same order (bit-identical results)
-  // with records of 8 doubles instead of 14
-  bool two_d_;
-  inline void contact_2d(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
-                         const LIGGGHTS::ContactModels::ForceData &fi,
-                         const LIGGGHTS::ContactModels::ForceData &fj);
-  void end_of_step_2d();
-  double limit_heat_2d(int c, double limit, double *rel, double dt);
+  // The runs are 2D (dimension 2, enforce2d): positions, velocities, forces and contact
+  // normals in the plane, spins and torques along z, so every sum below keeps only its
+  // in-plane terms (the z terms of the 3D expressions are exactly zero: the same results
+  // bit for bit, with records of 8 doubles instead of 14).
   // the pair style's coefficients per type pair (its property/global tables), flat
   // (ntypes + 1)^2 arrays indexed [type_i * stride + type_j]: Coulomb, rolling (epsd2; all 0
   // for the variant without rolling resistance)
@@ -74,23 +68,20 @@ class FixHeatFriction : public Fix {
   int groupbit_;
   double *q_;
   int *mask_;
-  // per local atom, this step: v and omega the pair sees (6)
+  // per local atom, this step: v (x, y) and omega z the pair sees (3)
   int nmax_;
   double *v0_;
-  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega, local and ghost atoms (6)
+  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega, local and ghost atoms (3)
   // this step's contacts, for the work of their forces during the second half kick:
-  // atoms i, j and F_i (3), e_n (3), T_i (3), T_j (3), elastic and damping normal forces
-  static const int LOAD = 14;
-  // the same in 2D: F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces
-  static const int LOAD2 = 8;
+  // atoms i, j and F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces
+  static const int LOAD = 8;
   int *pairs_;
   double *loads_;
   int ncontacts_, capacity_;
   void grow_contacts();
   // this step's contacts at the Coulomb limit (record, limit, v_t (3), cri, crj) and at the
   // rolling limit (record, limit, w_i - w_j (3)), all at v(n+1/2)
-  static const int SLIDE = 7, ROLL = 5;
-  static const int SLIDE2 = 6, ROLL2 = 3;   // 2D: (record, limit, v_t x, y, cri, crj), (record, limit, w_i - w_j z)
+  static const int SLIDE = 6, ROLL = 3;
   double *slides_, *rolls_;
   int nslide_, slide_cap_, nroll_, roll_cap_;
   void grow_limits(double *&list, int &cap, int width, const char *name);
@@ -133,102 +124,6 @@ class FixHeatFriction : public Fix {
 inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
                                      const LIGGGHTS::ContactModels::ForceData &fi,
                                      const LIGGGHTS::ContactModels::ForceData &fj) {
-  if (two_d_) {
-    contact_2d(sd, fi, fj);
-    return;
-  }
-  const int i = sd.i, j = sd.j;
-  const int pair = type_[i] * stride_ + type_[j];
-  const double dt = dt_;
-  const double *en = sd.en;                       // from j to i
-  const double *vi = sd.v_i, *vj = sd.v_j, *wi = sd.omega_i, *wj = sd.omega_j;
-  const double *Fi = fi.delta_F, *Ti = fi.delta_torque, *Tj = fj.delta_torque;   // F_j = -F_i
-  const double fn = Fi[0] * en[0] + Fi[1] * en[1] + Fi[2] * en[2];
-  const double vn = sd.vn;                        // (v_i - v_j).en, > 0: separating
-  const double wi_work = (Fi[0] * vi[0] + Fi[1] * vi[1] + Fi[2] * vi[2] +
-                          Ti[0] * wi[0] + Ti[1] * wi[1] + Ti[2] * wi[2]) * dt;
-  const double wj_work = (Tj[0] * wj[0] + Tj[1] * wj[1] + Tj[2] * wj[2] -
-                          Fi[0] * vj[0] - Fi[1] * vj[1] - Fi[2] * vj[2]) * dt;
-  // a contact between two local atoms is seen once; with a ghost partner each rank sees
-  // it once, for its own atom
-  const bool both = j < nlocal_;
-  const double share = both ? 1.0 : 0.5;
-  w_contact_local_ -= both ? wi_work + wj_work : wi_work;
-  // normal Hertz spring force: LIGGGHTS' kn (4/3 Y* sqrt(R* delta)) times delta
-  const double fel = sd.kn * sd.deltan;   // the compiled pair variants are all Hertz
-  // the energy the two atoms gave the contact less what its normal spring stored.  With
-  // melt clusters, this step's dashpot update came after the drift: the overlap changed
-  // with the velocities before it, so half of that change is taken out (see
-  // fix_melt_cluster.cpp)
-  double vn_store = vn;
-  if (dash_) {
-    const double *di = dash_ + 2 * i, *dj = dash_ + 2 * j;
-    vn_store -= 0.5 * ((di[0] - dj[0]) * en[0] + (di[1] - dj[1]) * en[1]);
-  }
-  const double dissipated = -(wi_work + wj_work) + fel * vn_store * dt;
-  w_damp_local_ -= share * (fn - fel) * vn * dt;
-  w_all_local_ += share * dissipated;
-  if (melt_contact(i, j)) w_melt_local_ += share * dissipated;
-  // contacts at the Coulomb or rolling limit: their heat (Eq. 1) is taken at full-step
-  // velocities in end_of_step, from what is kept here
-  const double ft[3] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1], Fi[2] - fn * en[2]};
-  if (rolling_ && mu_r_[pair] > 0.0) {
-    // rolling torque on i: its torque less that of the tangential force, -cri (en x F_t)
-    const double cri = sd.cri;
-    const double mr[3] = {Ti[0] + cri * (en[1] * ft[2] - en[2] * ft[1]),
-                          Ti[1] + cri * (en[2] * ft[0] - en[0] * ft[2]),
-                          Ti[2] + cri * (en[0] * ft[1] - en[1] * ft[0])};
-    const double mr2 = mr[0] * mr[0] + mr[1] * mr[1] + mr[2] * mr[2];
-    const double rlimit = mu_r_[pair] * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
-    // |M_r| = rlimit within 1e-6, on squares
-    if (rlimit > 0.0 && mr2 >= roll_lo_ * rlimit * rlimit && mr2 <= roll_hi_ * rlimit * rlimit) {
-      if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL, "heat/friction:rolls");
-      double *r = rolls_ + ROLL * nroll_++;
-      r[0] = ncontacts_;                          // this contact's record
-      r[1] = rlimit;
-      r[2] = wi[0] - wj[0];
-      r[3] = wi[1] - wj[1];
-      r[4] = wi[2] - wj[2];
-    }
-  }
-  const double limit = mu_[pair] * fabs(fn);
-  const double ft2 = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
-  // |F_t| = mu |F_n| within tol, on squares
-  if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {
-    if (nslide_ == slide_cap_) grow_limits(slides_, slide_cap_, SLIDE, "heat/friction:slides");
-    double *r = slides_ + SLIDE * nslide_++;
-    r[0] = ncontacts_;
-    r[1] = limit;
-    // tangential relative velocity of the two surfaces at the contact point
-    r[2] = sd.vtr1;
-    r[3] = sd.vtr2;
-    r[4] = sd.vtr3;
-    r[5] = sd.cri;
-    r[6] = sd.crj;
-    n_sliding_step_ += share;
-  }
-  if (all_) give(i, j, 0.5 * dissipated);
-  // kept for the second half kick (end_of_step)
-  if (ncontacts_ == capacity_) grow_contacts();
-  int *p = pairs_ + 2 * ncontacts_;
-  double *l = loads_ + LOAD * ncontacts_;
-  ncontacts_++;
-  p[0] = i;
-  p[1] = j;
-  for (int k = 0; k < 3; k++) {
-    l[k] = Fi[k];
-    l[3 + k] = en[k];
-    l[6 + k] = Ti[k];
-    l[9 + k] = Tj[k];
-  }
-  l[12] = fel;
-  l[13] = fn - fel;
-}
-
-// contact() in 2D: the same arithmetic without the terms that are zero in the plane.
-inline void FixHeatFriction::contact_2d(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
-                                        const LIGGGHTS::ContactModels::ForceData &fi,
-                                        const LIGGGHTS::ContactModels::ForceData &fj) {
   const int i = sd.i, j = sd.j;
   const int pair = type_[i] * stride_ + type_[j];
   const double dt = dt_;
@@ -259,8 +154,8 @@ inline void FixHeatFriction::contact_2d(const LIGGGHTS::ContactModels::SurfacesI
     const double mr = Ti + sd.cri * (en[0] * ft[1] - en[1] * ft[0]);
     const double rlimit = mu_r_[pair] * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
     if (rlimit > 0.0 && mr * mr >= roll_lo_ * rlimit * rlimit && mr * mr <= roll_hi_ * rlimit * rlimit) {
-      if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL2, "heat/friction:rolls");
-      double *r = rolls_ + ROLL2 * nroll_++;
+      if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL, "heat/friction:rolls");
+      double *r = rolls_ + ROLL * nroll_++;
       r[0] = ncontacts_;
       r[1] = rlimit;
       r[2] = wi - wj;
@@ -269,8 +164,8 @@ inline void FixHeatFriction::contact_2d(const LIGGGHTS::ContactModels::SurfacesI
   const double limit = mu_[pair] * fabs(fn);
   const double ft2 = ft[0] * ft[0] + ft[1] * ft[1];
   if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {
-    if (nslide_ == slide_cap_) grow_limits(slides_, slide_cap_, SLIDE2, "heat/friction:slides");
-    double *r = slides_ + SLIDE2 * nslide_++;
+    if (nslide_ == slide_cap_) grow_limits(slides_, slide_cap_, SLIDE, "heat/friction:slides");
+    double *r = slides_ + SLIDE * nslide_++;
     r[0] = ncontacts_;
     r[1] = limit;
     r[2] = sd.vtr1;
@@ -282,7 +177,7 @@ inline void FixHeatFriction::contact_2d(const LIGGGHTS::ContactModels::SurfacesI
   if (all_) give(i, j, 0.5 * dissipated);
   if (ncontacts_ == capacity_) grow_contacts();
   int *p = pairs_ + 2 * ncontacts_;
-  double *l = loads_ + LOAD2 * ncontacts_;
+  double *l = loads_ + LOAD * ncontacts_;
   ncontacts_++;
   p[0] = i;
   p[1] = j;
