@@ -34,10 +34,15 @@ help:
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
 	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
 
-setup: .venv/.setup-done build/gouge-liggghts
+setup: .venv/.setup-done build/gouge-liggghts build/libgouge_sparse.so
 .venv/.setup-done: workflow/setup.sh requirements.txt
 	bash workflow/setup.sh
 	touch $@
+
+# the sparse Cholesky of the network passes (coupling/native/), loaded by coupling.native
+build/libgouge_sparse.so: coupling/native/sparse_cholesky.c
+	@mkdir -p build
+	gcc -O3 -std=c99 -Wall -Wextra -fPIC -shared -pthread $< -o $@.tmp -lm && mv -f $@.tmp $@
 
 # LIGGGHTS with the project's fix styles (liggghts_ext/), linked to Debian's libliggghts
 build/gouge-liggghts: $(wildcard liggghts_ext/*.cpp liggghts_ext/*.h liggghts_ext/styles/*.h) liggghts_ext/Makefile | .venv/.setup-done

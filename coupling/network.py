@@ -197,10 +197,12 @@ class CholeskySolver:
     caller, ``refactor()`` asks for a new numeric factorisation that reuses the symbolic
     analysis (ordering, elimination tree) made on the first solve.
 
-    backend "cholmod" (PETSc's interface to SuiteSparse CHOLMOD), "petsc" (PETSc's own
-    Cholesky, AMD ordering) or "petsc-natural" (PETSc's own on a matrix already in a
-    fill-reducing order, ``fill_reducing_order``), through petsc4py on COMM_SELF with the
-    matrix sharing ``data``; "splu" (scipy's LU, factorised afresh each time) when petsc4py is absent.
+    backend "native" (the project's own numeric Cholesky, coupling/native/sparse_cholesky.c,
+    on a matrix already in a fill-reducing order, ``fill_reducing_order``: the analysis once,
+    then only the arithmetic per refactorisation), "cholmod" (PETSc's interface to SuiteSparse
+    CHOLMOD), "petsc" (PETSc's own Cholesky, AMD ordering) or "petsc-natural" (PETSc's own on
+    a matrix already in a fill-reducing order), through petsc4py on COMM_SELF with the matrix
+    sharing ``data``; "splu" (scipy's LU, factorised afresh each time) when neither is there.
     ``solve`` adds ``sweeps`` steps of iterative refinement (residual b - A x with the same
     values): the residual's sum is the energy error of a network step."""
 
@@ -217,6 +219,11 @@ class CholeskySolver:
         self._fresh = False
         if backend == "splu":
             self._lu = None
+            return
+        if backend == "native":
+            from . import native
+            self._native = native.Cholesky(self.indptr, self.indices)
+            self._fresh = True
             return
         from petsc4py import PETSc
         self._petsc = PETSc
@@ -249,6 +256,9 @@ class CholeskySolver:
         if self.backend == "splu":
             self._lu = None
             return
+        if self.backend == "native":
+            self._fresh = True
+            return
         self.M.stateIncrease()
         self.ksp.setOperators(self.M)
 
@@ -257,6 +267,11 @@ class CholeskySolver:
             if self._lu is None:
                 self._lu = spla.splu(self.A.tocsc())
             return self._lu.solve(b)
+        if self.backend == "native":
+            if self._fresh:
+                self._native.factor(self.data)
+                self._fresh = False
+            return self._native.solve(b)
         self._b.setArray(b)
         self.ksp.solve(self._b, self._x)
         return self._x.getArray().copy()
@@ -269,7 +284,9 @@ class CholeskySolver:
         return x
 
     def destroy(self):
-        if self.backend != "splu":
+        if self.backend == "native":
+            self._native.close()
+        elif self.backend != "splu":
             self.ksp.destroy()
             self.M.destroy()
             self._x.destroy()
@@ -316,9 +333,19 @@ def permute_pattern(pat: dict, perm: np.ndarray) -> dict:
 
 
 def default_backend() -> str:
-    """"cholmod" when petsc4py (with CHOLMOD) imports, else "splu"."""
+    """The network solver of the passes: "native" when the project's library is built
+    (``make setup``), else "petsc-natural" when petsc4py imports, else "splu"."""
+    from . import native
+    if native.available():
+        return "native"
     try:
         import petsc4py.PETSc  # noqa: F401
     except ImportError:
         return "splu"
-    return "cholmod"
+    return "petsc-natural"
+
+
+def ordered_backend(backend: str) -> bool:
+    """Whether ``backend`` factorises in the order it is given (the caller orders the
+    matrix with ``fill_reducing_order`` first)."""
+    return backend in ("native", "petsc-natural")

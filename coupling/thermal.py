@@ -13,7 +13,7 @@ import numpy as np
 
 from .geometry import WALLS
 from .network import (CholeskySolver, ImplicitNetwork, Links, default_backend, fill_reducing_order, grain_links,
-                      pair_pattern, permute_pattern)
+                      ordered_backend, pair_pattern, permute_pattern)
 from .store import Store
 
 
@@ -110,7 +110,8 @@ def pair_pattern_of(ns: NetworkSamples, k: int, ordered: bool = False) -> dict:
 
 def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
                 t0: float = 300.0, t_wall: float = 300.0, report_slips=(), method: str = "pattern",
-                backend: str | None = None, sweeps: int = 0, keep_factors: bool = True) -> dict:
+                backend: str | None = None, sweeps: int = 0, keep_factors: bool = True,
+                threads: int | None = None) -> dict:
     """Integrate the network temperatures over the whole run for one physical velocity.
 
     Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
@@ -120,8 +121,10 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     method "pattern": per sample, one sparsity pattern (the union of the links of the two
     samples it interpolates between, ``network.pair_pattern``) serves all its sub-steps; each
     sub-step fills the values a0 (1 - w) + a1 w and refactorises a Cholesky factorisation
-    whose symbolic analysis is made once per sample (``network.CholeskySolver``, ``backend``;
-    by default PETSc's Cholesky on the pattern put once in an AMD order), with ``sweeps``
+    whose symbolic analysis is made once per sample (``backend``, by default "native": the
+    project's Cholesky, coupling/native, on the pattern put once in an AMD order, the sub-steps'
+    matrices of a sample factorised together on ``threads`` threads, default GOUGE_THREADS or 1;
+    or a ``network.CholeskySolver`` of PETSc/CHOLMOD/scipy), with ``sweeps``
     steps of iterative refinement (none by default: on dry_H45 at 1 m/s the pass's energy
     error is 1.5e-14 without, 1.1e-14 with one, which cost 14 % of the pass).  The patterns, their orderings and (``keep_factors``) the
     factorisations are kept in ``ns.pairs``: the passes of the other velocities only
@@ -135,8 +138,11 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
                                t_wall=t_wall, report_slips=report_slips)
     if method != "pattern":
         raise ValueError(f"unknown method {method!r}")
-    backend = backend or ("petsc-natural" if default_backend() == "cholmod" else "splu")
-    ordered = backend == "petsc-natural"
+    backend = backend or default_backend()
+    ordered = ordered_backend(backend)
+    if threads is None:
+        from .native import default_threads
+        threads = default_threads()
     n = ns.mass.size
     C = ns.mass * cp
     T = np.full(n, t0)
@@ -154,28 +160,14 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
         a0[diag] += Cp / dt + k_c * wc0
         a1 = k_c * pat["lap1"]
         a1[diag] += Cp / dt + k_c * wc1
-        solver = pat.get(("solver", backend)) if keep_factors else None
-        if solver is None:
-            solver = CholeskySolver(pat["indptr"], pat["indices"], backend=backend)
-            if keep_factors:
-                pat[("solver", backend)] = solver               # its symbolic analysis serves every velocity
-        data = solver.data
-        th, src = theta[perm], power[perm]
-        try:
-            for m in range(substeps):
-                w = (m + 1.0) / substeps                           # implicit: end of the sub-step
-                np.multiply(a0, 1.0 - w, out=data)                 # the values: one axpy on the pattern
-                data += w * a1
-                solver.refactor()
-                D = k_c * ((1 - w) * wc0 + w * wc1)
-                th = solver.solve(Cp / dt * th + src, sweeps=sweeps)
-                to_walls += float(np.sum(D * th) * dt)
-                created += power.sum() * dt
-        finally:
-            if not keep_factors:
-                solver.destroy()
+        args = (pat, a0, a1, Cp, dt, theta[perm], power[perm], substeps, sweeps, keep_factors)
+        ths = _native_sample(*args, threads) if backend == "native" else _petsc_sample(*args, backend)
+        for m, th in enumerate(ths):
+            w = (m + 1.0) / substeps
+            to_walls += float(np.sum(k_c * ((1 - w) * wc0 + w * wc1) * th) * dt)
+            created += power.sum() * dt
         theta = np.empty(n)
-        theta[perm] = th
+        theta[perm] = ths[-1]
         T = theta + t_wall
         while want and ns.slip[k + 1] >= want[0] - 1e-12:
             reports[want.pop(0)] = T.copy()
@@ -184,6 +176,59 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     return {"T": T, "reports": reports, "heat_created_J": created, "stored_J": stored,
             "to_walls_J": to_walls,
             "energy_rel_error": (stored + to_walls - created) / created if created else 0.0}
+
+
+def _petsc_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, backend):
+    """The sub-steps of one sample with a CholeskySolver (PETSc, CHOLMOD or scipy): each
+    sub-step refills the values a0 (1 - w) + a1 w and refactorises numerically (the symbolic
+    analysis made once per pattern).  Returns theta after each sub-step."""
+    solver = pat.get(("solver", backend)) if keep else None
+    if solver is None:
+        solver = CholeskySolver(pat["indptr"], pat["indices"], backend=backend)
+        if keep:
+            pat[("solver", backend)] = solver               # its symbolic analysis serves every velocity
+    data = solver.data
+    out = []
+    try:
+        for m in range(substeps):
+            w = (m + 1.0) / substeps                           # implicit: end of the sub-step
+            np.multiply(a0, 1.0 - w, out=data)                 # the values: one axpy on the pattern
+            data += w * a1
+            solver.refactor()
+            th = solver.solve(Cp / dt * th + src, sweeps=sweeps)
+            out.append(th)
+    finally:
+        if not keep:
+            solver.destroy()
+    return out
+
+
+def _native_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, threads):
+    """The sub-steps of one sample with the native Cholesky: the matrices of all sub-steps
+    (a0 (1 - w) + a1 w) factorised together (on ``threads`` threads: they do not depend on
+    the temperatures), then the sub-steps solved in turn.  Returns theta after each sub-step."""
+    from .native import Cholesky
+    chol = pat.get(("solver", "native")) if keep else None
+    if chol is None:
+        chol = Cholesky(pat["indptr"], pat["indices"])          # the analysis: once per pattern
+        if keep:
+            pat[("solver", "native")] = chol
+    ws = [(m + 1.0) / substeps for m in range(substeps)]       # implicit: end of each sub-step
+    values = [a0 * (1.0 - w) + a1 * w for w in ws]
+    factors = chol.factor_many(values, threads=threads)
+    out = []
+    for m in range(substeps):
+        b = Cp / dt * th + src
+        th = chol.solve_with(factors[m], b)
+        if sweeps:
+            import scipy.sparse as sp
+            A = sp.csr_matrix((values[m], pat["indices"], pat["indptr"]), shape=(th.size, th.size))
+            for _ in range(sweeps):
+                th = th + chol.solve_with(factors[m], b - A @ th)
+        out.append(th)
+    if not keep:
+        chol.close()
+    return out
 
 
 def _intervals(ns: NetworkSamples, velocity: float, substeps: int):

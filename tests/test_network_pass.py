@@ -9,7 +9,7 @@ from coupling.network import (CholeskySolver, Links, fill_reducing_order, laplac
                               permute_pattern)
 from coupling.thermal import NetworkSamples, second_pass
 
-BACKENDS = ["petsc-natural", "cholmod", "petsc", "splu"]
+BACKENDS = ["native", "petsc-natural", "cholmod", "petsc", "splu"]
 
 
 def _links(rng, n, m):
@@ -100,7 +100,7 @@ def test_pattern_pass_is_the_lu_pass(backend, velocity):
     assert np.array_equal(again["T"], new["T"])
 
 
-@pytest.mark.parametrize("backend", ["petsc-natural", "cholmod"])
+@pytest.mark.parametrize("backend", ["native", "petsc-natural", "cholmod"])
 def test_pattern_pass_stiff_cooling_stays_in_bounds_and_balances(backend):
     """No sources, grains at 1300 K, walls at 300 K, tiny capacities and huge steps (dt up to
     1e6 C / k_c): every temperature stays in [300, 1300] K, never rises (the scheme is an
@@ -121,3 +121,41 @@ def test_pattern_pass_stiff_cooling_stays_in_bounds_and_balances(backend):
         if prev is not None:                       # a slower run has cooled more
             assert np.all(T <= prev + 1e-9)
         prev = T
+
+
+def test_native_cholesky_is_built_and_is_the_default():
+    """make setup builds the library; without it the passes would fall back to PETSc silently."""
+    from coupling import native
+    from coupling.network import default_backend
+    assert native.available(), native.why_unavailable()
+    assert default_backend() == "native"
+
+
+def test_native_threads_change_nothing():
+    """The sub-steps' factorisations on 1 and 3 threads: the same temperatures, bit for bit."""
+    rng = np.random.default_rng(15)
+    ns = _samples(rng)
+    kw = dict(k_c=1.5e-6, cp=800.0, velocity=0.1, substeps=5, backend="native", keep_factors=False)
+    one = second_pass(ns, threads=1, **kw)
+    three = second_pass(ns, threads=3, **kw)
+    assert np.array_equal(one["T"], three["T"])
+    assert one["to_walls_J"] == three["to_walls_J"]
+
+
+def test_native_cholesky_refuses_a_matrix_that_is_not_positive_definite():
+    from coupling import native
+    rng = np.random.default_rng(16)
+    n = 50
+    pat = pair_pattern(*_links(rng, n, 120), *_links(rng, n, 120), n)
+    values = pat["lap1"].astype(float)
+    values[pat["diag"]] += 1.0
+    bad_row = 17
+    values[pat["diag"][bad_row]] = -5.0
+    ch = native.Cholesky(pat["indptr"], pat["indices"])
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        ch.factor_many([values, values])
+    values[pat["diag"][bad_row]] = 10.0
+    f, = ch.factor_many([values])
+    b = rng.normal(size=n)
+    assert np.allclose(_dense(pat, values) @ ch.solve_with(f, b), b, rtol=0, atol=1e-12)
+    ch.close()

@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PKGS=(liggghts libliggghts-dev liggghts-doc python3-dolfinx python3-gmsh gmsh python3-meshio
       python3-mpi4py python3-h5py python3-scipy python3-matplotlib python3-pytest python3-venv
-      openmpi-bin g++ make)
+      openmpi-bin g++ make libopenblas0-serial)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,0 +1,159 @@
+"""The project's compiled helpers, loaded with ctypes: the sparse Cholesky of the network
+passes (sparse_cholesky.c, built by ``make setup`` into build/libgouge_sparse.so; the
+environment variable GOUGE_SPARSE_LIB names another build)."""
+from __future__ import annotations
+
+import ctypes
+import os
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+LIBRARY = ROOT / "build" / "libgouge_sparse.so"
+_lib = None
+_error = None
+
+
+def library_path() -> Path:
+    return Path(os.environ.get("GOUGE_SPARSE_LIB", LIBRARY))
+
+
+def _load():
+    global _lib, _error
+    if _lib is not None or _error is not None:
+        return _lib
+    path = library_path()
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as e:
+        _error = f"{path}: {e} (make setup builds it)"
+        return None
+    vp, ip, dp = ctypes.c_void_p, np.ctypeslib.ndpointer(np.int32, flags="C"), np.ctypeslib.ndpointer(float, flags="C")
+    lib.gm_chol_analyse.restype = vp
+    lib.gm_chol_analyse.argtypes = [ctypes.c_int, ip, ip]
+    lib.gm_chol_factor.restype = ctypes.c_int
+    lib.gm_chol_factor.argtypes = [vp, ip, ip, dp]
+    lib.gm_chol_solve.restype = None
+    lib.gm_chol_solve.argtypes = [vp, dp]
+    lib.gm_chol_factor_into.restype = ctypes.c_int
+    lib.gm_chol_factor_into.argtypes = [vp, ip, ip, dp, dp, dp]
+    lib.gm_chol_solve_with.restype = None
+    lib.gm_chol_solve_with.argtypes = [vp, dp, dp]
+    pp = ctypes.POINTER(ctypes.c_void_p)
+    lib.gm_chol_factor_many.restype = ctypes.c_int
+    lib.gm_chol_factor_many.argtypes = [vp, ip, ip, ctypes.c_int, pp, pp, pp,
+                                        np.ctypeslib.ndpointer(np.int32, flags="C"), ctypes.c_int]
+    lib.gm_chol_flops.restype = ctypes.c_double
+    lib.gm_chol_flops.argtypes = [vp]
+    lib.gm_chol_nnz.restype = ctypes.c_long
+    lib.gm_chol_nnz.argtypes = [vp]
+    lib.gm_chol_free.restype = None
+    lib.gm_chol_free.argtypes = [vp]
+    _lib = lib
+    return lib
+
+
+def default_threads() -> int:
+    """Threads of the native factorisations: GOUGE_THREADS (default 1: stages already run
+    side by side under make -j; set it to the free cores when one pass runs alone)."""
+    raw = os.environ.get("GOUGE_THREADS", "1")
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(f"GOUGE_THREADS={raw!r}: expected a whole number of threads >= 1") from None
+    if value < 1:
+        raise ValueError(f"GOUGE_THREADS={raw!r}: expected a whole number of threads >= 1")
+    return value
+
+
+def available() -> bool:
+    return _load() is not None
+
+
+def why_unavailable() -> str | None:
+    _load()
+    return _error
+
+
+class Cholesky:
+    """L L^T of a symmetric positive-definite matrix on a fixed pattern (CSR of the full
+    matrix, sorted columns, the diagonal present), factorised in the order given: the
+    analysis in the constructor, ``factor(values)`` per set of values, ``solve(b)``."""
+
+    def __init__(self, indptr, indices):
+        lib = _load()
+        if lib is None:
+            raise RuntimeError(f"the native Cholesky is not built: {_error}")
+        self._lib = lib
+        self.indptr = np.ascontiguousarray(indptr, dtype=np.int32)
+        self.indices = np.ascontiguousarray(indices, dtype=np.int32)
+        self.n = self.indptr.size - 1
+        self._h = lib.gm_chol_analyse(self.n, self.indptr, self.indices)
+        if not self._h:
+            raise ValueError("native Cholesky: a row without its diagonal entry, or out of memory")
+        self.nnz_factor = int(lib.gm_chol_nnz(self._h))
+
+    def factor(self, values):
+        values = np.ascontiguousarray(values, dtype=float)
+        if values.size != self.indices.size:
+            raise ValueError(f"native Cholesky: {values.size} values for a pattern of {self.indices.size}")
+        bad = self._lib.gm_chol_factor(self._h, self.indptr, self.indices, values)
+        if bad:
+            raise np.linalg.LinAlgError(f"native Cholesky: the matrix is not positive definite "
+                                        f"(pivot of row {bad - 1} <= 0)")
+
+    def solve(self, b) -> np.ndarray:
+        x = np.array(b, dtype=float, copy=True, order="C")
+        if x.size != self.n:
+            raise ValueError(f"native Cholesky: right-hand side of {x.size} for {self.n} unknowns")
+        self._lib.gm_chol_solve(self._h, x)
+        return x
+
+    def factor_many(self, values: list, factors: list | None = None, threads: int = 1) -> list:
+        """Factorisations of several value sets on this pattern, on up to ``threads`` threads:
+        a list of factors (arrays of ``nnz_factor`` values) for ``solve_with``.  ``factors``:
+        arrays to write into (as many as ``values``), else new ones."""
+        count = len(values)
+        vals = [np.ascontiguousarray(v, dtype=float) for v in values]
+        for v in vals:
+            if v.size != self.indices.size:
+                raise ValueError(f"native Cholesky: {v.size} values for a pattern of {self.indices.size}")
+        if factors is None:
+            factors = [np.empty(self.nnz_factor) for _ in range(count)]
+        works = getattr(self, "_works", [])
+        while len(works) < count:
+            works.append(np.zeros(self.n))
+        self._works = works
+        ptrs = lambda arrs: (ctypes.c_void_p * count)(*[a.ctypes.data for a in arrs])      # noqa: E731
+        status = np.zeros(count, np.int32)
+        bad = self._lib.gm_chol_factor_many(self._h, self.indptr, self.indices, count, ptrs(vals), ptrs(factors),
+                                            ptrs(works[:count]), status, int(threads))
+        if bad:
+            m = int(np.nonzero(status)[0][0])
+            raise np.linalg.LinAlgError(f"native Cholesky: matrix {m} is not positive definite "
+                                        f"(pivot of row {status[m] - 1} <= 0)")
+        return factors
+
+    def solve_with(self, factor: np.ndarray, b) -> np.ndarray:
+        """(L L^T)^-1 b with a factor of ``factor_many``."""
+        x = np.array(b, dtype=float, copy=True, order="C")
+        if x.size != self.n or factor.size != self.nnz_factor:
+            raise ValueError("native Cholesky: sizes do not match the pattern")
+        self._lib.gm_chol_solve_with(self._h, factor, x)
+        return x
+
+    def flops(self) -> float:
+        """Multiply-adds of one numeric factorisation."""
+        return float(self._lib.gm_chol_flops(self._h))
+
+    def close(self):
+        if self._h:
+            self._lib.gm_chol_free(self._h)
+            self._h = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,247 @@
+/* A sparse Cholesky factorisation A = L L^T for the grain network's symmetric positive-definite
+ * matrices, split in the two phases the second thermal pass needs:
+ *
+ *   gm_chol_analyse   once per sparsity pattern: elimination tree, the pattern of L, the rows of
+ *                     L as lists of (column, position in that column), and where each entry of
+ *                     A's lower triangle lands in L;
+ *   gm_chol_factor    per set of values on that pattern: a left-looking numeric factorisation
+ *                     (no pivoting, the order given: the caller permutes the matrix into a
+ *                     fill-reducing order first);
+ *   gm_chol_solve     L L^T x = b by two triangular sweeps.
+ *
+ * The pattern is given as compressed rows (CSR) of the full symmetric matrix, column indices
+ * sorted, the diagonal present; for a symmetric matrix row j of the CSR is also column j, so
+ * its entries with index >= j are the lower part of column j.
+ *
+ * Why not PETSc's or CHOLMOD's: on the network matrices of this project (about 5000 unknowns,
+ * 5 non-zeros per row, a factor of about 30 000 entries) their numeric refactorisation costs
+ * 1.7-3 ms per call, most of it outside the arithmetic (about 0.4 Mflop); this one does the
+ * arithmetic alone.  Algorithms: the elimination tree by Liu's path-compressed ancestors, the
+ * row patterns of L as reaches in that tree, the numeric phase column by column from the
+ * columns that row j of L touches (the textbook left-looking scheme).  Written for this
+ * project; part of gouge-melt, GPL-2.0-or-later.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+    int n;
+    long nnz_l;          /* entries of L, diagonal included */
+    long *Lp;            /* column starts of L (n + 1); the diagonal is the first entry of a column */
+    int *Li;             /* row index of each entry, ascending within a column */
+    double *Lx;          /* values */
+    long *Rp;            /* row starts of the strict lower part of L, by rows (n + 1) */
+    int *Rk;             /* column of each of those entries */
+    long *Rpos;          /* its position in Lp/Li/Lx */
+    double *x;           /* dense work vector, kept zero between columns */
+} gm_chol;
+
+void gm_chol_free(gm_chol *c)
+{
+    if (!c) return;
+    free(c->Lp); free(c->Li); free(c->Lx); free(c->Rp); free(c->Rk); free(c->Rpos); free(c->x);
+    free(c);
+}
+
+/* Returns the analysis of the pattern (Ap, Ai: CSR of the full symmetric matrix, n rows), or
+ * NULL when memory runs out or a row has no diagonal entry. */
+gm_chol *gm_chol_analyse(int n, const int *Ap, const int *Ai)
+{
+    gm_chol *c = calloc(1, sizeof(gm_chol));
+    int *parent = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    int *anc = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    int *flag = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    long *next = NULL;
+    if (!c || !parent || !anc || !flag) goto fail;
+    c->n = n;
+    /* the diagonal must be there: the numeric phase reads A(j, j) from row j */
+    for (int j = 0; j < n; j++) {
+        int found = 0;
+        for (int p = Ap[j]; p < Ap[j + 1]; p++) if (Ai[p] == j) { found = 1; break; }
+        if (!found) goto fail;
+    }
+    /* elimination tree from the entries above the diagonal: row k's entries i < k */
+    for (int k = 0; k < n; k++) {
+        parent[k] = -1;
+        anc[k] = -1;
+        for (int p = Ap[k]; p < Ap[k + 1]; p++) {
+            int i = Ai[p];
+            while (i != -1 && i < k) {
+                int up = anc[i];
+                anc[i] = k;                        /* path compression */
+                if (up == -1) parent[i] = k;
+                i = up;
+            }
+        }
+    }
+    /* the pattern of row k of L: the nodes met walking up the tree from each i < k of A's row k */
+    c->Lp = calloc((size_t)n + 1, sizeof(long));
+    c->Rp = calloc((size_t)n + 1, sizeof(long));
+    if (!c->Lp || !c->Rp) goto fail;
+    for (int k = 0; k < n; k++) flag[k] = -1;
+    for (int k = 0; k < n; k++) {
+        flag[k] = k;
+        long cnt = 0;
+        for (int p = Ap[k]; p < Ap[k + 1]; p++) {
+            for (int i = Ai[p]; i < k && flag[i] != k; i = parent[i]) {
+                flag[i] = k;
+                c->Lp[i + 1]++;                    /* column i gets row k */
+                cnt++;
+            }
+        }
+        c->Rp[k + 1] = cnt;
+    }
+    for (int j = 0; j < n; j++) {
+        c->Lp[j + 1] += c->Lp[j] + 1;              /* + the diagonal */
+        c->Rp[j + 1] += c->Rp[j];
+    }
+    c->nnz_l = c->Lp[n];
+    c->Li = malloc(sizeof(int) * (size_t)(c->nnz_l > 0 ? c->nnz_l : 1));
+    c->Lx = calloc((size_t)(c->nnz_l > 0 ? c->nnz_l : 1), sizeof(double));
+    c->Rk = malloc(sizeof(int) * (size_t)(c->Rp[n] > 0 ? c->Rp[n] : 1));
+    c->Rpos = malloc(sizeof(long) * (size_t)(c->Rp[n] > 0 ? c->Rp[n] : 1));
+    c->x = calloc((size_t)(n > 0 ? n : 1), sizeof(double));
+    next = malloc(sizeof(long) * (size_t)(n > 0 ? n : 1));
+    if (!c->Li || !c->Lx || !c->Rk || !c->Rpos || !c->x || !next) goto fail;
+    for (int j = 0; j < n; j++) {
+        c->Li[c->Lp[j]] = j;
+        next[j] = c->Lp[j] + 1;
+        flag[j] = -1;
+    }
+    /* rows in increasing order: each column's rows come out sorted */
+    for (int k = 0; k < n; k++) {
+        flag[k] = k;
+        long r = c->Rp[k];
+        for (int p = Ap[k]; p < Ap[k + 1]; p++) {
+            for (int i = Ai[p]; i < k && flag[i] != k; i = parent[i]) {
+                flag[i] = k;
+                long pos = next[i]++;
+                c->Li[pos] = k;
+                c->Rk[r] = i;
+                c->Rpos[r] = pos;
+                r++;
+            }
+        }
+    }
+    free(parent); free(anc); free(flag); free(next);
+    return c;
+fail:
+    free(parent); free(anc); free(flag); free(next);
+    gm_chol_free(c);
+    return NULL;
+}
+
+long gm_chol_nnz(const gm_chol *c) { return c->nnz_l; }
+
+/* Numeric factorisation of the values Ax on the analysed pattern (Ap, Ai as given to
+ * gm_chol_analyse) into Lx (gm_chol_nnz values), with a work vector x of n zeros (left zero).
+ * Returns 0, or 1 + the column whose pivot is not positive (the matrix is not positive
+ * definite; the factor is then unusable). */
+int gm_chol_factor_into(const gm_chol *c, const int *Ap, const int *Ai, const double *Ax, double *Lx, double *x)
+{
+    const int n = c->n;
+    const long *Lp = c->Lp, *Rp = c->Rp, *Rpos = c->Rpos;
+    const int *Li = c->Li, *Rk = c->Rk;
+    for (int j = 0; j < n; j++) {
+        for (int p = Ap[j]; p < Ap[j + 1]; p++)
+            if (Ai[p] >= j) x[Ai[p]] = Ax[p];      /* A(j:n, j), from row j (symmetric) */
+        for (long r = Rp[j]; r < Rp[j + 1]; r++) {  /* every column k < j with L(j, k) != 0 */
+            const long pos = Rpos[r], end = Lp[Rk[r] + 1];
+            const double ljk = Lx[pos];
+            for (long q = pos; q < end; q++) x[Li[q]] -= Lx[q] * ljk;
+        }
+        const double d = x[j];
+        if (!(d > 0.0)) {
+            for (long q = Lp[j]; q < Lp[j + 1]; q++) x[Li[q]] = 0.0;
+            return j + 1;
+        }
+        const double ljj = sqrt(d);
+        Lx[Lp[j]] = ljj;
+        x[j] = 0.0;
+        const double inv = 1.0 / ljj;
+        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) {
+            Lx[q] = x[Li[q]] * inv;
+            x[Li[q]] = 0.0;
+        }
+    }
+    return 0;
+}
+
+/* The same into the analysis' own factor. */
+int gm_chol_factor(gm_chol *c, const int *Ap, const int *Ai, const double *Ax)
+{
+    return gm_chol_factor_into(c, Ap, Ai, Ax, c->Lx, c->x);
+}
+
+/* x = (L L^T)^-1 b, in place in xb, with the factor Lx (gm_chol_factor_into's). */
+void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
+{
+    const int n = c->n;
+    const long *Lp = c->Lp;
+    const int *Li = c->Li;
+    for (int j = 0; j < n; j++) {                  /* L y = b */
+        const double yj = xb[j] / Lx[Lp[j]];
+        xb[j] = yj;
+        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) xb[Li[q]] -= Lx[q] * yj;
+    }
+    for (int j = n - 1; j >= 0; j--) {             /* L^T x = y */
+        double s = xb[j];
+        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) s -= Lx[q] * xb[Li[q]];
+        xb[j] = s / Lx[Lp[j]];
+    }
+}
+
+void gm_chol_solve(const gm_chol *c, double *xb)
+{
+    gm_chol_solve_with(c, c->Lx, xb);
+}
+
+/* Several factorisations of value sets on one pattern at once, on up to `threads` threads
+ * (the matrices of a sample's sub-steps do not depend on each other).  Ax[m], Lx[m], work[m]
+ * as for gm_chol_factor_into; status[m] its return value.  Returns the first non-zero status. */
+typedef struct {
+    const gm_chol *c; const int *Ap, *Ai; const double *const *Ax; double *const *Lx; double *const *work;
+    int *status; int count, stride, first;
+} gm_job;
+
+static void *gm_worker(void *arg)
+{
+    gm_job *j = arg;
+    for (int m = j->first; m < j->count; m += j->stride)
+        j->status[m] = gm_chol_factor_into(j->c, j->Ap, j->Ai, j->Ax[m], j->Lx[m], j->work[m]);
+    return NULL;
+}
+
+int gm_chol_factor_many(const gm_chol *c, const int *Ap, const int *Ai, int count, const double *const *Ax,
+                        double *const *Lx, double *const *work, int *status, int threads)
+{
+    if (threads > count) threads = count;
+    if (threads < 1) threads = 1;
+    if (threads > 64) threads = 64;
+    pthread_t tid[64];
+    gm_job jobs[64];
+    int running[64] = {0};
+    for (int t = 0; t < threads; t++)
+        jobs[t] = (gm_job){c, Ap, Ai, Ax, Lx, work, status, count, threads, t};
+    for (int t = 1; t < threads; t++)
+        running[t] = pthread_create(&tid[t], NULL, gm_worker, &jobs[t]) == 0;
+    gm_worker(&jobs[0]);
+    for (int t = 1; t < threads; t++) {
+        if (running[t]) pthread_join(tid[t], NULL);
+        else gm_worker(&jobs[t]);                  /* no thread: its share done here */
+    }
+    for (int m = 0; m < count; m++)
+        if (status[m]) return status[m];
+    return 0;
+}
+
+/* Multiply-adds of one numeric factorisation (the update loops of gm_chol_factor). */
+double gm_chol_flops(const gm_chol *c)
+{
+    double f = 0.0;
+    for (int j = 0; j < c->n; j++)
+        for (long r = c->Rp[j]; r < c->Rp[j + 1]; r++) f += (double)(c->Lp[c->Rk[r] + 1] - c->Rpos[r]);
+    return f;
+}
