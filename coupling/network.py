@@ -199,7 +199,8 @@ class CholeskySolver:
 
     backend "native" (the project's own numeric Cholesky, coupling/native/sparse_cholesky.c,
     on a matrix already in a fill-reducing order, ``fill_reducing_order``: the analysis once,
-    then only the arithmetic per refactorisation), "cholmod" (PETSc's interface to SuiteSparse
+    then only the arithmetic per refactorisation), "native-amd" (the same, the matrix put in
+    that order here, once per pattern), "cholmod" (PETSc's interface to SuiteSparse
     CHOLMOD), "petsc" (PETSc's own Cholesky, AMD ordering) or "petsc-natural" (PETSc's own on
     a matrix already in a fill-reducing order), through petsc4py on COMM_SELF with the matrix
     sharing ``data``; "splu" (scipy's LU, factorised afresh each time) when neither is there.
@@ -220,9 +221,18 @@ class CholeskySolver:
         if backend == "splu":
             self._lu = None
             return
-        if backend == "native":
+        if backend in ("native", "native-amd"):
             from . import native
-            self._native = native.Cholesky(self.indptr, self.indices)
+            self._perm = self._src = None
+            indptr, indices = self.indptr, self.indices
+            if backend == "native-amd":                  # ordered here, once per pattern
+                self._perm = fill_reducing_order(indptr, indices)
+                tag = sp.csr_matrix((np.arange(1, indices.size + 1, dtype=float), indices, indptr),
+                                    shape=(self.n, self.n))[self._perm][:, self._perm].tocsr()
+                tag.sort_indices()
+                self._src = tag.data.astype(np.int64) - 1
+                indptr, indices = tag.indptr, tag.indices
+            self._native = native.Cholesky(indptr, indices)
             self._fresh = True
             return
         from petsc4py import PETSc
@@ -256,7 +266,7 @@ class CholeskySolver:
         if self.backend == "splu":
             self._lu = None
             return
-        if self.backend == "native":
+        if self.backend in ("native", "native-amd"):
             self._fresh = True
             return
         self.M.stateIncrease()
@@ -267,11 +277,15 @@ class CholeskySolver:
             if self._lu is None:
                 self._lu = spla.splu(self.A.tocsc())
             return self._lu.solve(b)
-        if self.backend == "native":
+        if self.backend in ("native", "native-amd"):
             if self._fresh:
-                self._native.factor(self.data)
+                self._native.factor(self.data if self._src is None else self.data[self._src])
                 self._fresh = False
-            return self._native.solve(b)
+            if self._perm is None:
+                return self._native.solve(b)
+            x = np.empty(self.n)
+            x[self._perm] = self._native.solve(b[self._perm])
+            return x
         self._b.setArray(b)
         self.ksp.solve(self._b, self._x)
         return self._x.getArray().copy()
@@ -284,7 +298,7 @@ class CholeskySolver:
         return x
 
     def destroy(self):
-        if self.backend == "native":
+        if self.backend in ("native", "native-amd"):
             self._native.close()
         elif self.backend != "splu":
             self.ksp.destroy()

@@ -254,8 +254,8 @@ class CoupledStep:
         self.ng = self.C.size
         self.sizes = [self.ng] + [r.K.shape[0] for r in self.rocks]
         self.offsets = np.cumsum([0] + self.sizes)
-        # PETSc's own Cholesky (AMD ordering) beats CHOLMOD on the grains + dense blocks
-        self.backend = backend or ("petsc" if default_backend() == "cholmod" else "splu")
+        # the native Cholesky in an AMD order made once per pattern (else PETSc's own, AMD)
+        self.backend = backend or {"native": "native-amd", "petsc-natural": "petsc"}.get(default_backend(), "splu")
         self.sweeps = sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
         self._solver = None                                   # the grain system's, while its pattern holds

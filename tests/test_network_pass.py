@@ -46,7 +46,7 @@ def test_pair_pattern_holds_both_laplacians_exactly():
     assert np.array_equal(pp["indices"][pp["diag"]], np.arange(n))
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", BACKENDS + ["native-amd"])
 def test_cholesky_solver_refactorises_when_the_values_change(backend):
     rng = np.random.default_rng(12)
     n = 200

@@ -8,8 +8,10 @@ count per step (the discretisation fem/verify.py checks).  Serial, like the pass
 step (fem.coupled.MonolithicStep: grains + rocks assembled and LU-factorised every step) is
 timed in the same run as the "before" (``--no-baseline-old`` skips it), and the two answers
 compared.  Prints seconds per step and ratios; writes results/bench_rock/bench_rock.json and
-summary.json (``ratio_coupled_fem``: the coupled step with two FEM rocks over one bare FEM
-rock step; ``--profile`` prints where the coupled step's time goes)."""
+summary.json (``ratio_coupled_fem``: the coupled step with two FEM rocks over one bare dolfinx
+step of the same rock mesh, ``bare_dolfinx``, the issue's baseline; ``ratio_coupled_fem_over_
+lumped``: over one step of the lumped operators, the stricter floor; ``--profile`` prints
+where the coupled step's time goes)."""
 from __future__ import annotations
 
 import argparse
@@ -38,6 +40,64 @@ def bare(ops, steps: int, dt: float = 1e-6) -> dict:
     for _ in range(steps):
         T = s.step(T, load=load)
     return {"s_per_step": (time.perf_counter() - t0) / steps, "unknowns": int(ops.K.shape[0])}
+
+
+def bare_dolfinx(rock, *, conductivity: float, rho_cp: float, t_far: float, flux: float, steps: int,
+                 dt: float = 1e-6) -> dict:
+    """Time per step of the same rock mesh stepped the way a dolfinx user writes a heat
+    equation (the issue's "bare dolfinx rock solve"): backward Euler with the consistent mass,
+    the far boundary held at t_far, a uniform flux on the interface; the matrix assembled and
+    LU-factorised once (KSP preonly), and per step the right-hand side form assembled,
+    lifted and solved.  (Not periodic: dolfinx alone has no periodic constraint; the time
+    of a step does not depend on it.)"""
+    import dolfinx
+    import dolfinx.fem.petsc
+    import ufl
+    from petsc4py import PETSc
+    from fem.mesh import FAR, INTERFACE
+    mesh = rock.mesh
+    V = dolfinx.fem.FunctionSpace(mesh, ("CG", 1))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    T_n = dolfinx.fem.Function(V)
+    T_n.x.array[:] = t_far
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=rock.facet_tags)
+    c = dolfinx.fem.Constant(mesh, PETSc.ScalarType(rho_cp / dt))
+    kk = dolfinx.fem.Constant(mesh, PETSc.ScalarType(conductivity))
+    q = dolfinx.fem.Constant(mesh, PETSc.ScalarType(flux))
+    a = dolfinx.fem.form(c * u * v * ufl.dx + kk * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
+    L = dolfinx.fem.form(c * T_n * v * ufl.dx + q * v * ds(INTERFACE))
+    far = dolfinx.fem.locate_dofs_topological(V, mesh.topology.dim - 1, rock.facet_tags.find(FAR))
+    bc = dolfinx.fem.dirichletbc(PETSc.ScalarType(t_far), far, V)
+    A = dolfinx.fem.petsc.assemble_matrix(a, bcs=[bc])
+    A.assemble()
+    b = dolfinx.fem.petsc.create_vector(L)
+    ksp = PETSc.KSP().create(mesh.comm)
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    ksp.getPC().setType("lu")
+    T = dolfinx.fem.Function(V)
+
+    def one():
+        with b.localForm() as loc:
+            loc.set(0.0)
+        dolfinx.fem.petsc.assemble_vector(b, L)
+        dolfinx.fem.petsc.apply_lifting(b, [a], [[bc]])
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        dolfinx.fem.petsc.set_bc(b, [bc])
+        ksp.solve(b, T.vector)
+        T.x.scatter_forward()
+        T_n.x.array[:] = T.x.array
+
+    one()                                              # (factorises)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        one()
+    out = {"s_per_step": (time.perf_counter() - t0) / steps, "unknowns": int(V.dofmap.index_map.size_local),
+           "T_max_K": float(T.x.array.max())}
+    ksp.destroy()
+    A.destroy()
+    b.destroy()
+    return out
 
 
 def main(argv=None) -> int:
@@ -73,6 +133,14 @@ def main(argv=None) -> int:
         print(f"[bench-rock] bare rock ({name}, lumped operators, factorised once): "
               f"{res[f'bare_{name}']['s_per_step'] * 1e3:.3f} ms per step ({res[f'bare_{name}']['unknowns']} unknowns)",
               file=sys.stderr, flush=True)
+    from coupling.material import rho_cp as volumetric_heat_capacity
+    mat = scene["material"]
+    res["bare_dolfinx"] = bare_dolfinx(rock, conductivity=mat["conductivity_W_per_mK"] * slab,
+                                       rho_cp=volumetric_heat_capacity(mat) * slab,
+                                       t_far=mat["initial_temperature_K"], flux=1e6 * slab, steps=10 * args.steps)
+    print(f"[bench-rock] bare dolfinx rock step (forms, KSP LU factorised once): "
+          f"{res['bare_dolfinx']['s_per_step'] * 1e3:.3f} ms per step ({res['bare_dolfinx']['unknowns']} unknowns)",
+          file=sys.stderr, flush=True)
     # the coupled step on a sample of the source run
     k_c = contact_conductance(scene["network"], args.kc)
     cp = specific_heat(scene["material"])
@@ -123,7 +191,9 @@ def main(argv=None) -> int:
         res[f"ratio_coupled_{name}_over_two_bare_rocks"] = res[f"coupled_{name}"]["s_per_step"] / (2 * res[f"bare_{name}"]["s_per_step"])
     print(f"ratio coupled step (FEM rocks) / 2 bare FEM rock steps = {res['ratio_coupled_fem_over_two_bare_rocks']:.1f}; "
           f"coupled (chains) / 2 bare chain steps = {res['ratio_coupled_chain_over_two_bare_rocks']:.1f}")
-    summary = {"ratio_coupled_fem": res["coupled_fem"]["s_per_step"] / res["bare_fem"]["s_per_step"],
+    summary = {"ratio_coupled_fem": res["coupled_fem"]["s_per_step"] / res["bare_dolfinx"]["s_per_step"],
+               "ratio_coupled_fem_over_lumped": res["coupled_fem"]["s_per_step"] / res["bare_fem"]["s_per_step"],
+               "bare_dolfinx_ms": res["bare_dolfinx"]["s_per_step"] * 1e3,
                "coupled_fem_ms": res["coupled_fem"]["s_per_step"] * 1e3,
                "bare_fem_ms": res["bare_fem"]["s_per_step"] * 1e3,
                "ratio_coupled_chain": res["coupled_chain"]["s_per_step"] / res["bare_chain"]["s_per_step"],
@@ -135,7 +205,9 @@ def main(argv=None) -> int:
                         "before_coupled_chain_ms": res["coupled_chain_monolithic_old"]["s_per_step"] * 1e3,
                         "speedup_coupled_fem": res["coupled_fem_monolithic_old"]["s_per_step"] / res["coupled_fem"]["s_per_step"],
                         "max_rel_diff_to_monolithic": max(res[f"coupled_{n}_monolithic_old"]["max_rel_diff_to_rise"] for n in ops)})
-    print(f"ratio_coupled_fem = {summary['ratio_coupled_fem']:.2f} (coupled step with two FEM rocks / one bare FEM rock step)")
+    print(f"ratio_coupled_fem = {summary['ratio_coupled_fem']:.2f} (coupled step with two FEM rocks / one bare "
+          f"dolfinx rock step); against one step of the lumped operators factorised once: "
+          f"{summary['ratio_coupled_fem_over_lumped']:.2f}")
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
     (args.out / "bench_rock.json").write_text(json.dumps(res, indent=1, sort_keys=True))
     return 0
