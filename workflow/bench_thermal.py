@@ -45,10 +45,10 @@ def cholesky_reference(ns, k_c: float, cp: float, dt: float, backend: str) -> di
     t_full = t_num = 0.0
     count = 0
     rng = np.random.default_rng(0)
-    full_backend = "cholmod" if backend != "splu" else "splu"
+    full_backend = "cholmod" if network.default_backend() != "splu" else "splu"
     for k in range(len(ns.slip) - 1):
         b = rng.random(n)
-        pat = thermal.pair_pattern_of(ns, k, ordered=backend == "petsc-natural")
+        pat = thermal.pair_pattern_of(ns, k, ordered=network.ordered_backend(backend))
         perm = pat.get("perm", np.arange(n))
         data = k_c * pat["lap1"].astype(float)
         data[pat["diag"]] += (C / dt + k_c * ns.wall_contacts[k + 1])[perm]
@@ -80,7 +80,10 @@ def main(argv=None) -> int:
     p.add_argument("--store", required=True, type=Path)
     p.add_argument("--kc", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
-    p.add_argument("--backend", default=None, help="petsc-natural (the default with petsc4py), cholmod, petsc, splu")
+    p.add_argument("--backend", default=None, help="native (the default), petsc-natural, cholmod, petsc, splu")
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2],
+                   help="threads of the native factorisations: the pass is timed with each (the first is the "
+                        "summary's ms_per_sample)")
     p.add_argument("--baseline-old", dest="baseline_old", action=argparse.BooleanOptionalAction, default=True,
                    help="also time the former LU path (the 'before')")
     p.add_argument("--spsolve", action=argparse.BooleanOptionalAction, default=True,
@@ -91,7 +94,7 @@ def main(argv=None) -> int:
     th, mat = scene["thermal"], scene["material"]
     k_c = network.contact_conductance(scene["network"], args.kc)
     cp = material.specific_heat(mat)
-    backend = args.backend or ("petsc-natural" if network.default_backend() == "cholmod" else "splu")
+    backend = args.backend or network.default_backend()
     t0 = time.perf_counter()
     with Store(args.store) as st:
         ns = thermal.load_samples(st)
@@ -101,9 +104,16 @@ def main(argv=None) -> int:
     vel = th["velocities_m_per_s"]
     sub = th["substeps_per_sample"]
     per = (nsamp - 1) * len(vel)                     # sample intervals x velocities
-    t0 = time.perf_counter()
-    new = {V: thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=sub, backend=backend) for V in vel}
-    t_pass = time.perf_counter() - t0
+    t_threads = {}
+    for th_count in args.threads if backend == "native" else [1]:
+        ns.pairs.clear()                             # every timing builds its patterns and analyses afresh
+        t0 = time.perf_counter()
+        new = {V: thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=sub, backend=backend,
+                                      threads=th_count) for V in vel}
+        t_threads[th_count] = time.perf_counter() - t0
+        print(f"[bench-thermal] pass, {th_count} thread(s): {t_threads[th_count] / per * 1e3:.3f} ms per sample",
+              file=sys.stderr, flush=True)
+    t_pass = t_threads[args.threads[0] if backend == "native" else 1]
     rows = {"grains": n, "samples": nsamp, "velocities": len(vel), "implicit_steps": per * sub, "backend": backend,
             "load_s": round(t_load, 3), "pass_s": round(t_pass, 3),
             "pass_per_sample_s": t_pass / per, "pass_per_sample_per_grain_s": t_pass / (per * n)}
@@ -118,7 +128,9 @@ def main(argv=None) -> int:
                "cholesky_solve_ms": ref["full_s"] * 1e3, "cholesky_numeric_solve_ms": ref["numeric_s"] * 1e3,
                "substeps_per_sample": sub, "grains": n, "samples": nsamp, "velocities": len(vel), "backend": backend,
                "energy_rel_error_max": max(abs(r["energy_rel_error"]) for r in new.values()),
-               "T_max_K": [float(new[V]["T"].max()) for V in vel]}
+               "T_max_K": [float(new[V]["T"].max()) for V in vel],
+               "threads": args.threads[0] if backend == "native" else 1,
+               "ms_per_sample_by_threads": {str(k): v / per * 1e3 for k, v in t_threads.items()}}
     if args.profile:
         import cProfile
         import pstats
