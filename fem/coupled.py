@@ -176,16 +176,42 @@ def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
                          shape=(x.size, ops.K.shape[0]))
 
 
+class SPDFactor:
+    """A factorisation of a symmetric positive-definite sparse matrix for repeated solves:
+    the project's Cholesky in an AMD order (coupling.network.CholeskySolver "native-amd")
+    when it is built, else scipy's sparse LU.  ``solve(b)`` takes one right-hand side or the
+    columns of a 2D array."""
+
+    def __init__(self, A: sp.spmatrix):
+        from coupling.network import CholeskySolver, default_backend
+        A = sp.csr_matrix(A)
+        A.sum_duplicates()
+        A.sort_indices()
+        self._chol = self._lu = None
+        if default_backend() == "native":
+            self._chol = CholeskySolver(A.indptr, A.indices, A.data, backend="native-amd")
+        else:
+            self._lu = spla.splu(A.tocsc())
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        b = np.asarray(b, float)
+        if self._lu is not None:
+            return self._lu.solve(b)
+        if b.ndim == 1:
+            return self._chol.solve(b, sweeps=0)
+        return np.column_stack([self._chol.solve(b[:, c], sweeps=0) for c in range(b.shape[1])])
+
+
 class _RockFactor:
     """What CoupledStep keeps of one rock for one dt: the rock block R0 = M/dt + K factorised
-    (LU, like RockStep), its interface dofs s (surface_dofs: the only dofs a contact or a wall
+    (SPDFactor, like RockStep), its interface dofs s (surface_dofs: the only dofs a contact or a wall
     atom reaches) and X = (R0^-1)_ss, the interface block of its inverse (dense, symmetric
     positive definite: the rock's response at the interface to a unit surface power)."""
 
     def __init__(self, r: RockOperators, dt: float):
         n = r.K.shape[0]
         self.R0 = (sp.diags(r.M / dt) + r.K).tocsr()
-        self.lu = spla.splu(self.R0.tocsc())
+        self.lu = SPDFactor(self.R0)
         self.s = surface_dofs(r)
         self.pos = np.full(n, -1, dtype=np.int64)
         self.pos[self.s] = np.arange(self.s.size)
@@ -268,6 +294,23 @@ class CoupledStep:
                 self._factors.pop(next(iter(self._factors)))
             self._factors[dt] = f
         return f
+
+    def _assemble(self, rows, cols, vals, n) -> sp.csr_matrix:
+        """The grain system's CSR matrix from COO entries (duplicates summed, columns sorted).
+        The pattern of the last call is kept with where each entry lands (``slot``): while the
+        entries keep their rows and columns (the sub-steps of one sample), the values are
+        placed by one weighted bincount, without sorting."""
+        cache = getattr(self, "_pattern", None)
+        if cache is None or cache["n"] != n or cache["rows"].size != rows.size \
+                or not (np.array_equal(cache["rows"], rows) and np.array_equal(cache["cols"], cols)):
+            key = rows.astype(np.int64) * n + cols
+            uniq, slot = np.unique(key, return_inverse=True)     # sorted by row, then column
+            indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+            cache = {"n": n, "rows": rows.copy(), "cols": cols.copy(), "slot": slot,
+                     "indptr": indptr, "indices": (uniq % n).astype(np.int32)}
+            self._pattern = cache
+        data = np.bincount(cache["slot"], weights=vals, minlength=cache["indices"].size)
+        return sp.csr_matrix((data, cache["indices"], cache["indptr"]), shape=(n, n), copy=False)
 
     def _grain_solver(self, A: sp.csr_matrix):
         """A CholeskySolver for A: the previous one with its values refilled when A has its
@@ -360,12 +403,10 @@ class CoupledStep:
             cols.append(cc.ravel())
             vals.append(Hg.ravel())
             couple.append(("contacts", gi, H, yc, phi))
-        Lg = laplacian(links, ng).tocoo()
-        A = sp.coo_matrix((np.concatenate([Lg.data, self.C / dt] + vals),
-                           (np.concatenate([Lg.row, np.arange(ng)] + rows),
-                            np.concatenate([Lg.col, np.arange(ng)] + cols))), shape=(n_tot, n_tot)).tocsr()
-        A.sum_duplicates()
-        A.sort_indices()
+        li, lj, lk = links.i, links.j, links.k                # the network Laplacian, entry by entry
+        A = self._assemble(np.concatenate([li, lj, li, lj, np.arange(ng)] + rows),
+                           np.concatenate([lj, li, li, lj, np.arange(ng)] + cols),
+                           np.concatenate([-lk, -lk, lk, lk, self.C / dt] + vals), n_tot)
         X = self._grain_solver(A).solve(np.concatenate([rhs_g] + rhs_extra), sweeps=self.sweeps) if n_tot \
             else np.zeros(0)
         T_g_new = X[:ng]
@@ -476,7 +517,7 @@ class RockStep:
         self.A = A
         self.A_ff = A[self.free][:, self.free].tocsc()
         self.A_fs = A[self.free][:, self.fixed].tocsr()
-        self.lu = spla.splu(self.A_ff)
+        self.lu = SPDFactor(self.A_ff)
         self.far_rhs = -(ops.K_far @ np.full(ops.n_far, ops.t_far))
 
     def load(self, surface_power) -> np.ndarray:
