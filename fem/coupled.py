@@ -158,22 +158,35 @@ def chain_operators(*, length: float, depth: float, h_interface: float, h_far: f
                          cell_xy=np.zeros((0, 3, 2)), t_far=t_far, length=length, depth=depth, kind="chain")
 
 
-def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
-    """Rows of P1 basis values at the interface points (x mod L, 0): an (n_points, n_free)
-    matrix whose rows sum to 1 (far dofs are never on the interface).  For a chain, every
-    point is the surface node."""
+def edge_weights(ops: RockOperators, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The P1 basis values at the interface points (x mod L, 0) as (dof_lo, dof_hi, w): point p
+    has value 1 - w[p] at free dof dof_lo[p] and w[p] at dof_hi[p] (the two ends of its edge).
+    For a chain, every point is the surface node (dof 0)."""
     x = np.asarray(x, float)
     if ops.kind == "chain":
-        return sp.csr_matrix((np.ones(x.size), (np.arange(x.size), np.zeros(x.size, int))),
-                             shape=(x.size, ops.K.shape[0]))
+        z = np.zeros(x.size, np.int64)
+        return z, z, np.zeros(x.size)
     x = np.mod(x, ops.length)
     x_lo, x_hi, d_lo, d_hi = ops.edges
     k = np.clip(np.searchsorted(x_lo, x, side="right") - 1, 0, x_lo.size - 1)
     w = np.clip((x - x_lo[k]) / (x_hi[k] - x_lo[k]), 0.0, 1.0)     # linear along the edge
-    rows = np.arange(x.size)
-    return sp.csr_matrix((np.concatenate([1 - w, w]), (np.concatenate([rows, rows]),
-                                                         np.concatenate([d_lo[k], d_hi[k]]))),
-                         shape=(x.size, ops.K.shape[0]))
+    return d_lo[k], d_hi[k], w
+
+
+def surface_interpolation(ops: RockOperators, x: np.ndarray) -> sp.csr_matrix:
+    """Rows of P1 basis values at the interface points (x mod L, 0): an (n_points, n_free)
+    matrix whose rows sum to 1 (far dofs are never on the interface); ``edge_weights`` as a
+    matrix."""
+    lo, hi, w = edge_weights(ops, x)
+    rows = np.arange(w.size)
+    return sp.csr_matrix((np.concatenate([1 - w, w]), (np.concatenate([rows, rows]), np.concatenate([lo, hi]))),
+                         shape=(w.size, ops.K.shape[0]))
+
+
+def _spread(lo, hi, w, values, n) -> np.ndarray:
+    """phi^T values: each point's value shared by its two dofs (edge_weights), summed per dof."""
+    values = np.asarray(values, float)
+    return np.bincount(lo, weights=(1.0 - w) * values, minlength=n) + np.bincount(hi, weights=w * values, minlength=n)
 
 
 class SPDFactor:
@@ -362,17 +375,23 @@ class CoupledStep:
             if rock_sources is not None and rock_sources[r_i] is not None:
                 xs, ps = rock_sources[r_i]
                 if len(xs):
-                    b = b + surface_interpolation(r, xs).T @ np.asarray(ps, float)
+                    b = b + _spread(*edge_weights(r, xs), ps, b.size)
             b_r.append(b)
             gi = np.asarray(cont[0], dtype=np.int64)
             if gi.size == 0:
                 couple.append(None)
                 continue
             kc = np.broadcast_to(np.asarray(cont[2] if len(cont) > 2 else k_c, float), gi.shape)
-            phi = f.on_surface(surface_interpolation(r, cont[1]))        # (m, n_s)
+            lo, hi, wt = edge_weights(r, cont[1])
+            lo, hi = f.pos[lo], f.pos[hi]                     # on the interface dofs
+            if np.any(lo < 0) or np.any(hi < 0):
+                raise ValueError("an interface point has a basis value at a dof off the interface")
             y = f.lu.solve(b)                                 # the rock alone
             u, ui = np.unique(gi, return_inverse=True)        # grains touching this rock
             if 8 * f.s.size <= u.size:
+                rows_p = np.arange(gi.size)
+                phi = sp.csr_matrix((np.concatenate([1 - wt, wt]), (np.r_[rows_p, rows_p], np.r_[lo, hi])),
+                                    shape=(gi.size, f.s.size))               # (m, n_s)
                 # interface dofs as unknowns: [C/dt + L + D, -K_c phi; -phi^T K_c, S + phi^T K_c phi]
                 off = n_tot
                 n_tot += f.s.size
@@ -386,9 +405,10 @@ class CoupledStep:
                 rhs_extra.append(f.S @ y[f.s])
                 couple.append(("dofs", gi, kc, phi, off))
                 continue
-            yc = phi @ y[f.s]                                 # contact-point temperatures of the rock alone
-            PX = phi @ f.X                                    # (m, n_s)
-            W = np.asarray((phi @ PX.T).T)
+            ys = y[f.s]
+            yc = (1 - wt) * ys[lo] + wt * ys[hi]              # contact-point temperatures of the rock alone
+            PX = (1 - wt)[:, None] * f.X[lo] + wt[:, None] * f.X[hi]          # phi X, (m, n_s)
+            W = (1 - wt)[None, :] * PX[:, lo] + wt[None, :] * PX[:, hi]       # phi X phi^T
             W = 0.5 * (W + W.T)
             sq = np.sqrt(kc)
             Mx = cho_factor(np.eye(gi.size) + sq[:, None] * W * sq[None, :], lower=True)
@@ -402,7 +422,7 @@ class CoupledStep:
             rows.append(rr.ravel())
             cols.append(cc.ravel())
             vals.append(Hg.ravel())
-            couple.append(("contacts", gi, H, yc, phi))
+            couple.append(("contacts", gi, H, yc, (lo, hi, wt)))
         li, lj, lk = links.i, links.j, links.k                # the network Laplacian, entry by entry
         A = self._assemble(np.concatenate([li, lj, li, lj, np.arange(ng)] + rows),
                            np.concatenate([lj, li, li, lj, np.arange(ng)] + cols),
@@ -415,14 +435,15 @@ class CoupledStep:
             b = b_r[r_i]
             c = couple[r_i]
             if c is not None:
+                b = b.copy()
                 if c[0] == "dofs":
                     _, gi, kc, phi, off = c
                     Q = kc * (T_g_new[gi] - phi @ X[off: off + f.s.size])
+                    b[f.s] += phi.T @ Q
                 else:
-                    _, gi, H, yc, phi = c
+                    _, gi, H, yc, (lo, hi, wt) = c
                     Q = H @ (T_g_new[gi] - yc)                # W through each contact, into the rock
-                b = b.copy()
-                b[f.s] += phi.T @ Q
+                    b[f.s] += _spread(lo, hi, wt, Q, f.s.size)
             T = f.lu.solve(b)
             for _ in range(self.sweeps):                      # the rock's residual is its energy error
                 T += f.lu.solve(b - f.R0 @ T)
