@@ -119,20 +119,20 @@ melt-scene-%:
 # SPEC 6: the bond damping that gives the fully molten layer 10 Pa s (runs resume; ~1 h on 2 cores)
 calibrate-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(MAKE) results/melt_phi100/scene.json SCENE=melt_phi100
-	$(PY) -m workflow.calibrate_melt --scene results/melt_phi100/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit --summary results/melt_phi100/calibration.json $(if $(VALUES),--values $(VALUES)) $(if $(SET),--set $(SET))
+	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
+	$(PY) -m workflow.calibrate_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_calibration_fit --summary results/melt_calibration/calibration.json $(if $(VALUES),--values $(VALUES)) $(if $(SET),--set $(SET))
 
 # SPEC 6 checks: cluster resolution (3 levels at phi_m = 100 and 30 %) and the density
-# scaling or the step halved, 60 um runs of melt_phi100 (runs resume; about 3 h on 2 cores at 2.5e-11 s)
+# scaling or the step halved, 60 um runs of melt_calibration (runs resume; about 3 h on 2 cores at 2.5e-11 s)
 melt-convergence: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(MAKE) results/melt_phi100/scene.json SCENE=melt_phi100
-	$(PY) -m workflow.melt_convergence --scene results/melt_phi100/scene.json --packing results/dry_H45/packing.h5 --out results/melt_convergence $(if $(LEVELS),--levels $(LEVELS))
+	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
+	$(PY) -m workflow.melt_convergence --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/melt_convergence $(if $(LEVELS),--levels $(LEVELS))
 
 bench-melt: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(MAKE) results/melt_phi100/scene.json SCENE=melt_phi100
-	$(PY) -m workflow.bench_melt --scene results/melt_phi100/scene.json --packing results/dry_H45/packing.h5 --out results/bench_melt
+	$(MAKE) results/melt_calibration/scene.json SCENE=melt_calibration
+	$(PY) -m workflow.bench_melt --scene results/melt_calibration/scene.json --packing results/dry_H45/packing.h5 --out results/bench_melt
 
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45

@@ -109,7 +109,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "spheres_across": Param(I, 7, 2, 40, "cluster resolution: lattice spheres across the diameter d50 (one spacing for all clusters)"),
         "lattice_viscosity_Pa_s": Param(F, 0.3, 1e-6, 1e9, "viscosity that sets the bond dashpots through the "
                                         "lattice formula eta = sqrt(3) c / (4 t); the layer's equivalent "
-                                        "viscosity is measured (melt_phi100)"),
+                                        "viscosity is measured (melt_calibration)"),
         "shear_modulus_MPa": Param(F, 50.0, 1e-3, 1e6, "shear modulus of the cluster lattice (bond springs, "
                                    "G = sqrt(3) k / (4 t))"),
         "bulk_modulus_GPa": Param(F, 5.0, 1e-3, 1e4, "bulk modulus of the clusters (springs 2 G plus the "

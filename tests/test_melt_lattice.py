@@ -115,7 +115,7 @@ def test_melt_convergence_plans_and_judges_its_runs(tmp_path, monkeypatch, scale
     import json
     from coupling.scene import MELT_STEP_SAFETY, write_json
     from workflow import melt_convergence as mc
-    sc = load_scene(ROOT / "workflow/scenes/melt_phi100.toml")
+    sc = load_scene(ROOT / "workflow/scenes/melt_calibration.toml")
     sc["melt"]["density_scale"] = scale
     write_json(tmp_path / "scene.json", sc)
     eta = {5: 13.0, 7: 12.5, 9: 12.0}             # the default (7) 4.2 % from the finest (9)
@@ -156,7 +156,7 @@ def test_a_sweep_run_of_other_parameters_is_set_aside_not_reused(tmp_path):
     other parameters (the scene's defaults changed since) is moved aside and run afresh."""
     import json
     from workflow.calibrate_melt import job
-    sc = load_scene(ROOT / "workflow/scenes/melt_phi100.toml")
+    sc = load_scene(ROOT / "workflow/scenes/melt_calibration.toml")
     d = tmp_path / "eta_lattice_1"
     job(sc, d, tmp_path / "p.h5", viscosity=1.0, slip_um=60.0, plateau_um=30.0)
     (d / "analyse.json").write_text("{}")                    # a finished run

@@ -1,7 +1,7 @@
 """`make bench-melt`: the step rate of a fully molten central layer (phi_m = 100 %) against
 the dry gouge on the same packing (dry_H45's), measured in the same run.
 
-Runs the shear stage of the melt_phi100 scene over a short slip with melt.fraction 1
+Runs the shear stage of the melt_calibration scene over a short slip with melt.fraction 1
 and 0, interleaved, best of --repeat, timed by LIGGGHTS' own "Loop time".  Reports steps
 per second, particle-steps and grain-steps per second (a molten grain's spheres are one
 grain) and their ratios; the time step is the same (the dashpots are integrated exactly,
@@ -20,7 +20,7 @@ from workflow.bench_dem import loop_time
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--scene", required=True, type=Path, help="results/melt_phi100/scene.json")
+    p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
     p.add_argument("--packing", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--slip-um", type=float, default=2.0)

@@ -1,6 +1,6 @@
 """`make calibrate-melt`: choose the bond damping of the melt clusters (the lattice viscosity
 that sets the dashpots, melt.lattice_viscosity_Pa_s) so that the fully molten layer of the
-melt_phi100 scene (the campaign's fully molten layer) has the equivalent viscosity of SPEC 6 (10 Pa s).
+melt_calibration scene has the equivalent viscosity of SPEC 6 (10 Pa s).
 
 Runs the shear, store and analyse stages of that scene for several lattice viscosities
 (one LIGGGHTS run per core at a time, over a shorter slip than the scene's), takes each
@@ -65,7 +65,7 @@ def run_all(jobs: list[tuple[str, Path, list[str]]], parallel: int, name: str = 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--scene", required=True, type=Path, help="results/melt_phi100/scene.json")
+    p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
     p.add_argument("--packing", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--values", default="0.3,1", help="lattice viscosities (Pa s) to run")
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
                    "calibrated value ('' for none)")
     p.add_argument("--rate-slip-um", type=float, default=40.0)
     p.add_argument("--rate-plateau-from-um", type=float, default=15.0)
-    p.add_argument("--summary", type=Path, help="also write the calibration's keys here (the melt_phi100 "
+    p.add_argument("--summary", type=Path, help="also write the calibration's keys here (the melt_calibration "
                    "scene's calibration.json, which its summary takes in)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="other [melt] keys of every run, e.g. shear_modulus_MPa=10 bulk_modulus_GPa=1")

@@ -8,7 +8,7 @@
    split dashpots at half the step: c dt / m halved either way); eta_eq and mu_steady must
    move by less than 3 %.
 
-Each run is the shear, store and analyse stages of the melt_phi100 scene (its packing,
+Each run is the shear, store and analyse stages of the melt_calibration scene (its packing,
 dry_H45's) over a shorter slip than the scene's, one per core at a time; a run resumes
 from its restart files when the target is made again.  Writes summary.json and
 convergence.png in --out, with the wall-clock of every run."""
@@ -41,7 +41,7 @@ def rel(a, b):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--scene", required=True, type=Path, help="results/melt_phi100/scene.json")
+    p.add_argument("--scene", required=True, type=Path, help="results/melt_calibration/scene.json")
     p.add_argument("--packing", required=True, type=Path)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--levels", default="5,7,9", help="melt.spheres_across of the resolution study")
