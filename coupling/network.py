@@ -171,19 +171,11 @@ def pair_pattern(i0, j0, i1, j1, n: int) -> dict:
     one0[: 2 * m0] = -1.0
     one1 = np.zeros(rows.size)
     one1[2 * m0: 2 * (m0 + m1)] = -1.0
-    # the same rows/cols give the same canonical order; explicit zeros are kept (the union)
-    p0 = sp.coo_matrix((one0, (rows, cols)), shape=(n, n)).tocsr()
-    p1 = sp.coo_matrix((one1, (rows, cols)), shape=(n, n)).tocsr()
-    p0.sum_duplicates()
-    p1.sum_duplicates()
-    if not (np.array_equal(p0.indptr, p1.indptr) and np.array_equal(p0.indices, p1.indices)):
-        raise RuntimeError("pair_pattern: the two value arrays did not land on one pattern")
-    indptr, indices = p0.indptr.astype(np.int32), p0.indices.astype(np.int32)
+    indptr, indices, lap0, lap1 = _coo_to_csr(n, rows, cols, one0, one1)
     row_of = np.repeat(np.arange(n), np.diff(indptr))
     diag = np.nonzero(indices == row_of)[0]
     if diag.size != n:
         raise RuntimeError("pair_pattern: a diagonal entry is missing")
-    lap0, lap1 = p0.data.copy(), p1.data.copy()
     lap0[diag] = 0.0
     lap1[diag] = 0.0
     lap0[diag] = -np.bincount(row_of, weights=lap0, minlength=n)
@@ -326,18 +318,37 @@ def fill_reducing_order(indptr, indices) -> np.ndarray:
     return perm
 
 
+def _coo_to_csr(n, rows, cols, a, b):
+    """(indptr, indices, a, b) of COO entries with two value arrays, columns sorted within
+    rows, duplicates summed: the native helper (linear time), else scipy.  Entries summing to
+    zero are kept (a pattern is the union of both arrays' entries)."""
+    from . import native
+    if native.available():
+        return native.coo_to_csr(n, rows, cols, a, b)
+    zero = np.zeros(len(rows))
+    p0 = sp.coo_matrix((zero if a is None else a, (rows, cols)), shape=(n, n)).tocsr()
+    p1 = sp.coo_matrix((zero if b is None else b, (rows, cols)), shape=(n, n)).tocsr()
+    p0.sum_duplicates()
+    p1.sum_duplicates()
+    if not (np.array_equal(p0.indptr, p1.indptr) and np.array_equal(p0.indices, p1.indices)):
+        raise RuntimeError("coo_to_csr: the two value arrays did not land on one pattern")
+    return p0.indptr.astype(np.int32), p0.indices.astype(np.int32), p0.data.copy(), p1.data.copy()
+
+
 def permute_pattern(pat: dict, perm: np.ndarray) -> dict:
     """pair_pattern ``pat`` with rows and columns in the order ``perm`` (perm[new] = old):
     the same keys, values moved with their entries, and ``perm``."""
     n = len(pat["indptr"]) - 1
     nnz = pat["indices"].size
-    tag = sp.csr_matrix((np.arange(1, nnz + 1, dtype=float), pat["indices"], pat["indptr"]), shape=(n, n))
-    tp = tag[perm][:, perm].tocsr()
-    tp.sort_indices()
-    src = tp.data.astype(np.int64) - 1
-    if src.size != nnz or np.any(src < 0):
+    inv = np.empty(n, np.int64)
+    inv[np.asarray(perm, np.int64)] = np.arange(n)
+    row_of = np.repeat(np.arange(n), np.diff(pat["indptr"]))
+    # each entry tagged with its index (exact in a double), carried to its new place
+    indptr, indices, src, _ = _coo_to_csr(n, inv[row_of], inv[pat["indices"]],
+                                          np.arange(nnz, dtype=float), None)
+    src = src.astype(np.int64)
+    if src.size != nnz:                      # (pat's entries are distinct: a loss shows in the count)
         raise RuntimeError("permute_pattern: entries lost")
-    indptr, indices = tp.indptr.astype(np.int32), tp.indices.astype(np.int32)
     row_of = np.repeat(np.arange(n), np.diff(indptr))
     diag = np.nonzero(indices == row_of)[0]
     out = {"indptr": indptr, "indices": indices, "diag": diag, "perm": np.asarray(perm, np.int64)}

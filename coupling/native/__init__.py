@@ -46,6 +46,8 @@ def _load():
                                         np.ctypeslib.ndpointer(np.int32, flags="C"), ctypes.c_int]
     lib.gm_chol_flops.restype = ctypes.c_double
     lib.gm_chol_flops.argtypes = [vp]
+    lib.gm_coo_to_csr.restype = ctypes.c_long
+    lib.gm_coo_to_csr.argtypes = [ctypes.c_int, ctypes.c_long, ip, ip, ctypes.c_void_p, ctypes.c_void_p, ip, ip, dp, dp]
     lib.gm_chol_nnz.restype = ctypes.c_long
     lib.gm_chol_nnz.argtypes = [vp]
     lib.gm_chol_free.restype = None
@@ -74,6 +76,31 @@ def available() -> bool:
 def why_unavailable() -> str | None:
     _load()
     return _error
+
+
+def coo_to_csr(n: int, rows, cols, a=None, b=None):
+    """Compressed rows of the n x n matrix with entries (rows[k], cols[k]) and up to two value
+    arrays: (indptr, indices, a, b), columns sorted within rows, duplicates summed (a, b are
+    zeros where not given)."""
+    lib = _load()
+    if lib is None:
+        raise RuntimeError(f"the native library is not built: {_error}")
+    rows = np.ascontiguousarray(rows, dtype=np.int32)
+    cols = np.ascontiguousarray(cols, dtype=np.int32)
+    m = rows.size
+    if cols.size != m:
+        raise ValueError("coo_to_csr: rows and cols differ in length")
+    vals = [None if v is None else np.ascontiguousarray(v, dtype=float) for v in (a, b)]
+    if any(v is not None and v.size != m for v in vals):
+        raise ValueError("coo_to_csr: a value array differs in length from rows")
+    indptr = np.empty(n + 1, np.int32)
+    indices = np.empty(max(m, 1), np.int32)
+    xa, xb = np.empty(max(m, 1)), np.empty(max(m, 1))
+    nnz = lib.gm_coo_to_csr(int(n), m, rows, cols, None if vals[0] is None else vals[0].ctypes.data,
+                            None if vals[1] is None else vals[1].ctypes.data, indptr, indices, xa, xb)
+    if nnz < 0:
+        raise ValueError(f"coo_to_csr: an index outside [0, {n})")
+    return indptr, indices[:nnz].copy(), xa[:nnz].copy(), xb[:nnz].copy()
 
 
 class Cholesky:

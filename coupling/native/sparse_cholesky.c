@@ -245,3 +245,55 @@ double gm_chol_flops(const gm_chol *c)
         for (long r = c->Rp[j]; r < c->Rp[j + 1]; r++) f += (double)(c->Lp[c->Rk[r] + 1] - c->Rpos[r]);
     return f;
 }
+
+/* Compressed rows from coordinates: the m entries (ri[k], ci[k]) of an n x n matrix, with up to
+ * two value arrays va, vb (either may be NULL), into Ap (n + 1), Ai, Ax, Bx (room for m each):
+ * columns sorted within each row, duplicates summed.  Returns the number of entries kept, or
+ * -1 when an index is outside [0, n).  A counting sort by row, then each (short) row sorted
+ * by insertion: linear in m for the few entries per row of a contact network. */
+long gm_coo_to_csr(int n, long m, const int *ri, const int *ci, const double *va, const double *vb, int *Ap,
+                   int *Ai, double *Ax, double *Bx)
+{
+    for (int r = 0; r <= n; r++) Ap[r] = 0;
+    for (long k = 0; k < m; k++) {
+        if (ri[k] < 0 || ri[k] >= n || ci[k] < 0 || ci[k] >= n) return -1;
+        Ap[ri[k] + 1]++;
+    }
+    for (int r = 0; r < n; r++) Ap[r + 1] += Ap[r];
+    int *next = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    if (!next) return -1;
+    for (int r = 0; r < n; r++) next[r] = Ap[r];
+    for (long k = 0; k < m; k++) {
+        const int p = next[ri[k]]++;
+        Ai[p] = ci[k];
+        Ax[p] = va ? va[k] : 0.0;
+        Bx[p] = vb ? vb[k] : 0.0;
+    }
+    free(next);
+    long w = 0;
+    for (int r = 0; r < n; r++) {
+        const int lo = Ap[r], hi = Ap[r + 1];
+        for (int p = lo + 1; p < hi; p++) {        /* insertion sort of the row by column */
+            const int c = Ai[p];
+            const double a = Ax[p], b = Bx[p];
+            int q = p - 1;
+            while (q >= lo && Ai[q] > c) {
+                Ai[q + 1] = Ai[q]; Ax[q + 1] = Ax[q]; Bx[q + 1] = Bx[q];
+                q--;
+            }
+            Ai[q + 1] = c; Ax[q + 1] = a; Bx[q + 1] = b;
+        }
+        Ap[r] = (int)w;                            /* rows before r are compacted below lo */
+        for (int p = lo; p < hi; p++) {
+            if (w > Ap[r] && Ai[w - 1] == Ai[p]) {
+                Ax[w - 1] += Ax[p];
+                Bx[w - 1] += Bx[p];
+            } else {
+                Ai[w] = Ai[p]; Ax[w] = Ax[p]; Bx[w] = Bx[p];
+                w++;
+            }
+        }
+    }
+    Ap[n] = (int)w;
+    return w;
+}
