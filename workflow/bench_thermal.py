@@ -12,6 +12,8 @@ velocity of the scene) timed against plain sparse solves of the same size in the
 - the "before" (``--baseline-old``, on by default): the former path (links rebuilt, an
   assembled matrix and a sparse LU per sub-step, second_pass(method="lu")), timed in the
   same run, and the largest difference of its temperatures from the new ones;
+- the whole pass with other backends (``--also``, default petsc-natural, the default before
+  the native Cholesky), ``ms_per_sample_<backend>``;
 - the plain scipy spsolve baseline of the earlier versions (``baseline_spsolve_s``,
   ``ratio_pass_over_baseline``; ``--no-spsolve`` skips it);
 - ``--profile``: cProfile of one velocity's pass (where the time goes).
@@ -84,6 +86,9 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2],
                    help="threads of the native factorisations: the pass is timed with each (the first is the "
                         "summary's ms_per_sample)")
+    p.add_argument("--also", nargs="*", default=["petsc-natural"],
+                   help="other backends whose whole pass is timed too (patterns rebuilt), as "
+                        "ms_per_sample_<backend>: petsc-natural is the default before the native one")
     p.add_argument("--baseline-old", dest="baseline_old", action=argparse.BooleanOptionalAction, default=True,
                    help="also time the former LU path (the 'before')")
     p.add_argument("--spsolve", action=argparse.BooleanOptionalAction, default=True,
@@ -114,6 +119,18 @@ def main(argv=None) -> int:
         print(f"[bench-thermal] pass, {th_count} thread(s): {t_threads[th_count] / per * 1e3:.3f} ms per sample",
               file=sys.stderr, flush=True)
     t_pass = t_threads[args.threads[0] if backend == "native" else 1]
+    t_also = {}
+    for other in args.also:
+        if other == backend:
+            continue
+        ns.pairs.clear()
+        t0 = time.perf_counter()
+        for V in vel:
+            thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=sub, backend=other)
+        t_also[other] = time.perf_counter() - t0
+        print(f"[bench-thermal] pass with {other}: {t_also[other] / per * 1e3:.3f} ms per sample",
+              file=sys.stderr, flush=True)
+    ns.pairs.clear()
     rows = {"grains": n, "samples": nsamp, "velocities": len(vel), "implicit_steps": per * sub, "backend": backend,
             "load_s": round(t_load, 3), "pass_s": round(t_pass, 3),
             "pass_per_sample_s": t_pass / per, "pass_per_sample_per_grain_s": t_pass / (per * n)}
@@ -130,7 +147,8 @@ def main(argv=None) -> int:
                "energy_rel_error_max": max(abs(r["energy_rel_error"]) for r in new.values()),
                "T_max_K": [float(new[V]["T"].max()) for V in vel],
                "threads": args.threads[0] if backend == "native" else 1,
-               "ms_per_sample_by_threads": {str(k): v / per * 1e3 for k, v in t_threads.items()}}
+               "ms_per_sample_by_threads": {str(k): v / per * 1e3 for k, v in t_threads.items()},
+               **{f"ms_per_sample_{k.replace('-', '_')}": v / per * 1e3 for k, v in t_also.items()}}
     if args.profile:
         import cProfile
         import pstats
