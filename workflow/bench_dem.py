@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--samples", type=int, default=2, help="run length in sample intervals")
     p.add_argument("--ranks", default="1,2")
-    p.add_argument("--repeat", type=int, default=3, help="runs of each program (the best counts; 3: on shared machines the same run varies by 25 %)")
+    p.add_argument("--repeat", type=int, default=3, help="runs of each program (the best counts; 3: on shared machines the same run varies by 25 %%)")
     args = p.parse_args(argv)
     scene = json.loads(args.scene.read_text())
     s = dem.setup(scene)
