@@ -40,7 +40,7 @@ setup: .venv/.setup-done build/gouge-liggghts build/libgouge_sparse.so
 	touch $@
 
 # the sparse Cholesky of the network passes (coupling/native/), loaded by coupling.native
-build/libgouge_sparse.so: coupling/native/sparse_cholesky.c
+build/libgouge_sparse.so: coupling/native/sparse_cholesky.c | .venv/.setup-done
 	@mkdir -p build
 	gcc -O3 -std=c99 -Wall -Wextra -fPIC -shared -pthread $< -o $@.tmp -lm && mv -f $@.tmp $@
 
