@@ -363,6 +363,10 @@ def default_backend() -> str:
     from . import native
     if native.available():
         return "native"
+    if native.library_path().exists():         # built, but not loadable: say so once, then go on slower
+        import warnings
+        warnings.warn(f"the native Cholesky is not usable ({native.why_unavailable()}); "
+                      "the passes use PETSc's", RuntimeWarning, stacklevel=2)
     try:
         import petsc4py.PETSc  # noqa: F401
     except ImportError:

@@ -29,6 +29,18 @@ def _load():
     except OSError as e:
         _error = f"{path}: {e} (make setup builds it)"
         return None
+    try:
+        _declare(lib)
+    except AttributeError as e:                   # an older build, without a function of this version
+        _error = f"{path}: {e} (an older build: make setup rebuilds it)"
+        return None
+    _lib = lib
+    return lib
+
+
+def _declare(lib):
+    """The argument and result types of the library's functions (AttributeError when one is
+    missing)."""
     vp, ip, dp = ctypes.c_void_p, np.ctypeslib.ndpointer(np.int32, flags="C"), np.ctypeslib.ndpointer(float, flags="C")
     lib.gm_chol_analyse.restype = vp
     lib.gm_chol_analyse.argtypes = [ctypes.c_int, ip, ip]
@@ -52,8 +64,6 @@ def _load():
     lib.gm_chol_nnz.argtypes = [vp]
     lib.gm_chol_free.restype = None
     lib.gm_chol_free.argtypes = [vp]
-    _lib = lib
-    return lib
 
 
 def default_threads() -> int:
