@@ -243,14 +243,6 @@ class _RockFactor:
             self._S = 0.5 * (S + S.T)
         return self._S
 
-    def on_surface(self, phi: sp.spmatrix) -> sp.csr_matrix:
-        """The columns of phi (rows of P1 values at interface points) on the interface dofs."""
-        phi = phi.tocoo()
-        cols = self.pos[phi.col]
-        if np.any(cols < 0):
-            raise ValueError("an interface point has a basis value at a dof off the interface")
-        return sp.csr_matrix((phi.data, (phi.row, cols)), shape=(phi.shape[0], self.s.size))
-
 
 class _ContactMap:
     """H = K_c^1/2 (I + K_c^1/2 W K_c^1/2)^-1 K_c^1/2 applied to vectors (``H @ v``), from the
