@@ -219,11 +219,7 @@ class CholeskySolver:
             indptr, indices = self.indptr, self.indices
             if backend == "native-amd":                  # ordered here, once per pattern
                 self._perm = fill_reducing_order(indptr, indices)
-                tag = sp.csr_matrix((np.arange(1, indices.size + 1, dtype=float), indices, indptr),
-                                    shape=(self.n, self.n))[self._perm][:, self._perm].tocsr()
-                tag.sort_indices()
-                self._src = tag.data.astype(np.int64) - 1
-                indptr, indices = tag.indptr, tag.indices
+                indptr, indices, self._src = permuted(indptr, indices, self._perm)
             self._native = native.Cholesky(indptr, indices)
             self._fresh = True
             return
@@ -335,20 +331,28 @@ def _coo_to_csr(n, rows, cols, a, b):
     return p0.indptr.astype(np.int32), p0.indices.astype(np.int32), p0.data.copy(), p1.data.copy()
 
 
+def permuted(indptr, indices, perm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A CSR pattern (distinct entries) with rows and columns in the order ``perm``
+    (perm[new] = old): (indptr, indices, src), src[k] the old position of new entry k, so
+    that values move by one gather, ``values[src]``."""
+    n = len(indptr) - 1
+    nnz = len(indices)
+    inv = np.empty(n, np.int64)
+    inv[np.asarray(perm, np.int64)] = np.arange(n)
+    row_of = np.repeat(np.arange(n), np.diff(indptr))
+    # each entry tagged with its index (exact in a double), carried to its new place
+    new_ptr, new_idx, src, _ = _coo_to_csr(n, inv[row_of], inv[np.asarray(indices)],
+                                           np.arange(nnz, dtype=float), None)
+    if src.size != nnz:                      # (the entries are distinct: a loss shows in the count)
+        raise RuntimeError("permuted: entries lost")
+    return new_ptr, new_idx, src.astype(np.int64)
+
+
 def permute_pattern(pat: dict, perm: np.ndarray) -> dict:
     """pair_pattern ``pat`` with rows and columns in the order ``perm`` (perm[new] = old):
     the same keys, values moved with their entries, and ``perm``."""
     n = len(pat["indptr"]) - 1
-    nnz = pat["indices"].size
-    inv = np.empty(n, np.int64)
-    inv[np.asarray(perm, np.int64)] = np.arange(n)
-    row_of = np.repeat(np.arange(n), np.diff(pat["indptr"]))
-    # each entry tagged with its index (exact in a double), carried to its new place
-    indptr, indices, src, _ = _coo_to_csr(n, inv[row_of], inv[pat["indices"]],
-                                          np.arange(nnz, dtype=float), None)
-    src = src.astype(np.int64)
-    if src.size != nnz:                      # (pat's entries are distinct: a loss shows in the count)
-        raise RuntimeError("permute_pattern: entries lost")
+    indptr, indices, src = permuted(pat["indptr"], pat["indices"], perm)
     row_of = np.repeat(np.arange(n), np.diff(indptr))
     diag = np.nonzero(indices == row_of)[0]
     out = {"indptr": indptr, "indices": indices, "diag": diag, "perm": np.asarray(perm, np.int64)}

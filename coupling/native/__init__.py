@@ -44,10 +44,6 @@ def _declare(lib):
     vp, ip, dp = ctypes.c_void_p, np.ctypeslib.ndpointer(np.int32, flags="C"), np.ctypeslib.ndpointer(float, flags="C")
     lib.gm_chol_analyse.restype = vp
     lib.gm_chol_analyse.argtypes = [ctypes.c_int, ip, ip]
-    lib.gm_chol_factor.restype = ctypes.c_int
-    lib.gm_chol_factor.argtypes = [vp, ip, ip, dp]
-    lib.gm_chol_solve.restype = None
-    lib.gm_chol_solve.argtypes = [vp, dp]
     lib.gm_chol_factor_into.restype = ctypes.c_int
     lib.gm_chol_factor_into.argtypes = [vp, ip, ip, dp, dp, dp]
     lib.gm_chol_solve_with.restype = None
@@ -116,7 +112,8 @@ def coo_to_csr(n: int, rows, cols, a=None, b=None):
 class Cholesky:
     """L L^T of a symmetric positive-definite matrix on a fixed pattern (CSR of the full
     matrix, sorted columns, the diagonal present), factorised in the order given: the
-    analysis in the constructor, ``factor(values)`` per set of values, ``solve(b)``."""
+    analysis in the constructor; ``factor_many`` (several value sets at once, the factors
+    returned for ``solve_with``) or ``factor`` and ``solve`` (one kept factor)."""
 
     def __init__(self, indptr, indices):
         lib = _load()
@@ -132,20 +129,12 @@ class Cholesky:
         self.nnz_factor = int(lib.gm_chol_nnz(self._h))
 
     def factor(self, values):
-        values = np.ascontiguousarray(values, dtype=float)
-        if values.size != self.indices.size:
-            raise ValueError(f"native Cholesky: {values.size} values for a pattern of {self.indices.size}")
-        bad = self._lib.gm_chol_factor(self._h, self.indptr, self.indices, values)
-        if bad:
-            raise np.linalg.LinAlgError(f"native Cholesky: the matrix is not positive definite "
-                                        f"(pivot of row {bad - 1} <= 0)")
+        """One factorisation, kept for ``solve``."""
+        self._factor, = self.factor_many([values])
 
     def solve(self, b) -> np.ndarray:
-        x = np.array(b, dtype=float, copy=True, order="C")
-        if x.size != self.n:
-            raise ValueError(f"native Cholesky: right-hand side of {x.size} for {self.n} unknowns")
-        self._lib.gm_chol_solve(self._h, x)
-        return x
+        """(L L^T)^-1 b with the factor of the last ``factor``."""
+        return self.solve_with(self._factor, b)
 
     def factor_many(self, values: list, factors: list | None = None, threads: int = 1) -> list:
         """Factorisations of several value sets on this pattern, on up to ``threads`` threads:

@@ -4,10 +4,11 @@
  *   gm_chol_analyse   once per sparsity pattern: elimination tree, the pattern of L, the rows of
  *                     L as lists of (column, position in that column), and where each entry of
  *                     A's lower triangle lands in L;
- *   gm_chol_factor    per set of values on that pattern: a left-looking numeric factorisation
+ *   gm_chol_factor_into / gm_chol_factor_many
+ *                     per set of values on that pattern: a left-looking numeric factorisation
  *                     (no pivoting, the order given: the caller permutes the matrix into a
- *                     fill-reducing order first);
- *   gm_chol_solve     L L^T x = b by two triangular sweeps.
+ *                     fill-reducing order first) into a factor array the caller owns;
+ *   gm_chol_solve_with  L L^T x = b by two triangular sweeps.
  *
  * The pattern is given as compressed rows (CSR) of the full symmetric matrix, column indices
  * sorted, the diagonal present; for a symmetric matrix row j of the CSR is also column j, so
@@ -31,17 +32,15 @@ typedef struct {
     long nnz_l;          /* entries of L, diagonal included */
     long *Lp;            /* column starts of L (n + 1); the diagonal is the first entry of a column */
     int *Li;             /* row index of each entry, ascending within a column */
-    double *Lx;          /* values */
     long *Rp;            /* row starts of the strict lower part of L, by rows (n + 1) */
     int *Rk;             /* column of each of those entries */
     long *Rpos;          /* its position in Lp/Li/Lx */
-    double *x;           /* dense work vector, kept zero between columns */
 } gm_chol;
 
 void gm_chol_free(gm_chol *c)
 {
     if (!c) return;
-    free(c->Lp); free(c->Li); free(c->Lx); free(c->Rp); free(c->Rk); free(c->Rpos); free(c->x);
+    free(c->Lp); free(c->Li); free(c->Rp); free(c->Rk); free(c->Rpos);
     free(c);
 }
 
@@ -99,12 +98,10 @@ gm_chol *gm_chol_analyse(int n, const int *Ap, const int *Ai)
     }
     c->nnz_l = c->Lp[n];
     c->Li = malloc(sizeof(int) * (size_t)(c->nnz_l > 0 ? c->nnz_l : 1));
-    c->Lx = calloc((size_t)(c->nnz_l > 0 ? c->nnz_l : 1), sizeof(double));
     c->Rk = malloc(sizeof(int) * (size_t)(c->Rp[n] > 0 ? c->Rp[n] : 1));
     c->Rpos = malloc(sizeof(long) * (size_t)(c->Rp[n] > 0 ? c->Rp[n] : 1));
-    c->x = calloc((size_t)(n > 0 ? n : 1), sizeof(double));
     next = malloc(sizeof(long) * (size_t)(n > 0 ? n : 1));
-    if (!c->Li || !c->Lx || !c->Rk || !c->Rpos || !c->x || !next) goto fail;
+    if (!c->Li || !c->Rk || !c->Rpos || !next) goto fail;
     for (int j = 0; j < n; j++) {
         c->Li[c->Lp[j]] = j;
         next[j] = c->Lp[j] + 1;
@@ -169,12 +166,6 @@ int gm_chol_factor_into(const gm_chol *c, const int *Ap, const int *Ai, const do
     return 0;
 }
 
-/* The same into the analysis' own factor. */
-int gm_chol_factor(gm_chol *c, const int *Ap, const int *Ai, const double *Ax)
-{
-    return gm_chol_factor_into(c, Ap, Ai, Ax, c->Lx, c->x);
-}
-
 /* x = (L L^T)^-1 b, in place in xb, with the factor Lx (gm_chol_factor_into's). */
 void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
 {
@@ -191,11 +182,6 @@ void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
         for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) s -= Lx[q] * xb[Li[q]];
         xb[j] = s / Lx[Lp[j]];
     }
-}
-
-void gm_chol_solve(const gm_chol *c, double *xb)
-{
-    gm_chol_solve_with(c, c->Lx, xb);
 }
 
 /* Several factorisations of value sets on one pattern at once, on up to `threads` threads
@@ -237,7 +223,7 @@ int gm_chol_factor_many(const gm_chol *c, const int *Ap, const int *Ai, int coun
     return 0;
 }
 
-/* Multiply-adds of one numeric factorisation (the update loops of gm_chol_factor). */
+/* Multiply-adds of one numeric factorisation (the update loops of gm_chol_factor_into). */
 double gm_chol_flops(const gm_chol *c)
 {
     double f = 0.0;
