@@ -1,6 +1,7 @@
 /* gouge-melt: fix heat/friction (see fix_heat_friction.h).
 
    Syntax:  fix ID group heat/friction [heat coulomb|all] [tol <relative tolerance>]
+                [wall <group> every <N>]
                 [melt_type <atom type>]
 
    The Coulomb and rolling coefficients are the pair style's own, per pair of atom types
@@ -29,16 +30,27 @@
    Velocities.  The pair style sees v(n+1/2), the velocities after the first half kick.
    Velocity Verlet's kinetic energy change over a step is exactly F(n+1).v(n+1) dt, with
    the velocities after the second half kick, so the work is taken at v(n+1): pre_force
-   saves v and w, the pair loop sums per atom the forces and torques of its contacts (and
-   their normal and normal-elastic parts), and end_of_step adds the work done during the
-   second half kick, (sum F).(v(n+1) - v(n+1/2)) dt and the like.  For the per-atom heat
-   ("heat all") each contact of the step is kept (its two atoms, force less its elastic
-   part, two torques) and its kick term is shared half and half, with the ghost atoms'
-   velocity changes sent by their owners (one forward communication per step).  So the
-   totals [2], [5], [6] and each atom's heat are those of full-step velocities, to
-   rounding.  The contacts at the Coulomb or rolling limit are listed too, with their slip
-   velocity and relative rotation at v(n+1/2): end_of_step takes |v_t| and |w_rel| after
-   the kick, so the sliding [1] and rolling [4] terms are full-step as well.
+   saves v and w; in the pair loop each contact's work and heat at v(n+1/2) are counted and
+   each of its two atoms sums what acts on it (force, torque, elastic and damping normal
+   forces, and the derivatives of the Coulomb and rolling heat by its velocity and spin);
+   end_of_step adds, atom by atom, the work of those sums during the second half kick,
+   (sum F).(v(n+1) - v(n+1/2)) dt and the like.  No contact is stored, no ghost value
+   is needed, nothing is communicated.  The totals [2], [5], [6] are those of full-step
+   velocities to rounding; the sliding [1] and rolling [4] terms too, in 2D exactly unless a
+   contact's slip or relative spin reverses within the half kick (the kick is linear in
+   |v_t|: 1.4e-4 and 2.2e-4 of [1] and [4] over 10 000 steps of dry_H45).  A contact's heat
+   at v(n+1/2) goes half to each atom; the half kick's correction goes to the atom whose
+   velocity it changed (its own side of the contact).  That is the one difference from the
+   former per-contact version (which shared the correction half and half): 0.16 % rms of
+   the per-atom heat after 10 000 steps of dry_H45, the sum unchanged to 7e-12.  Runs with
+   fix melt/cluster take their melt contacts one by one as before (the heat of a contact
+   with a melt sphere goes to the melt side), with one forward communication per step.
+
+   Wall keyword 'wall <group> every <N>': the power -(F.v(n+1)) that the contacts of the
+   group's atoms take from them (the power the wall gives the grains), and the force on the
+   group, summed every step and averaged over windows of N steps ending at multiples of N
+   (f_ID[8], [9], [10]: the last complete window); one reduction per window instead of
+   per-step global sums in the deck.
 
    Outputs: per-atom scalar frictionHeat (fix property/atom, J, cumulative; dump it with
    f_frictionHeat); global scalar = total heat given to the atoms so far (J); global vector
@@ -48,7 +60,8 @@
    resistance at its limit |M_r| = mu_r R* |F_n|), [5] = normal damping, [6] = every
    dissipation (the "heat all" total), [7] = the part of [6] at contacts with an atom of type
    melt_type (keyword 'melt_type <type>': the melt's contacts, counted with its viscous
-   dissipation; 0 without the keyword).
+   dissipation; 0 without the keyword), [8] = mean power the wall group's contacts give the
+   grains, [9], [10] = mean x and y force on the wall group (keyword 'wall'; 0 without it).
 
    The rolling torque of a contact is what remains of its torque on atom i once the
    torque of the tangential force is taken out: M_r = T_i + (r_i - delta/2) en x F_t. */
@@ -67,6 +80,7 @@
 #include "fix_property_global.h"
 #include "fix_melt_cluster.h"
 #include "force.h"
+#include "group.h"
 #include "memory.h"
 #include "modify.h"
 #include "pair_gran.h"
@@ -81,11 +95,13 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       melt_(NULL),
       dash_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
-      v0_(NULL), dv_(NULL), pairs_(NULL), loads_(NULL), ncontacts_(0), capacity_(0), slides_(NULL), rolls_(NULL),
-      nslide_(0), slide_cap_(0), nroll_(0), roll_cap_(0),
+      v0_(NULL), dv_(NULL), acc_(NULL), records_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
+      capacity_(0), wallbit_(0), wall_every_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
       melt_type_(0), w_melt_local_(0.0) {
+  for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
+  for (int k = 0; k < 3; k++) wall_mean_[k] = 0.0;
   int iarg = 3;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "heat") == 0 && iarg + 1 < narg) {
@@ -101,10 +117,18 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
     } else if (strcmp(arg[iarg], "tol") == 0 && iarg + 1 < narg) {
       tol_ = atof(arg[iarg + 1]);
       iarg += 2;
+    } else if (strcmp(arg[iarg], "wall") == 0 && iarg + 3 < narg && strcmp(arg[iarg + 2], "every") == 0) {
+      const int g = group->find(arg[iarg + 1]);
+      if (g < 0) error->all(FLERR, "fix heat/friction: 'wall <group> every <N>': no such group");
+      wallbit_ = group->bitmask[g];
+      wall_every_ = atoi(arg[iarg + 3]);
+      if (wall_every_ < 1) error->all(FLERR, "fix heat/friction: 'wall <group> every <N>': N >= 1");
+      iarg += 4;
     } else {
       char msg[256];
       snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
-               "'tol <value>', 'melt_type <type>' (the friction coefficients are the pair style's tables)", arg[iarg]);
+               "'tol <value>', 'melt_type <type>', 'wall <group> every <N>' (the friction coefficients "
+               "are the pair style's tables)", arg[iarg]);
       error->all(FLERR, msg);
     }
   }
@@ -118,12 +142,14 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   if (force->pair_match("gran", 0) == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
   scalar_flag = 1;
   vector_flag = 1;
-  size_vector = 7;
+  size_vector = 10;
   comm_forward = 3;
   nevery = 1;
   global_freq = 1;
   extscalar = 1;
-  extvector = 1;
+  extvector = -1;
+  memory->create(extlist, size_vector, "heat/friction:extlist");
+  for (int k = 0; k < size_vector; k++) extlist[k] = k < 7 ? 1 : 0;
 }
 
 FixHeatFriction::~FixHeatFriction() {
@@ -131,21 +157,34 @@ FixHeatFriction::~FixHeatFriction() {
   memory->destroy(mu_r_);
   memory->destroy(v0_);
   memory->destroy(dv_);
+  memory->destroy(acc_);
   memory->destroy(pairs_);
   memory->destroy(loads_);
-  memory->destroy(slides_);
-  memory->destroy(rolls_);
-}
-
-void FixHeatFriction::grow_limits(double *&list, int &cap, int width, const char *name) {
-  cap = cap > 0 ? 2 * cap : atom->nmax / 4 + 64;
-  memory->grow(list, width * cap, name);
+  memory->destroy(extlist);
 }
 
 void FixHeatFriction::grow_contacts() {
   capacity_ = capacity_ > 0 ? 2 * capacity_ : 4 * atom->nmax + 64;
   memory->grow(pairs_, 2 * capacity_, "heat/friction:pairs");
   memory->grow(loads_, LOAD * capacity_, "heat/friction:loads");
+}
+
+void FixHeatFriction::record(int i, int j, const double *Fi, const double *en, double Ti, double Tj,
+                             double fel, double fn) {
+  if (ncontacts_ == capacity_) grow_contacts();
+  int *p = pairs_ + 2 * ncontacts_;
+  double *l = loads_ + LOAD * ncontacts_;
+  ncontacts_++;
+  p[0] = i;
+  p[1] = j;
+  l[0] = Fi[0];
+  l[1] = Fi[1];
+  l[2] = en[0];
+  l[3] = en[1];
+  l[4] = Ti;
+  l[5] = Tj;
+  l[6] = fel;
+  l[7] = fn - fel;
 }
 
 void FixHeatFriction::post_create() {
@@ -180,6 +219,7 @@ void FixHeatFriction::init() {
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
   melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
+  records_ = melt_ != NULL && melt_type_ > 0;
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
   stride_ = nt + 1;
@@ -202,7 +242,9 @@ void FixHeatFriction::init() {
 
 void FixHeatFriction::setup(int) {
   // no heat at setup: the forces of step 0 have not moved anything yet (and the pair
-  // style does not call contact() then: shearupdate is off)
+  // style does not call contact() then: shearupdate is off).  A run starts its wall window
+  // afresh (like fix ave/time).
+  for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
 }
 
 // Before the pair style: the velocities it will see, per-atom sums set to zero.
@@ -212,8 +254,12 @@ void FixHeatFriction::pre_force(int) {
     nmax_ = atom->nmax;
     memory->destroy(v0_);
     memory->destroy(dv_);
+    memory->destroy(acc_);
     memory->create(v0_, 3 * nmax_, "heat/friction:v0");
     memory->create(dv_, 3 * nmax_, "heat/friction:dv");
+    memory->create(acc_, ACC * nmax_, "heat/friction:acc");
+    // zero once: end_of_step sets every row it reads back to zero for the next step
+    memset(acc_, 0, sizeof(double) * ACC * nmax_);
   }
   dt_ = update->dt;
   groupbit_ = groupbit;
@@ -230,82 +276,94 @@ void FixHeatFriction::pre_force(int) {
   }
   n_sliding_step_ = 0.0;
   ncontacts_ = 0;
-  nslide_ = 0;
-  nroll_ = 0;
 }
 
 // After the second half kick: the work the contacts did during the kick, exactly.  With
-// d = v(n+1) - v(n+1/2) (and likewise for omega) of each atom, a contact's force and torques
-// did (F_i.(d_i - d_j) + T_i.dw_i + T_j.dw_j) dt more work than at v(n+1/2), its normal
-// spring stored f_el e_n.(d_i - d_j) dt more, its damping did f_d e_n.(d_i - d_j) dt more.
-// The heat of a contact, its work less its storage, is shared half and half between its two
-// atoms, so each contact needs the d of both: the ghost atoms' come from their owners.
+// d = v(n+1) - v(n+1/2) (and likewise for omega) of an atom, the forces and torques of its
+// contacts did (F.d + T.dw) dt more work on it than at v(n+1/2), their normal springs stored
+// f_el e_n.d dt more, their damping did f_d e_n.d dt more (F, T, f_el e_n, f_d e_n: the
+// sums over its contacts of what acts on it, acc_).  The atom's heat gets its own side of
+// the difference, stored less work, so every term is known on the atom's rank.  The
+// contacts with a melt sphere (records_) are taken one by one instead, their heat to the
+// melt side, with the ghost atoms' d from their owners.
 void FixHeatFriction::end_of_step() {
   double **v = atom->v, **omega = atom->omega;
   const double dt = update->dt;
+  double work = 0.0, stored = 0.0, damp = 0.0, slide = 0.0, roll = 0.0;
+  double kwork = 0.0, kstored = 0.0, kdamp = 0.0;
+  double pw = 0.0, fx = 0.0, fy = 0.0;
   for (int i = 0; i < nlocal_; i++) {
     const double *s = v0_ + 3 * i;
     double *d = dv_ + 3 * i;
     d[0] = v[i][0] - s[0];
     d[1] = v[i][1] - s[1];
     d[2] = omega[i][2] - s[2];
+    double *a = acc_ + ACC * i;
+    const double kick = a[0] * d[0] + a[1] * d[1] + a[2] * d[2];
+    const double st = a[3] * d[0] + a[4] * d[1];
+    const double sl = a[7] * d[0] + a[8] * d[1] + a[9] * d[2];
+    const double ro = a[10] * d[2];
+    // totals at full-step velocities straight from the sums (per-atom-path contacts)
+    work += a[0] * v[i][0] + a[1] * v[i][1] + a[2] * omega[i][2];
+    stored += a[3] * v[i][0] + a[4] * v[i][1];
+    damp += a[5] * v[i][0] + a[6] * v[i][1];
+    slide += sl;
+    roll += ro;
+    if (mask_[i] & groupbit_) q_[i] += (all_ ? st - kick : sl + ro) * dt;
+    if (mask_[i] & wallbit_) {
+      pw -= a[0] * v[i][0] + a[1] * v[i][1];
+      fx += a[0];
+      fy += a[1];
+    }
+    for (int k = 0; k < ACC; k++) a[k] = 0.0;
   }
-  comm->forward_comm_fix(this);
-  double work = 0.0, stored = 0.0, damp = 0.0;
-  for (int c = 0; c < ncontacts_; c++) {
-    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-    const double *l = loads_ + LOAD * c;
-    const double *di = dv_ + 3 * i, *dj = dv_ + 3 * j;
-    const double dd0 = di[0] - dj[0], dd1 = di[1] - dj[1];
-    const double kick = l[0] * dd0 + l[1] * dd1 + l[4] * di[2] + l[5] * dj[2];
-    const double dn = l[2] * dd0 + l[3] * dd1;
-    const bool both = j < nlocal_;
-    const double share = both ? 1.0 : 0.5;
-    work += share * kick;
-    stored += share * l[6] * dn;
-    damp += share * l[7] * dn;
-    if (all_) give(i, j, 0.5 * (l[6] * dn - kick) * dt);
-    if (melt_contact(i, j)) w_melt_local_ += share * (l[6] * dn - kick) * dt;
+  if (records_) {
+    comm->forward_comm_fix(this);
+    for (int c = 0; c < ncontacts_; c++) {
+      const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
+      const double *l = loads_ + LOAD * c;
+      const double *di = dv_ + 3 * i, *dj = dv_ + 3 * j;
+      const double dd0 = di[0] - dj[0], dd1 = di[1] - dj[1];
+      const double kick = l[0] * dd0 + l[1] * dd1 + l[4] * di[2] + l[5] * dj[2];
+      const double dn = l[2] * dd0 + l[3] * dd1;
+      const bool both = j < nlocal_;
+      const double share = both ? 1.0 : 0.5;
+      // the kick's change of the terms the contact counted at v(n+1/2)
+      kwork += share * kick;
+      kstored += share * l[6] * dn;
+      kdamp += share * l[7] * dn;
+      if (all_) give(i, j, 0.5 * (l[6] * dn - kick) * dt);
+      w_melt_local_ += share * (l[6] * dn - kick) * dt;
+      if (mask_[i] & wallbit_) {
+        pw -= l[0] * v[i][0] + l[1] * v[i][1];
+        fx += l[0];
+        fy += l[1];
+      }
+      if (both && (mask_[j] & wallbit_)) {
+        pw += l[0] * v[j][0] + l[1] * v[j][1];
+        fx -= l[0];
+        fy -= l[1];
+      }
+    }
   }
-  for (int r = 0; r < nslide_; r++) {
-    const double *sl = slides_ + SLIDE * r;
-    const int c = (int)sl[0];
-    const double *en = loads_ + LOAD * c + 2;
-    const double *di = dv_ + 3 * pairs_[2 * c], *dj = dv_ + 3 * pairs_[2 * c + 1];
-    const double cri = sl[4], crj = sl[5];
-    // change of v_i - v_j - cri (w_i x en) - crj (w_j x en), w along z
-    double vt[2];
-    vt[0] = sl[2] + di[0] - dj[0] - cri * -(di[2] * en[1]) - crj * -(dj[2] * en[1]);
-    vt[1] = sl[3] + di[1] - dj[1] - cri * (di[2] * en[0]) - crj * (dj[2] * en[0]);
-    w_slide_local_ += limit_heat(c, sl[1], vt, dt);
-  }
-  for (int r = 0; r < nroll_; r++) {
-    const double *rl = rolls_ + ROLL * r;
-    const int c = (int)rl[0];
-    const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-    const double wr = rl[2] + dv_[3 * i + 2] - dv_[3 * j + 2];
-    const double half = 0.5 * rl[1] * sqrt(wr * wr) * dt;
-    if (!all_) give(i, j, half);
-    w_roll_local_ += (j < nlocal_ ? 2.0 : 1.0) * half;
-  }
-  w_contact_local_ -= work * dt;
-  w_damp_local_ -= damp * dt;
-  w_all_local_ += (stored - work) * dt;
+  w_contact_local_ -= (work + kwork) * dt;
+  w_damp_local_ -= (damp + kdamp) * dt;
+  w_all_local_ += (stored - work + kstored - kwork) * dt;
+  w_slide_local_ += slide * dt;
+  w_roll_local_ += roll * dt;
   n_sliding_local_ = n_sliding_step_;
-}
-
-// A contact at its Coulomb or rolling limit: heat limit |rel_t| dt, half to each atom
-// ("heat coulomb"), rel_t being rel without its part along the contact normal.  Returns
-// what this rank adds to the global sum (the whole, or its half with a ghost partner).
-double FixHeatFriction::limit_heat(int c, double limit, double *rel, double dt) {
-  const double *en = loads_ + LOAD * c + 2;
-  const double rn = rel[0] * en[0] + rel[1] * en[1];
-  rel[0] -= rn * en[0];
-  rel[1] -= rn * en[1];
-  const double half = 0.5 * limit * sqrt(rel[0] * rel[0] + rel[1] * rel[1]) * dt;
-  const int i = pairs_[2 * c], j = pairs_[2 * c + 1];
-  if (!all_) give(i, j, half);
-  return (j < nlocal_ ? 2.0 : 1.0) * half;
+  if (wall_every_) {
+    wall_sum_[0] += pw;
+    wall_sum_[1] += fx;
+    wall_sum_[2] += fy;
+    wall_sum_[3] += 1.0;
+    if (update->ntimestep % wall_every_ == 0) {
+      double all[3];
+      MPI_Allreduce(wall_sum_, all, 3, MPI_DOUBLE, MPI_SUM, world);
+      for (int k = 0; k < 3; k++) wall_mean_[k] = all[k] / wall_sum_[3];
+      for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
+    }
+  }
 }
 
 int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
@@ -332,6 +390,7 @@ double FixHeatFriction::compute_scalar() {
 }
 
 double FixHeatFriction::compute_vector(int n) {
+  if (n >= 7) return wall_mean_[n - 7];   // reduced when its window closed
   const double values[7] = {w_slide_local_, w_contact_local_, n_sliding_local_, w_roll_local_,
                             w_damp_local_, w_all_local_, w_melt_local_};
   double local = values[n];
@@ -341,5 +400,5 @@ double FixHeatFriction::compute_vector(int n) {
 }
 
 double FixHeatFriction::memory_usage() {
-  return 6.0 * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
+  return (6.0 + ACC) * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
 }

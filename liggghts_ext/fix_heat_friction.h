@@ -40,7 +40,7 @@ class FixHeatFriction : public Fix {
 
   // One contact of the pair style, after its forces are final (sd, fi, fj as LIGGGHTS'
   // Granular<> loop holds them; velocities are those the pair sees, v(n+1/2)).
-  inline void contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+  inline __attribute__((always_inline)) void contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
                       const LIGGGHTS::ContactModels::ForceData &fi,
                       const LIGGGHTS::ContactModels::ForceData &fj);
 
@@ -71,21 +71,33 @@ class FixHeatFriction : public Fix {
   // per local atom, this step: v (x, y) and omega z the pair sees (3)
   int nmax_;
   double *v0_;
-  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega, local and ghost atoms (3)
-  // this step's contacts, for the work of their forces during the second half kick:
-  // atoms i, j and F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces
+  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega (3; ghost atoms too in melt runs)
+  // Per local atom, the sums over this step's contacts of what the second half kick's work
+  // needs (forces and torques on the atom): F (x, y), T z, the elastic normal force
+  // f_el e_n (x, y), the normal damping force (x, y), the Coulomb limit times the slip
+  // direction (x, y) and its torque arm (the derivative of the slip speed by the atom's
+  // spin), the rolling limit times the sign of the relative spin.  Each atom's own side
+  // of a contact is added where the atom is local, so no ghost values are needed.
+  static const int ACC = 11;
+  double *acc_;
+  // Melt runs (fix melt/cluster exists): a contact with a melt sphere gives all its heat
+  // to the melt side (give()), so its kick term is taken per contact: its two atoms and
+  // F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces, with the
+  // ghost atoms' velocity changes sent by their owners (one forward communication).
   static const int LOAD = 8;
+  bool records_;
   int *pairs_;
   double *loads_;
   int ncontacts_, capacity_;
   void grow_contacts();
-  // this step's contacts at the Coulomb limit (record, limit, v_t (3), cri, crj) and at the
-  // rolling limit (record, limit, w_i - w_j (3)), all at v(n+1/2)
-  static const int SLIDE = 6, ROLL = 3;
-  double *slides_, *rolls_;
-  int nslide_, slide_cap_, nroll_, roll_cap_;
-  void grow_limits(double *&list, int &cap, int width, const char *name);
-  double limit_heat(int c, double limit, double *rel, double dt);
+  void record(int i, int j, const double *Fi, const double *en, double Ti, double Tj, double fel,
+              double fn);
+  // the upper wall: its group, the mean power its contacts give the grains and the mean
+  // force on it over each window of wall_every_ steps (summed locally, reduced once a window)
+  int wallbit_;
+  int wall_every_;
+  double wall_sum_[4];             // this window, this rank: -F.v, F x, F y, steps
+  double wall_mean_[3];            // the last complete window, all ranks
   // a contact's heat to its two atoms, half and half (j only if this rank owns it); with a
   // melt sphere on one side only, all of it to the melt sphere (SPEC 6: a molten grain's
   // heat is every dissipation of its cluster and its contacts; a solid grain's stays the
@@ -121,74 +133,124 @@ class FixHeatFriction : public Fix {
 // Work of one contact over the step, at the velocities the pair sees; end_of_step() adds
 // what the step's second half kick changes (exactly: see the .cpp).  Costs matter here:
 // this runs for every contact of every step, inside the pair loop.
-inline void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
                                      const LIGGGHTS::ContactModels::ForceData &fi,
                                      const LIGGGHTS::ContactModels::ForceData &fj) {
+  // Every input is read into a local first and every store comes last: a store through a
+  // double pointer could alias any of them, and the compiler would read them all again.
   const int i = sd.i, j = sd.j;
   const int pair = type_[i] * stride_ + type_[j];
   const double dt = dt_;
-  const double *en = sd.en;
-  const double *vi = sd.v_i, *vj = sd.v_j;
+  const double en0 = sd.en[0], en1 = sd.en[1];
+  const double vi0 = sd.v_i[0], vi1 = sd.v_i[1], vj0 = sd.v_j[0], vj1 = sd.v_j[1];
   const double wi = sd.omega_i[2], wj = sd.omega_j[2];
-  const double *Fi = fi.delta_F;
+  const double F0 = fi.delta_F[0], F1 = fi.delta_F[1];
   const double Ti = fi.delta_torque[2], Tj = fj.delta_torque[2];
-  const double fn = Fi[0] * en[0] + Fi[1] * en[1];
-  const double vn = sd.vn;
-  const double wi_work = (Fi[0] * vi[0] + Fi[1] * vi[1] + Ti * wi) * dt;
-  const double wj_work = (Tj * wj - Fi[0] * vj[0] - Fi[1] * vj[1]) * dt;
+  const double vn = sd.vn, cri = sd.cri, crj = sd.crj;
+  const double fel = sd.kn * sd.deltan;
+  const double fn = F0 * en0 + F1 * en1;
+  const double wi_work = (F0 * vi0 + F1 * vi1 + Ti * wi) * dt;
+  const double wj_work = (Tj * wj - F0 * vj0 - F1 * vj1) * dt;
   const bool both = j < nlocal_;
   const double share = both ? 1.0 : 0.5;
-  w_contact_local_ -= both ? wi_work + wj_work : wi_work;
-  const double fel = sd.kn * sd.deltan;
   double vn_store = vn;
   if (dash_) {
     const double *di = dash_ + 2 * i, *dj = dash_ + 2 * j;
-    vn_store -= 0.5 * ((di[0] - dj[0]) * en[0] + (di[1] - dj[1]) * en[1]);
+    vn_store -= 0.5 * ((di[0] - dj[0]) * en0 + (di[1] - dj[1]) * en1);
   }
   const double dissipated = -(wi_work + wj_work) + fel * vn_store * dt;
-  w_damp_local_ -= share * (fn - fel) * vn * dt;
-  w_all_local_ += share * dissipated;
-  if (melt_contact(i, j)) w_melt_local_ += share * dissipated;
-  const double ft[2] = {Fi[0] - fn * en[0], Fi[1] - fn * en[1]};
-  if (rolling_ && mu_r_[pair] > 0.0) {
-    const double mr = Ti + sd.cri * (en[0] * ft[1] - en[1] * ft[0]);
-    const double rlimit = mu_r_[pair] * sd.radi * sd.radj / (sd.radi + sd.radj) * fabs(fn);
-    if (rlimit > 0.0 && mr * mr >= roll_lo_ * rlimit * rlimit && mr * mr <= roll_hi_ * rlimit * rlimit) {
-      if (nroll_ == roll_cap_) grow_limits(rolls_, roll_cap_, ROLL, "heat/friction:rolls");
-      double *r = rolls_ + ROLL * nroll_++;
-      r[0] = ncontacts_;
-      r[1] = rlimit;
-      r[2] = wi - wj;
+  const double ft0 = F0 - fn * en0, ft1 = F1 - fn * en1;
+  // rolling resistance at its limit: heat rlimit |w_i - w_j| dt at v(n+1/2); the kick adds
+  // rlimit sign(w_i - w_j) (dw_i - dw_j) dt (exact in 2D unless the relative spin reverses
+  // within the kick)
+  double roll_half = 0.0, roll_g = 0.0;
+  if (rolling_) {
+    const double mur = mu_r_[pair];
+    if (mur > 0.0) {
+      // |M_r| against mu_r R* |F_n|, R* = r_i r_j / (r_i + r_j), without a division per contact
+      const double mr = Ti + cri * (en0 * ft1 - en1 * ft0);
+      const double rsum = sd.radi + sd.radj;
+      const double lim_rsum = mur * sd.radi * sd.radj * fabs(fn);   // rlimit (r_i + r_j)
+      const double mr2 = mr * mr * rsum * rsum, l2 = lim_rsum * lim_rsum;
+      if (l2 > 0.0 && mr2 >= roll_lo_ * l2 && mr2 <= roll_hi_ * l2) {
+        const double rlimit = lim_rsum / rsum;
+        const double wr = wi - wj;
+        roll_half = 0.5 * rlimit * fabs(wr) * dt;
+        roll_g = wr > 0.0 ? rlimit : (wr < 0.0 ? -rlimit : 0.0);
+      }
     }
   }
+  // Coulomb limit: heat limit |v_t| dt at v(n+1/2), v_t the tangential part of the surfaces'
+  // relative velocity (v_i - v_j - (cri w_i + crj w_j) z x e_n); the kick adds limit t.dv_t dt
+  // with t = v_t / |v_t| (in 2D exact unless the slip reverses within the kick)
+  double slide_half = 0.0, s0 = 0.0, s1 = 0.0, sg = 0.0;
+  bool sliding = false;
   const double limit = mu_[pair] * fabs(fn);
-  const double ft2 = ft[0] * ft[0] + ft[1] * ft[1];
+  const double ft2 = ft0 * ft0 + ft1 * ft1;
   if (limit > 0.0 && ft2 >= slide_lo_ * limit * limit && ft2 <= slide_hi_ * limit * limit) {
-    if (nslide_ == slide_cap_) grow_limits(slides_, slide_cap_, SLIDE, "heat/friction:slides");
-    double *r = slides_ + SLIDE * nslide_++;
-    r[0] = ncontacts_;
-    r[1] = limit;
-    r[2] = sd.vtr1;
-    r[3] = sd.vtr2;
-    r[4] = sd.cri;
-    r[5] = sd.crj;
+    sliding = true;
+    const double vt1 = sd.vtr1, vt2 = sd.vtr2;
+    const double rn = vt1 * en0 + vt2 * en1;
+    const double t0 = vt1 - rn * en0, t1 = vt2 - rn * en1;
+    const double speed = sqrt(t0 * t0 + t1 * t1);
+    slide_half = 0.5 * limit * speed * dt;
+    if (speed > 0.0) {
+      s0 = limit * t0 / speed;
+      s1 = limit * t1 / speed;
+      sg = en0 * s1 - en1 * s0;   // limit t.(z x e_n)
+    }
+  }
+  // stores
+  if (sliding) {
+    w_slide_local_ += 2.0 * share * slide_half;
     n_sliding_step_ += share;
   }
+  w_roll_local_ += 2.0 * share * roll_half;
+  if (records_ && melt_contact(i, j)) {
+    // the totals of a melt contact from its own terms (the others' come from the per-atom
+    // sums in end_of_step)
+    w_contact_local_ -= both ? wi_work + wj_work : wi_work;
+    w_damp_local_ -= share * (fn - fel) * vn * dt;
+    w_all_local_ += share * dissipated;
+    w_melt_local_ += share * dissipated;
+    record(i, j, fi.delta_F, sd.en, Ti, Tj, fel, fn);
+  } else {
+    const double fd = fn - fel;
+    double *ai = acc_ + ACC * i;
+    ai[0] += F0;
+    ai[1] += F1;
+    ai[2] += Ti;
+    ai[3] += fel * en0;
+    ai[4] += fel * en1;
+    ai[5] += fd * en0;
+    ai[6] += fd * en1;
+    if (both) {
+      double *aj = acc_ + ACC * j;
+      aj[0] -= F0;
+      aj[1] -= F1;
+      aj[2] += Tj;
+      aj[3] -= fel * en0;
+      aj[4] -= fel * en1;
+      aj[5] -= fd * en0;
+      aj[6] -= fd * en1;
+    }
+  }
+  if (sliding || roll_g != 0.0) {
+    double *ai = acc_ + ACC * i;
+    ai[7] += s0;
+    ai[8] += s1;
+    ai[9] -= cri * sg;
+    ai[10] += roll_g;
+    if (both) {
+      double *aj = acc_ + ACC * j;
+      aj[7] -= s0;
+      aj[8] -= s1;
+      aj[9] -= crj * sg;
+      aj[10] -= roll_g;
+    }
+  }
   if (all_) give(i, j, 0.5 * dissipated);
-  if (ncontacts_ == capacity_) grow_contacts();
-  int *p = pairs_ + 2 * ncontacts_;
-  double *l = loads_ + LOAD * ncontacts_;
-  ncontacts_++;
-  p[0] = i;
-  p[1] = j;
-  l[0] = Fi[0];
-  l[1] = Fi[1];
-  l[2] = en[0];
-  l[3] = en[1];
-  l[4] = Ti;
-  l[5] = Tj;
-  l[6] = fel;
-  l[7] = fn - fel;
+  else if (sliding || roll_half > 0.0) give(i, j, slide_half + roll_half);
 }
 
 }  // namespace LAMMPS_NS

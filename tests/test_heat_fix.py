@@ -163,6 +163,71 @@ def test_collision_heat_all_is_the_kinetic_energy_lost(tmp_path, e_n, mu, mu_r, 
     assert atoms[:, 2].sum() == pytest.approx(series[-1, 5], rel=1e-12, abs=0)
 
 
+def read_steps(path):
+    """A LIGGGHTS dump of every step (2 atoms): {step: rows sorted by id}."""
+    lines = Path(path).read_text().splitlines()
+    steps, k = {}, 0
+    while k < len(lines):
+        step = int(lines[k + 1])
+        n = int(lines[k + 3])
+        steps[step] = np.array([[float(x) for x in row.split()] for row in lines[k + 9:k + 9 + n]])
+        k += 9 + n
+    return steps
+
+
+@pytest.mark.parametrize("mu, mu_r, w", [(0.8, 0.3, 2e6), (0.3, 0.0, -1e6)])
+def test_sliding_and_rolling_heat_of_free_grains_at_full_step_velocities(tmp_path, mu, mu_r, w):
+    """Eq. 1 and the rolling heat of two free colliding grains, recomputed step by step from
+    the dumped state after the step (positions, full-step velocities and spins, the contact's
+    force and torque on grain 1): mu |F_n| |v_t| dt at the steps where |F_t| = mu |F_n|, and
+    mu_r R* |F_n| |w_1 - w_2| dt where the rolling torque is at its limit.  The fix takes
+    these at v(n+1/2) in the pair loop and adds the second half kick's change per atom."""
+    (tmp_path / "two.data").write_text(DATA.format(gap=1.3e-6).replace("1 1 1e-6 3600 0 0 0",
+                                                                      "1 1 1e-6 3600 -0.6e-6 0 0"))
+    out = tmp_path / "out.txt"
+    subprocess.run([str(EXE), "-in", str(DECKS / "two_grains_collision_steps.in"), "-log", str(tmp_path / "log"),
+                    "-screen", "none", "-var", "decks", str(DECKS), "-var", "datafile", str(tmp_path / "two.data"),
+                    "-var", "e_n", "0.9", "-var", "mu", str(mu), "-var", "mu_r", str(mu_r), "-var", "vx", "0.0",
+                    "-var", "vy", "20.0", "-var", "w", str(w), "-var", "nsteps", "3000", "-var", "outfile", str(out)],
+                   check=True, cwd=tmp_path)
+    series = np.loadtxt(out)
+    steps = read_steps(str(out) + ".steps")
+    slide = roll = 0.0
+    n_slide = n_roll = 0
+    for step in range(1, 3001):
+        a, b = steps[step]
+        # columns: id x y vx vy omegaz fx fy tqz radius
+        d = a[1:3] - b[1:3]
+        r = math.hypot(*d)
+        delta = a[9] + b[9] - r
+        if delta <= 0.0:
+            continue
+        en = d / r
+        F = a[6:8]
+        fn = F @ en
+        ft = F - fn * en
+        cri, crj = a[9] - 0.5 * delta, b[9] - 0.5 * delta
+        vr = a[3:5] - b[3:5]
+        vt = vr - (vr @ en) * en - (cri * a[5] + crj * b[5]) * np.array([-en[1], en[0]])
+        limit = mu * abs(fn)
+        if limit > 0 and abs(math.hypot(*ft) / limit - 1.0) <= 1e-9:
+            slide += limit * math.hypot(*vt) * DT
+            n_slide += 1
+        rlimit = mu_r * a[9] * b[9] / (a[9] + b[9]) * abs(fn)
+        mr = a[8] + cri * (en[0] * ft[1] - en[1] * ft[0])
+        if rlimit > 0 and abs(abs(mr) / rlimit - 1.0) <= 1e-6:
+            roll += rlimit * abs(a[5] - b[5]) * DT
+            n_roll += 1
+    assert n_slide > 100 and series[-1, 2] > 0.0
+    assert series[-1, 2] == pytest.approx(slide, rel=1e-9, abs=0)
+    if mu_r > 0.0:
+        assert n_roll > 50
+        assert series[-1, 3] == pytest.approx(roll, rel=1e-9, abs=0)
+    else:
+        assert series[-1, 3] == 0.0
+    assert series[-1, 1] == pytest.approx(slide + roll, rel=1e-9, abs=0)
+
+
 def test_heat_all_converges_in_dt(tmp_path):
     """The one approximation of 'heat all' is the normal elastic energy integrated step by
     step: its error is second order, so halving the step divides it by about 4."""
