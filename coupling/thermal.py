@@ -214,8 +214,18 @@ def _native_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, threads
         if keep:
             pat[("solver", "native")] = chol
     ws = [(m + 1.0) / substeps for m in range(substeps)]       # implicit: end of each sub-step
-    values = [a0 * (1.0 - w) + a1 * w for w in ws]
-    factors = chol.factor_many(values, threads=threads)
+    # the values and factors of the sub-steps in arrays kept with the pattern: every velocity's
+    # pass refills them (new arrays of this size per call cost their page faults each time)
+    bufs = pat.get(("buffers", "native"))
+    if bufs is None or len(bufs[0]) != substeps:
+        bufs = ([np.empty(a0.size) for _ in ws], [np.empty(chol.nnz_factor) for _ in ws])
+        if keep:
+            pat[("buffers", "native")] = bufs
+    values, factors = bufs
+    for v, w in zip(values, ws):
+        np.multiply(a0, 1.0 - w, out=v)
+        v += a1 * w
+    chol.factor_many(values, factors=factors, threads=threads)
     out = []
     for m in range(substeps):
         b = Cp / dt * th + src

@@ -142,6 +142,39 @@ def test_native_threads_change_nothing():
     assert one["to_walls_J"] == three["to_walls_J"]
 
 
+def test_native_batches_are_the_single_factorisations_bit_for_bit():
+    """factor_many takes its matrices four at a time in one interleaved sweep (vector lanes):
+    7 matrices (batches of 4 and 3), on 1 and 2 threads, give the factors of one-at-a-time
+    factorisations to the last bit, and each solves its own system."""
+    from coupling import native
+    rng = np.random.default_rng(21)
+    n = 300
+    pat = pair_pattern(*_links(rng, n, 700), *_links(rng, n, 700), n)
+    ch = native.Cholesky(pat["indptr"], pat["indices"])
+    sets = []
+    for m in range(7):
+        w = rng.random()
+        v = (1 - w) * pat["lap0"] + w * pat["lap1"] * rng.uniform(0.5, 2.0)
+        v = v.astype(float)
+        v[pat["diag"]] += rng.uniform(0.1, 3.0, n)
+        sets.append(v)
+    single = [ch.factor_many([v])[0].copy() for v in sets]
+    for threads in (1, 2):
+        batch = ch.factor_many(sets, threads=threads)
+        for f, g in zip(batch, single):
+            assert np.array_equal(f, g)
+    b = rng.normal(size=n)
+    for v, f in zip(sets, single):
+        assert np.allclose(_dense(pat, v) @ ch.solve_with(f, b), b, rtol=0, atol=1e-10)
+    bad = [s.copy() for s in sets[:3]]
+    bad[1][pat["diag"][5]] = -1.0
+    with pytest.raises(np.linalg.LinAlgError, match="matrix 1 is not positive definite"):
+        ch.factor_many(bad)
+    f, = ch.factor_many([sets[0]])                    # the work vectors were left clean
+    assert np.array_equal(f, single[0])
+    ch.close()
+
+
 def test_native_cholesky_refuses_a_matrix_that_is_not_positive_definite():
     from coupling import native
     rng = np.random.default_rng(16)

@@ -49,9 +49,11 @@ def _declare(lib):
     lib.gm_chol_solve_with.restype = None
     lib.gm_chol_solve_with.argtypes = [vp, dp, dp]
     pp = ctypes.POINTER(ctypes.c_void_p)
-    lib.gm_chol_factor_many.restype = ctypes.c_int
-    lib.gm_chol_factor_many.argtypes = [vp, ip, ip, ctypes.c_int, pp, pp, pp,
-                                        np.ctypeslib.ndpointer(np.int32, flags="C"), ctypes.c_int]
+    lib.gm_chol_factor_batch.restype = ctypes.c_int
+    lib.gm_chol_factor_batch.argtypes = [vp, ip, ip, ctypes.c_int, pp, pp, dp,
+                                         np.ctypeslib.ndpointer(np.int32, flags="C"), ctypes.c_int]
+    lib.gm_chol_batch_work.restype = ctypes.c_long
+    lib.gm_chol_batch_work.argtypes = [vp]
     lib.gm_chol_flops.restype = ctypes.c_double
     lib.gm_chol_flops.argtypes = [vp]
     lib.gm_coo_to_csr.restype = ctypes.c_long
@@ -137,8 +139,8 @@ class Cholesky:
         return self.solve_with(self._factor, b)
 
     def factor_many(self, values: list, factors: list | None = None, threads: int = 1) -> list:
-        """Factorisations of several value sets on this pattern, on up to ``threads`` threads:
-        a list of factors (arrays of ``nnz_factor`` values) for ``solve_with``.  ``factors``:
+        """Factorisations of several value sets on this pattern, four at a time in one sweep
+        (interleaved: vector lanes), on up to ``threads`` threads: a list of factors (arrays of ``nnz_factor`` values) for ``solve_with``.  ``factors``:
         arrays to write into (as many as ``values``), else new ones."""
         count = len(values)
         vals = [np.ascontiguousarray(v, dtype=float) for v in values]
@@ -147,14 +149,14 @@ class Cholesky:
                 raise ValueError(f"native Cholesky: {v.size} values for a pattern of {self.indices.size}")
         if factors is None:
             factors = [np.empty(self.nnz_factor) for _ in range(count)]
-        works = getattr(self, "_works", [])
-        while len(works) < count:
-            works.append(np.zeros(self.n))
-        self._works = works
+        threads = max(1, min(int(threads), count))
+        need = threads * int(self._lib.gm_chol_batch_work(self._h))
+        if getattr(self, "_work", None) is None or self._work.size < need:
+            self._work = np.zeros(need)            # the C side keeps its work vectors zero
         ptrs = lambda arrs: (ctypes.c_void_p * count)(*[a.ctypes.data for a in arrs])      # noqa: E731
         status = np.zeros(count, np.int32)
-        bad = self._lib.gm_chol_factor_many(self._h, self.indptr, self.indices, count, ptrs(vals), ptrs(factors),
-                                            ptrs(works[:count]), status, int(threads))
+        bad = self._lib.gm_chol_factor_batch(self._h, self.indptr, self.indices, count, ptrs(vals), ptrs(factors),
+                                             self._work, status, threads)
         if bad:
             m = int(np.nonzero(status)[0][0])
             raise np.linalg.LinAlgError(f"native Cholesky: matrix {m} is not positive definite "

@@ -4,10 +4,11 @@
  *   gm_chol_analyse   once per sparsity pattern: elimination tree, the pattern of L, the rows of
  *                     L as lists of (column, position in that column), and where each entry of
  *                     A's lower triangle lands in L;
- *   gm_chol_factor_into / gm_chol_factor_many
+ *   gm_chol_factor_into / gm_chol_factor_batch
  *                     per set of values on that pattern: a left-looking numeric factorisation
  *                     (no pivoting, the order given: the caller permutes the matrix into a
- *                     fill-reducing order first) into a factor array the caller owns;
+ *                     fill-reducing order first) into a factor array the caller owns; the
+ *                     batch takes up to 4 value sets in one sweep, interleaved (vector lanes);
  *   gm_chol_solve_with  L L^T x = b by two triangular sweeps.
  *
  * The pattern is given as compressed rows (CSR) of the full symmetric matrix, column indices
@@ -184,24 +185,117 @@ void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
     }
 }
 
-/* Several factorisations of value sets on one pattern at once, on up to `threads` threads
- * (the matrices of a sample's sub-steps do not depend on each other).  Ax[m], Lx[m], work[m]
- * as for gm_chol_factor_into; status[m] its return value.  Returns the first non-zero status. */
+/* Up to GM_LANES factorisations on one pattern in one sweep, their values interleaved: entry
+ * q of matrix m at LxI[q * K + m], row i of the work vector at X[i * K + m].  Each index read
+ * then serves K multiply-adds and the K lanes of the update loop vectorise; the arithmetic,
+ * lane by lane, is gm_chol_factor_into's in the same order, so the factors are the same to
+ * the last bit.  K is a constant in each instance (always inlined from factor_lanes). */
+#define GM_LANES 4
+typedef double gm_v4 __attribute__((vector_size(4 * sizeof(double)), aligned(sizeof(double))));
+
+static inline __attribute__((always_inline)) int factor_k(const gm_chol *c, const int *Ap, const int *Ai,
+                                                          const double *const *Ax, double *const *Lx,
+                                                          double *restrict X, double *restrict LxI, int *status,
+                                                          const int K)
+{
+    const int n = c->n;
+    const long *Lp = c->Lp, *Rp = c->Rp, *Rpos = c->Rpos;
+    const int *Li = c->Li, *Rk = c->Rk;
+    int bad = 0;
+    for (int j = 0; j < n && !bad; j++) {
+        for (int p = Ap[j]; p < Ap[j + 1]; p++)
+            if (Ai[p] >= j)
+                for (int m = 0; m < K; m++) X[(long)Ai[p] * K + m] = Ax[m][p];
+        for (long r = Rp[j]; r < Rp[j + 1]; r++) {
+            const long pos = Rpos[r], end = Lp[Rk[r] + 1];
+            if (K == GM_LANES) {                   /* the four lanes as one vector */
+                const gm_v4 ljk = *(const gm_v4 *)(LxI + pos * K);
+                for (long q = pos; q < end; q++) {
+                    gm_v4 *x = (gm_v4 *)(X + (long)Li[q] * K);
+                    *x -= *(const gm_v4 *)(LxI + q * K) * ljk;
+                }
+                continue;
+            }
+            double ljk[GM_LANES];
+            for (int m = 0; m < K; m++) ljk[m] = LxI[pos * K + m];
+            for (long q = pos; q < end; q++) {
+                double *restrict x = X + (long)Li[q] * K;
+                const double *restrict l = LxI + q * K;
+                for (int m = 0; m < K; m++) x[m] -= l[m] * ljk[m];
+            }
+        }
+        double inv[GM_LANES];
+        for (int m = 0; m < K; m++) {
+            const double d = X[(long)j * K + m];
+            if (!(d > 0.0)) {
+                status[m] = j + 1;
+                bad = 1;
+                inv[m] = 0.0;
+                continue;
+            }
+            const double ljj = sqrt(d);
+            LxI[Lp[j] * K + m] = ljj;
+            X[(long)j * K + m] = 0.0;
+            inv[m] = 1.0 / ljj;
+        }
+        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) {
+            double *x = X + (long)Li[q] * K;
+            double *l = LxI + q * K;
+            for (int m = 0; m < K; m++) {
+                l[m] = x[m] * inv[m];
+                x[m] = 0.0;
+            }
+        }
+    }
+    if (bad) {                                     /* leave the work vector zero */
+        memset(X, 0, sizeof(double) * (size_t)n * K);
+        return 1;
+    }
+    const long nnz = c->nnz_l;
+    for (long q = 0; q < nnz; q++)
+        for (int m = 0; m < K; m++) Lx[m][q] = LxI[q * K + m];
+    return 0;
+}
+
+static int factor_lanes(const gm_chol *c, const int *Ap, const int *Ai, int K, const double *const *Ax,
+                        double *const *Lx, double *X, double *LxI, int *status)
+{
+    switch (K) {
+    case 4: return factor_k(c, Ap, Ai, Ax, Lx, X, LxI, status, 4);
+    case 3: return factor_k(c, Ap, Ai, Ax, Lx, X, LxI, status, 3);
+    case 2: return factor_k(c, Ap, Ai, Ax, Lx, X, LxI, status, 2);
+    default: return factor_k(c, Ap, Ai, Ax, Lx, X, LxI, status, 1);
+    }
+}
+
+/* Doubles of work one thread of gm_chol_factor_batch needs: the interleaved work vector
+ * (kept zero between calls) and the interleaved factor. */
+long gm_chol_batch_work(const gm_chol *c) { return (long)GM_LANES * (c->n + c->nnz_l); }
+
+/* Several factorisations of value sets on one pattern (the matrices of a sample's sub-steps),
+ * GM_LANES at a time in one sweep (factor_k), on up to `threads` threads, each taking whole
+ * batches of GM_LANES in turn.  Ax[m], Lx[m] as for gm_chol_factor_into; work: threads x
+ * gm_chol_batch_work doubles whose first GM_LANES n of each share are zero (and are left so);
+ * status[m]: 0 or 1 + the column whose pivot is not positive.  Returns the first non-zero
+ * status. */
 typedef struct {
-    const gm_chol *c; const int *Ap, *Ai; const double *const *Ax; double *const *Lx; double *const *work;
-    int *status; int count, stride, first;
+    const gm_chol *c; const int *Ap, *Ai; const double *const *Ax; double *const *Lx; double *work;
+    int *status; int first, last, stride;
 } gm_job;
 
 static void *gm_worker(void *arg)
 {
     gm_job *j = arg;
-    for (int m = j->first; m < j->count; m += j->stride)
-        j->status[m] = gm_chol_factor_into(j->c, j->Ap, j->Ai, j->Ax[m], j->Lx[m], j->work[m]);
+    double *X = j->work, *LxI = j->work + (long)GM_LANES * j->c->n;
+    for (int m = j->first; m < j->last; m += j->stride) {
+        const int K = j->last - m < GM_LANES ? j->last - m : GM_LANES;
+        factor_lanes(j->c, j->Ap, j->Ai, K, j->Ax + m, j->Lx + m, X, LxI, j->status + m);
+    }
     return NULL;
 }
 
-int gm_chol_factor_many(const gm_chol *c, const int *Ap, const int *Ai, int count, const double *const *Ax,
-                        double *const *Lx, double *const *work, int *status, int threads)
+int gm_chol_factor_batch(const gm_chol *c, const int *Ap, const int *Ai, int count, const double *const *Ax,
+                         double *const *Lx, double *work, int *status, int threads)
 {
     if (threads > count) threads = count;
     if (threads < 1) threads = 1;
@@ -209,8 +303,13 @@ int gm_chol_factor_many(const gm_chol *c, const int *Ap, const int *Ai, int coun
     pthread_t tid[64];
     gm_job jobs[64];
     int running[64] = {0};
-    for (int t = 0; t < threads; t++)
-        jobs[t] = (gm_job){c, Ap, Ai, Ax, Lx, work, status, count, threads, t};
+    const long stride = gm_chol_batch_work(c);
+    for (int m = 0; m < count; m++) status[m] = 0;
+    const int batches = (count + GM_LANES - 1) / GM_LANES;
+    if (threads > batches) threads = batches;
+    for (int t = 0; t < threads; t++)               /* batch b (GM_LANES matrices) to thread b % threads */
+        jobs[t] = (gm_job){c, Ap, Ai, Ax, Lx, work + t * stride, status, t * GM_LANES, count,
+                           threads * GM_LANES};
     for (int t = 1; t < threads; t++)
         running[t] = pthread_create(&tid[t], NULL, gm_worker, &jobs[t]) == 0;
     gm_worker(&jobs[0]);
