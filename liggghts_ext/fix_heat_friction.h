@@ -86,6 +86,8 @@ class FixHeatFriction : public Fix {
   // ghost atoms' velocity changes sent by their owners (one forward communication).
   static const int LOAD = 8;
   bool records_;
+  bool plain_split_;  // every contact of the per-atom path splits its heat half and half: no
+                      // melt type, or the melt contacts go to records_ (set in init)
   int *pairs_;
   double *loads_;
   int ncontacts_, capacity_;
@@ -205,7 +207,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
     w_slide_local_ += 2.0 * share * slide_half;
     n_sliding_step_ += share;
   }
-  w_roll_local_ += 2.0 * share * roll_half;
+  if (roll_half > 0.0) w_roll_local_ += 2.0 * share * roll_half;
   if (records_ && melt_contact(i, j)) {
     // the totals of a melt contact from its own terms (the others' come from the per-atom
     // sums in end_of_step)
@@ -249,8 +251,13 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
       aj[10] -= roll_g;
     }
   }
-  if (all_) give(i, j, 0.5 * dissipated);
-  else if (sliding || roll_half > 0.0) give(i, j, slide_half + roll_half);
+  const double half = all_ ? 0.5 * dissipated : slide_half + roll_half;
+  if (plain_split_) {                // no melt sphere can be on one side only: half and half
+    if (mask_[i] & groupbit_) q_[i] += half;
+    if (both && (mask_[j] & groupbit_)) q_[j] += half;
+  } else if (all_ || sliding || roll_half > 0.0) {
+    give(i, j, half);
+  }
 }
 
 }  // namespace LAMMPS_NS
