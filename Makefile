@@ -136,7 +136,7 @@ bench-melt: setup
 
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem --samples $(or $(BENCH_SAMPLES),1)
+	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem --samples $(or $(BENCH_SAMPLES),1) --instructions $(or $(BENCH_INSTRUCTIONS),200)
 
 bench-thermal: setup
 	$(MAKE) scene SCENE=thermal_H45

@@ -8,12 +8,21 @@ counts: the machines are shared):
 - ``bare``: build/gouge-liggghts, bare deck (the project's compiled pair variant, no fix);
 - ``instrumented``: build/gouge-liggghts, the shear stage's deck.
 Times are LIGGGHTS' loop times (the steps, not the start-up).  Prints particle-steps per
-second and ratio = instrumented / liggghts (and / bare)."""
+second and ratio = instrumented / liggghts (and / bare).
+
+``--instructions N`` (on in `make bench-dem`, N = 200): the same three programs on 1 rank
+for N steps under valgrind's callgrind, counting the instructions executed inside
+LAMMPS_NS::Verlet::run (the steps, not the set-up or the reading of the data): a count
+that does not depend on what else the machine runs, where the timings of shared machines
+vary by 25 %.  ``instruction_ratio_1rank`` = liggghts' count / instrumented's (an estimate
+of ratio_1rank at equal instructions per cycle: it misses cache effects)."""
 from __future__ import annotations
 
 import argparse
 import json
 import re
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -40,6 +49,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--samples", type=int, default=2, help="run length in sample intervals")
     p.add_argument("--ranks", default="1,2")
+    p.add_argument("--instructions", type=int, default=0, metavar="N",
+                   help="also count the instructions of N steps of each program under callgrind (0: off)")
     p.add_argument("--repeat", type=int, default=3, help="runs of each program (the best counts; 3: on shared machines the same run varies by 25 %%)")
     args = p.parse_args(argv)
     scene = json.loads(args.scene.read_text())
@@ -92,15 +103,53 @@ def main(argv=None) -> int:
     if len(rows) > 1:
         print(f"parallel speed-up (liggghts, np={rows[-1]['ranks']} / np={rows[0]['ranks']}) = "
               f"{rows[-1]['liggghts_particle_steps_per_s'] / rows[0]['liggghts_particle_steps_per_s']:.2f}")
-    write_json(args.out / "bench_dem.json", {"runs": rows})
+    counts = instruction_counts(args, base, kinds, s) if args.instructions else {}
+    if counts:
+        print(f"np=1 instructions in {args.instructions} steps: " + ", ".join(f"{k} {v:.4e}" for k, v in counts.items())
+              + f"; liggghts / instrumented = {counts['liggghts'] / counts['instrumented']:.3f}, "
+              f"bare / instrumented = {counts['bare'] / counts['instrumented']:.3f}", flush=True)
+    write_json(args.out / "bench_dem.json", {"runs": rows, "instructions": counts})
     # the keys the speed issue is checked against: instrumented / bare LIGGGHTS at each rank count
     def key(r, name):
         return f"{name}_{r['ranks']}rank" + ("s" if r["ranks"] > 1 else "")
     write_json(args.out / "summary.json", {
         **{key(r, "ratio"): r["ratio"] for r in rows},
         **{key(r, "ratio_to_compiled_bare"): r["ratio_to_compiled_bare"] for r in rows},
-        "particles": n, "steps": nsteps, "runs": rows})
+        "particles": n, "steps": nsteps, "runs": rows,
+        **({"instruction_ratio_1rank": round(counts["liggghts"] / counts["instrumented"], 3),
+            "instruction_ratio_to_compiled_bare_1rank": round(counts["bare"] / counts["instrumented"], 3),
+            "instructions_per_particle_step": {k: round(v / (n * args.instructions), 1) for k, v in counts.items()}}
+           if counts else {})})
     return 0
+
+
+def instruction_counts(args, base: dict, kinds: dict, s) -> dict:
+    """Instructions executed inside Verlet::run by each program over ``args.instructions``
+    steps on 1 rank (callgrind, collection on only in that function)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        print("bench-dem: valgrind not found (Debian package valgrind): no instruction counts", file=sys.stderr)
+        return {}
+    counts = {}
+    for kind, (deck, project) in kinds.items():
+        out = args.out / f"callgrind_{kind}"
+        (out / "restart").mkdir(parents=True, exist_ok=True)
+        v = dict(base, nsteps=args.instructions)
+        if kind == "instrumented":
+            v.update(nthermo=s.nthermo, nsample=s.nsample, nrestart=10 * args.instructions, outdir=out)
+        generated = tuple(x for x in v.values() if isinstance(x, liggghts.Include))
+        decks = liggghts.deck_copies(out, deck, generated=generated)
+        v = {k: decks / x.name if isinstance(x, liggghts.Include) else x for k, x in v.items()}
+        cmd = [valgrind, "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=LAMMPS_NS::Verlet::run(int)",
+               f"--callgrind-out-file={out / 'callgrind.out'}"] + liggghts.command(deck, v, out / "log.lammps", 1, project,
+                                                                                   decks=decks)
+        print(f"[bench-dem] {kind}: {args.instructions} steps under callgrind", file=sys.stderr, flush=True)
+        res = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env=liggghts.clean_env())
+        found = re.findall(r"Collected : (\d+)", res.stderr)
+        if res.returncode != 0 or not found:
+            raise SystemExit(f"bench-dem: callgrind run of {kind} failed:\n{res.stderr[-2000:]}")
+        counts[kind] = int(found[-1])
+    return counts
 
 
 if __name__ == "__main__":
