@@ -8,7 +8,9 @@ counts: the machines are shared):
 - ``bare``: build/gouge-liggghts, bare deck (the project's compiled pair variant, no fix);
 - ``instrumented``: build/gouge-liggghts, the shear stage's deck.
 Times are LIGGGHTS' loop times (the steps, not the start-up).  Prints particle-steps per
-second and ratio = instrumented / liggghts (and / bare).
+second and ratio = instrumented / liggghts (and / bare), from the best run of each, and the
+same ratio within each round of the three (the programs of a round run minutes apart, so the
+machine's drift cancels better: ``ratio_per_round``, ``ratio_median_of_rounds``).
 
 ``--instructions N`` (on in `make bench-dem`, N = 200): the same three programs on 1 rank
 for N steps under valgrind's callgrind, counting the instructions executed inside
@@ -75,7 +77,9 @@ def main(argv=None) -> int:
              "instrumented": ("shear.in", True)}
     for ranks in [int(r) for r in args.ranks.split(",")]:
         best = {}
+        paired = []                                  # instrumented / liggghts within each round
         for rep in range(args.repeat):
+            walls = {}
             for kind, (deck, project) in kinds.items():
                 out = args.out / f"{kind}_np{ranks}"
                 (out / "restart").mkdir(parents=True, exist_ok=True)
@@ -86,23 +90,29 @@ def main(argv=None) -> int:
                              label=f"bench {kind} np{ranks}", project=project)
                 wall = loop_time(out / "log.lammps")
                 best[kind] = min(best.get(kind, wall), wall)
+                walls[kind] = wall
                 print(f"np={ranks} {kind:12s} run {rep + 1}: {n} particles x {nsteps} steps in {wall:7.2f} s "
                       f"= {n * nsteps / wall:.3e} particle-steps/s", flush=True)
+            paired.append(walls["liggghts"] / walls["instrumented"])
         res = {k: n * nsteps / t for k, t in best.items()}
         ratio = res["instrumented"] / res["liggghts"]
         print(f"np={ranks} ratio = instrumented / liggghts = {ratio:.3f}; instrumented / bare = "
-              f"{res['instrumented'] / res['bare']:.3f}; bare / liggghts = {res['bare'] / res['liggghts']:.3f}",
+              f"{res['instrumented'] / res['bare']:.3f}; bare / liggghts = {res['bare'] / res['liggghts']:.3f}; "
+              f"per round {', '.join(f'{r:.3f}' for r in paired)} (median {float(np.median(paired)):.3f})",
               flush=True)
         rows.append({"ranks": ranks, "particles": n, "steps": nsteps, "repeats": args.repeat,
                      "liggghts_particle_steps_per_s": round(res["liggghts"]),
                      "bare_particle_steps_per_s": round(res["bare"]),
                      "instrumented_particle_steps_per_s": round(res["instrumented"]),
                      "ratio": round(ratio, 3),
+                     "ratio_per_round": [round(r, 3) for r in paired],
+                     "ratio_median_of_rounds": round(float(np.median(paired)), 3),
                      "ratio_to_compiled_bare": round(res["instrumented"] / res["bare"], 3),
                      "compiled_bare_to_liggghts": round(res["bare"] / res["liggghts"], 3)})
     if len(rows) > 1:
         print(f"parallel speed-up (liggghts, np={rows[-1]['ranks']} / np={rows[0]['ranks']}) = "
               f"{rows[-1]['liggghts_particle_steps_per_s'] / rows[0]['liggghts_particle_steps_per_s']:.2f}")
+    write_json(args.out / "bench_dem.json", {"runs": rows})      # kept if the counts below fail
     counts = instruction_counts(args, base, kinds, s) if args.instructions else {}
     if counts:
         print(f"np=1 instructions in {args.instructions} steps: " + ", ".join(f"{k} {v:.4e}" for k, v in counts.items())
@@ -132,7 +142,7 @@ def instruction_counts(args, base: dict, kinds: dict, s) -> dict:
         return {}
     counts = {}
     for kind, (deck, project) in kinds.items():
-        out = args.out / f"callgrind_{kind}"
+        out = (args.out / f"callgrind_{kind}").resolve()       # the run's cwd is out: absolute paths
         (out / "restart").mkdir(parents=True, exist_ok=True)
         v = dict(base, nsteps=args.instructions)
         if kind == "instrumented":
