@@ -64,9 +64,11 @@ test-fast: setup
 scene: setup
 	$(MAKE) $(R)/summary.json SCENE=$(SCENE)
 
-# each scene in its own make (its own scene.mk); -j 2 runs two scenes side by side
+# each scene in its own make (its own scene.mk); -j 2 runs two scenes side by side, the
+# longest first (dry_H90 on one core while H45, H22 and H9 follow each other on the other)
+DRY_LONGEST_FIRST := dry_H90 dry_H45 dry_H22 dry_H9
 dry: setup
-	$(MAKE) $(addprefix dry-scene-,$(DRY_SCENES))
+	$(MAKE) $(addprefix dry-scene-,$(DRY_LONGEST_FIRST))
 dry-scene-%:
 	$(MAKE) scene SCENE=$*
 
