@@ -87,7 +87,7 @@ class FixHeatFriction : public Fix {
   static const int LOAD = 8;
   bool records_;
   bool plain_split_;  // every contact of the per-atom path splits its heat half and half: no
-                      // melt type, or the melt contacts go to records_ (set in init)
+                      // melt type, or the melt contacts go to records_ (and give()) (init)
   int *pairs_;
   double *loads_;
   int ncontacts_, capacity_;
@@ -208,7 +208,8 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
     n_sliding_step_ += share;
   }
   if (roll_half > 0.0) w_roll_local_ += 2.0 * share * roll_half;
-  if (records_ && melt_contact(i, j)) {
+  const bool melt_c = records_ && melt_contact(i, j);
+  if (melt_c) {
     // the totals of a melt contact from its own terms (the others' come from the per-atom
     // sums in end_of_step)
     w_contact_local_ -= both ? wi_work + wj_work : wi_work;
@@ -252,7 +253,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
     }
   }
   const double half = all_ ? 0.5 * dissipated : slide_half + roll_half;
-  if (plain_split_) {                // no melt sphere can be on one side only: half and half
+  if (plain_split_ && !melt_c) {     // no melt sphere on one side only: half and half
     if (mask_[i] & groupbit_) q_[i] += half;
     if (both && (mask_[j] & groupbit_)) q_[j] += half;
   } else if (all_ || sliding || roll_half > 0.0) {
