@@ -133,6 +133,16 @@ def deck_copies(cwd: Path, deck: str, keep: bool = False, generated: tuple = ())
     return folder
 
 
+def prepared_command(deck: str, variables: dict, log: Path, cwd: Path, *, ranks: int = 1,
+                     project: bool = False, resume: bool = False) -> list[str]:
+    """The command line of a run in ``cwd``, with its decks (and the ``Include`` files among
+    ``variables``) copied there first (``deck_copies``)."""
+    generated = tuple(v for v in variables.values() if isinstance(v, Include))
+    decks = deck_copies(cwd, deck, keep=resume, generated=generated)
+    variables = {k: decks / v.name if isinstance(v, Include) else v for k, v in variables.items()}
+    return command(deck, variables, log, ranks, project, decks=decks)
+
+
 def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: int | None = None,
         label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0,
         project: bool = False, resume: bool = False) -> float:
@@ -146,10 +156,7 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
     """
     log = Path(log).resolve()
     cwd = Path(cwd).resolve() if cwd is not None else log.parent
-    generated = tuple(v for v in variables.values() if isinstance(v, Include))
-    decks = deck_copies(cwd, deck, keep=resume, generated=generated)
-    variables = {k: decks / v.name if isinstance(v, Include) else v for k, v in variables.items()}
-    cmd = command(deck, variables, log, ranks, project, decks=decks)
+    cmd = prepared_command(deck, variables, log, cwd, ranks=ranks, project=project, resume=resume)
     t0 = time.time()
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:

@@ -95,7 +95,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       melt_(NULL),
       dash_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
-      v0_(NULL), dv_(NULL), acc_(NULL), records_(false), plain_split_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
+      v0_(NULL), dv_(NULL), acc_(NULL), records_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
       capacity_(0), wallbit_(0), wall_every_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
@@ -220,16 +220,6 @@ void FixHeatFriction::init() {
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
   melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
   records_ = melt_ != NULL && melt_type_ > 0;
-  // the per-atom path splits every heat half and half unless a melt sphere can meet a solid
-  // there: melt spheres without fix melt/cluster (init runs again at every run command, so
-  // a type changed between runs is seen)
-  plain_split_ = records_ || melt_type_ == 0;
-  if (!plain_split_) {
-    int mine = 0, all = 0;
-    for (int i = 0; i < atom->nlocal; i++) mine += atom->type[i] == melt_type_;
-    MPI_Allreduce(&mine, &all, 1, MPI_INT, MPI_SUM, world);
-    plain_split_ = all == 0;
-  }
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
   stride_ = nt + 1;

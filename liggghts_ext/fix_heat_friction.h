@@ -86,8 +86,6 @@ class FixHeatFriction : public Fix {
   // ghost atoms' velocity changes sent by their owners (one forward communication).
   static const int LOAD = 8;
   bool records_;
-  bool plain_split_;  // every contact of the per-atom path splits its heat half and half: no
-                      // melt type, or the melt contacts go to records_ (and give()) (init)
   int *pairs_;
   double *loads_;
   int ncontacts_, capacity_;
@@ -104,7 +102,8 @@ class FixHeatFriction : public Fix {
   // melt sphere on one side only, all of it to the melt sphere (SPEC 6: a molten grain's
   // heat is every dissipation of its cluster and its contacts; a solid grain's stays the
   // frictional work of its contacts with solids)
-  void give(int i, int j, double half) {
+  // (inlined into contact(): it reuses the types the contact has read)
+  inline __attribute__((always_inline)) void give(int i, int j, double half) {
     double hi = half, hj = half;
     if (melt_type_) {
       const bool mi = type_[i] == melt_type_, mj = type_[j] == melt_type_;
@@ -252,13 +251,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
       aj[10] -= roll_g;
     }
   }
-  const double half = all_ ? 0.5 * dissipated : slide_half + roll_half;
-  if (plain_split_ && !melt_c) {     // no melt sphere on one side only: half and half
-    if (mask_[i] & groupbit_) q_[i] += half;
-    if (both && (mask_[j] & groupbit_)) q_[j] += half;
-  } else if (all_ || sliding || roll_half > 0.0) {
-    give(i, j, half);
-  }
+  if (all_ || sliding || roll_half > 0.0) give(i, j, all_ ? 0.5 * dissipated : slide_half + roll_half);
 }
 
 }  // namespace LAMMPS_NS

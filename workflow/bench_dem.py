@@ -147,12 +147,9 @@ def instruction_counts(args, base: dict, kinds: dict, s) -> dict:
         v = dict(base, nsteps=args.instructions)
         if kind == "instrumented":
             v.update(nthermo=s.nthermo, nsample=s.nsample, nrestart=10 * args.instructions, outdir=out)
-        generated = tuple(x for x in v.values() if isinstance(x, liggghts.Include))
-        decks = liggghts.deck_copies(out, deck, generated=generated)
-        v = {k: decks / x.name if isinstance(x, liggghts.Include) else x for k, x in v.items()}
         cmd = [valgrind, "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=LAMMPS_NS::Verlet::run(int)",
-               f"--callgrind-out-file={out / 'callgrind.out'}"] + liggghts.command(deck, v, out / "log.lammps", 1, project,
-                                                                                   decks=decks)
+               f"--callgrind-out-file={out / 'callgrind.out'}"] + \
+            liggghts.prepared_command(deck, v, out / "log.lammps", out, project=project)
         print(f"[bench-dem] {kind}: {args.instructions} steps under callgrind", file=sys.stderr, flush=True)
         res = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env=liggghts.clean_env())
         found = re.findall(r"Collected : (\d+)", res.stderr)

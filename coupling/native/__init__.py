@@ -44,8 +44,6 @@ def _declare(lib):
     vp, ip, dp = ctypes.c_void_p, np.ctypeslib.ndpointer(np.int32, flags="C"), np.ctypeslib.ndpointer(float, flags="C")
     lib.gm_chol_analyse.restype = vp
     lib.gm_chol_analyse.argtypes = [ctypes.c_int, ip, ip]
-    lib.gm_chol_factor_into.restype = ctypes.c_int
-    lib.gm_chol_factor_into.argtypes = [vp, ip, ip, dp, dp, dp]
     lib.gm_chol_solve_with.restype = None
     lib.gm_chol_solve_with.argtypes = [vp, dp, dp]
     pp = ctypes.POINTER(ctypes.c_void_p)

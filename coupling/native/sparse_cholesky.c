@@ -4,11 +4,11 @@
  *   gm_chol_analyse   once per sparsity pattern: elimination tree, the pattern of L, the rows of
  *                     L as lists of (column, position in that column), and where each entry of
  *                     A's lower triangle lands in L;
- *   gm_chol_factor_into / gm_chol_factor_batch
+ *   gm_chol_factor_batch
  *                     per set of values on that pattern: a left-looking numeric factorisation
  *                     (no pivoting, the order given: the caller permutes the matrix into a
- *                     fill-reducing order first) into a factor array the caller owns; the
- *                     batch takes up to 4 value sets in one sweep, interleaved (vector lanes);
+ *                     fill-reducing order first) into factor arrays the caller owns, up to 4
+ *                     value sets in one sweep, interleaved (vector lanes);
  *   gm_chol_solve_with  L L^T x = b by two triangular sweeps.
  *
  * The pattern is given as compressed rows (CSR) of the full symmetric matrix, column indices
@@ -133,41 +133,7 @@ fail:
 
 long gm_chol_nnz(const gm_chol *c) { return c->nnz_l; }
 
-/* Numeric factorisation of the values Ax on the analysed pattern (Ap, Ai as given to
- * gm_chol_analyse) into Lx (gm_chol_nnz values), with a work vector x of n zeros (left zero).
- * Returns 0, or 1 + the column whose pivot is not positive (the matrix is not positive
- * definite; the factor is then unusable). */
-int gm_chol_factor_into(const gm_chol *c, const int *Ap, const int *Ai, const double *Ax, double *Lx, double *x)
-{
-    const int n = c->n;
-    const long *Lp = c->Lp, *Rp = c->Rp, *Rpos = c->Rpos;
-    const int *Li = c->Li, *Rk = c->Rk;
-    for (int j = 0; j < n; j++) {
-        for (int p = Ap[j]; p < Ap[j + 1]; p++)
-            if (Ai[p] >= j) x[Ai[p]] = Ax[p];      /* A(j:n, j), from row j (symmetric) */
-        for (long r = Rp[j]; r < Rp[j + 1]; r++) {  /* every column k < j with L(j, k) != 0 */
-            const long pos = Rpos[r], end = Lp[Rk[r] + 1];
-            const double ljk = Lx[pos];
-            for (long q = pos; q < end; q++) x[Li[q]] -= Lx[q] * ljk;
-        }
-        const double d = x[j];
-        if (!(d > 0.0)) {
-            for (long q = Lp[j]; q < Lp[j + 1]; q++) x[Li[q]] = 0.0;
-            return j + 1;
-        }
-        const double ljj = sqrt(d);
-        Lx[Lp[j]] = ljj;
-        x[j] = 0.0;
-        const double inv = 1.0 / ljj;
-        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) {
-            Lx[q] = x[Li[q]] * inv;
-            x[Li[q]] = 0.0;
-        }
-    }
-    return 0;
-}
-
-/* x = (L L^T)^-1 b, in place in xb, with the factor Lx (gm_chol_factor_into's). */
+/* x = (L L^T)^-1 b, in place in xb, with a factor Lx of gm_chol_factor_batch. */
 void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
 {
     const int n = c->n;
@@ -185,11 +151,16 @@ void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
     }
 }
 
-/* Up to GM_LANES factorisations on one pattern in one sweep, their values interleaved: entry
- * q of matrix m at LxI[q * K + m], row i of the work vector at X[i * K + m].  Each index read
- * then serves K multiply-adds and the K lanes of the update loop vectorise; the arithmetic,
- * lane by lane, is gm_chol_factor_into's in the same order, so the factors are the same to
- * the last bit.  K is a constant in each instance (always inlined from factor_lanes). */
+/* Up to GM_LANES numeric factorisations of value sets Ax[m] on the analysed pattern (Ap, Ai as
+ * given to gm_chol_analyse) into Lx[m] (gm_chol_nnz values each), in one sweep, their values
+ * interleaved: entry q of matrix m at LxI[q * K + m], row i of the work vector at X[i * K + m]
+ * (n K zeros, left zero).  Column by column: A(j:n, j) from row j (symmetric), minus every
+ * column k < j with L(j, k) != 0, then the pivot's square root.  Each index read serves K
+ * multiply-adds and the K lanes of the update loop vectorise; every lane does the arithmetic
+ * of the scalar algorithm (K = 1) in the same order, so the factors do not depend on the
+ * batch to the last bit.  status[m]: 0, or 1 + the column whose pivot is not positive (the
+ * matrix is not positive definite; the factors are then unusable).  K is a constant in each
+ * instance (always inlined from factor_lanes). */
 #define GM_LANES 4
 typedef double gm_v4 __attribute__((vector_size(4 * sizeof(double)), aligned(sizeof(double))));
 
@@ -274,7 +245,7 @@ long gm_chol_batch_work(const gm_chol *c) { return (long)GM_LANES * (c->n + c->n
 
 /* Several factorisations of value sets on one pattern (the matrices of a sample's sub-steps),
  * GM_LANES at a time in one sweep (factor_k), on up to `threads` threads, each taking whole
- * batches of GM_LANES in turn.  Ax[m], Lx[m] as for gm_chol_factor_into; work: threads x
+ * batches of GM_LANES in turn.  Ax[m], Lx[m] as for factor_k; work: threads x
  * gm_chol_batch_work doubles whose first GM_LANES n of each share are zero (and are left so);
  * status[m]: 0 or 1 + the column whose pivot is not positive.  Returns the first non-zero
  * status. */
@@ -322,7 +293,7 @@ int gm_chol_factor_batch(const gm_chol *c, const int *Ap, const int *Ai, int cou
     return 0;
 }
 
-/* Multiply-adds of one numeric factorisation (the update loops of gm_chol_factor_into). */
+/* Multiply-adds of one numeric factorisation (the update loops of factor_k, per lane). */
 double gm_chol_flops(const gm_chol *c)
 {
     double f = 0.0;
