@@ -108,6 +108,12 @@ def pair_pattern_of(ns: NetworkSamples, k: int, ordered: bool = False) -> dict:
     return pat
 
 
+def substep_weight(m: int, substeps: int) -> float:
+    """Where sub-step m of a sample interval takes the network, as the weight w of sample k + 1
+    in the interpolation (1 - w) sample k + w sample k + 1."""
+    return (m + 1.0) / substeps                       # implicit: end of the sub-step
+
+
 def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
                 t0: float = 300.0, t_wall: float = 300.0, report_slips=(), method: str = "pattern",
                 backend: str | None = None, sweeps: int = 0, keep_factors: bool = True,
@@ -163,7 +169,7 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
         args = (pat, a0, a1, Cp, dt, theta[perm], power[perm], substeps, sweeps, keep_factors)
         ths = _native_sample(*args, threads) if backend == "native" else _petsc_sample(*args, backend)
         for m, th in enumerate(ths):
-            w = (m + 1.0) / substeps
+            w = substep_weight(m, substeps)
             to_walls += float(np.sum(k_c * ((1 - w) * wc0 + w * wc1) * th) * dt)
             created += power.sum() * dt
         theta = np.empty(n)
@@ -191,7 +197,7 @@ def _petsc_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, backend)
     out = []
     try:
         for m in range(substeps):
-            w = (m + 1.0) / substeps                           # implicit: end of the sub-step
+            w = substep_weight(m, substeps)
             np.multiply(a0, 1.0 - w, out=data)                 # the values: one axpy on the pattern
             data += w * a1
             solver.refactor()
@@ -213,7 +219,7 @@ def _native_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, threads
         chol = Cholesky(pat["indptr"], pat["indices"])          # the analysis: once per pattern
         if keep:
             pat[("solver", "native")] = chol
-    ws = [(m + 1.0) / substeps for m in range(substeps)]       # implicit: end of each sub-step
+    ws = [substep_weight(m, substeps) for m in range(substeps)]
     # the values and factors of the sub-steps in arrays kept with the pattern: every velocity's
     # pass refills them (new arrays of this size per call cost their page faults each time)
     bufs = pat.get(("buffers", "native"))
@@ -269,7 +275,7 @@ def _second_pass_lu(ns: NetworkSamples, *, k_c: float, cp: float, velocity: floa
     created = 0.0
     for k, dt, power in _intervals(ns, velocity, substeps):
         for m in range(substeps):
-            w = (m + 1.0) / substeps                               # implicit: end of the sub-step
+            w = substep_weight(m, substeps)
             links = interpolated_links(ns, k, w, k_c)
             D = k_c * ((1 - w) * ns.wall_contacts[k] + w * ns.wall_contacts[k + 1])
             T, qb = net.step(T, dt, links, source=power, to_boundary=D, t_boundary=t_wall)

@@ -233,6 +233,8 @@ class _RockFactor:
         X = self.lu.solve(E)[self.s]
         self.X = 0.5 * (X + X.T)
         self._S = None
+        ii, jj = np.meshgrid(np.arange(self.s.size), np.arange(self.s.size), indexing="ij")
+        self.square = (ii.ravel(), jj.ravel())                # the entries of a dense interface block
         self.far_rhs = -(r.K_far @ np.full(r.n_far, r.t_far))
 
     @property
@@ -290,6 +292,8 @@ class CoupledStep:
         self.sweeps = sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
         self._solver = None                                   # the grain system's, while its pattern holds
+        self._native = None                                   # the native one's analysis, while its pattern holds
+        self._factor_pool = []                                # arrays for the native factors
 
     def factors(self, dt: float) -> list:
         f = self._factors.get(dt)
@@ -318,8 +322,8 @@ class CoupledStep:
         return sp.csr_matrix((data, cache["indices"], cache["indptr"]), shape=(n, n), copy=False)
 
     def _grain_solver(self, A: sp.csr_matrix):
-        """A CholeskySolver for A: the previous one with its values refilled when A has its
-        pattern (its symbolic analysis reused), else a new one."""
+        """A CholeskySolver for A (the non-native backends): the previous one with its values
+        refilled when A has its pattern (its symbolic analysis reused), else a new one."""
         from coupling.network import CholeskySolver
         s = self._solver
         if s is not None and s.indices.size == A.indices.size and np.array_equal(s.indptr, A.indptr) \
@@ -332,10 +336,65 @@ class CoupledStep:
         self._solver = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
         return self._solver
 
+    def _grain_solves(self, mats: list) -> list:
+        """One function ``solve(b)`` per grain system of ``mats`` (CSR matrices), each with
+        ``self.sweeps`` steps of iterative refinement.  The native backend factorises them
+        together (``native.Cholesky.factor_many``: the sub-steps of one sample share a pattern,
+        their matrices do not depend on the temperatures), on the pattern put once in an AMD
+        order and analysed once while the pattern holds.  The other backends refactorise one
+        CholeskySolver per matrix, when its solve is called (in order)."""
+        A0 = mats[0]
+        same = all(m.indices.size == A0.indices.size and np.array_equal(m.indptr, A0.indptr)
+                   and np.array_equal(m.indices, A0.indices) for m in mats[1:])
+        if self.backend != "native-amd" or not same:
+            def lazy(A):
+                return lambda b: self._grain_solver(A).solve(b, sweeps=self.sweeps)
+            return [lazy(A) for A in mats]
+        from coupling.native import Cholesky, default_threads
+        from coupling.network import fill_reducing_order, permuted
+        g = self._native
+        if g is None or g["indptr"].size != A0.indptr.size or g["indices"].size != A0.indices.size \
+                or not (np.array_equal(g["indptr"], A0.indptr) and np.array_equal(g["indices"], A0.indices)):
+            perm = fill_reducing_order(A0.indptr, A0.indices)
+            ip, ix, src = permuted(A0.indptr, A0.indices, perm)
+            chol = Cholesky(ip, ix)
+            if g is not None:
+                chol.adopt_work(g["chol"])
+                g["chol"].close()
+            g = {"indptr": A0.indptr.copy(), "indices": A0.indices.copy(), "perm": perm, "src": src, "chol": chol}
+            self._native = g
+        chol, perm, src = g["chol"], g["perm"], g["src"]
+        # the factors in arrays kept from one pattern to the next (fresh ones cost their page faults)
+        pool = self._factor_pool
+        for i in range(len(mats)):
+            if i == len(pool):
+                pool.append(np.empty(0))
+            if pool[i].size < chol.nnz_factor:
+                pool[i] = np.empty(int(1.25 * chol.nnz_factor))
+        factors = chol.factor_many([A.data[src] for A in mats], factors=[b[:chol.nnz_factor] for b in pool[:len(mats)]],
+                                   threads=default_threads())
+
+        def refined(A, f):
+            def one(b):
+                x = np.empty(b.size)
+                x[perm] = chol.solve_with(f, b[perm])
+                return x
+
+            def solve(b):
+                x = one(b)
+                for _ in range(self.sweeps):
+                    x += one(b - A @ x)
+                return x
+            return solve
+        return [refined(A, f) for A, f in zip(mats, factors)]
+
     def __del__(self):
-        if getattr(self, "_solver", None) is not None:
+        for name in ("_solver", "_native"):
+            s = getattr(self, name, None)
+            if s is None:
+                continue
             try:
-                self._solver.destroy()
+                s.destroy() if name == "_solver" else s["chol"].close()
             except Exception:
                 pass
 
@@ -344,97 +403,146 @@ class CoupledStep:
         conductance ``k_c`` (one value, or one per contact when ``contacts[r]`` has a third
         item, the conductances); ``source`` (W) heats the grains, ``rock_sources[r] =
         (x_in_rock_frame, W)`` heats rock r at its surface (shared by the P1 basis values).
-        Returns (T_g, [T_r...], energy terms dict).
+        Returns (T_g, [T_r...], energy terms dict)."""
+        return self.steps(T_g, T_rocks, dt, [{"links": links, "k_c": k_c, "contacts": contacts, "source": source,
+                                              "rock_sources": rock_sources}])[-1]
+
+    def steps(self, T_g, T_rocks, dt, subs: list) -> list:
+        """Consecutive steps of one dt, each described by a dict of ``step``'s arguments
+        (links, k_c, contacts, source, rock_sources): their matrices are made first (they do
+        not depend on the temperatures) and, when they share a pattern (the sub-steps of one
+        network sample), factorised together; then the steps are solved in turn.  Returns
+        (T_g, [T_r...], energy terms dict) after each step.
 
         A rock with far fewer interface dofs than grains touching it (8 x, e.g. the 1D chain:
         one) keeps its interface dofs s as unknowns instead, with its Schur complement S = X^-1
         on them: the grains then couple to those few dofs (sparse) rather than to each other
         (dense).  (Not for more dofs: on stiff cases the interface temperatures of that
         reduced system, from which the contact powers are taken, match the rock's own to
-        cond(X) x eps only.)"""
+        cond(X) x eps only.)  The contact geometry (basis values, W = phi X phi^T) is made
+        once per contact array: steps that pass the same arrays of grain indices and points
+        (with other conductances) share it."""
+        fac = self.factors(dt)
+        geo = {}
+        plans = [self._plan(fac, dt, s["links"], s["k_c"], s["contacts"], geo) for s in subs]
+        mats = [self._assemble(p["rows"], p["cols"], p["vals"], p["n"]) for p in plans]
+        solves = self._grain_solves(mats) if plans[0]["n"] else [None] * len(plans)
+        out = []
+        T_g = np.asarray(T_g, float)
+        T_rocks = [np.asarray(t, float) for t in T_rocks]
+        for s, p, solve in zip(subs, plans, solves):
+            T_g, T_rocks, e = self._advance(fac, dt, p, solve, T_g, T_rocks, s.get("source"), s.get("rock_sources"))
+            out.append((T_g, T_rocks, e))
+        return out
+
+    def _plan(self, fac, dt, links: Links, k_c, contacts, geo: dict) -> dict:
+        """The grain system of one step (COO entries; unknowns: grains, then the interface dofs
+        of the rocks coupled through them) and what its right-hand side and the rocks' updates
+        need of each rock's coupling."""
         from scipy.linalg import cho_factor, solve_triangular
         ng = self.ng
-        fac = self.factors(dt)
-        rhs_g = self.C / dt * np.asarray(T_g, float)
-        if source is not None:
-            rhs_g = rhs_g + source
-        rows, cols, vals = [], [], []                         # coupling blocks (COO)
-        rhs_extra = []                                        # right-hand sides of interface unknowns
-        b_r, couple = [], []
+        rows, cols, vals, couple = [], [], [], []
         n_tot = ng
         for r_i, (r, f, cont) in enumerate(zip(self.rocks, fac, contacts)):
-            b = r.M / dt * np.asarray(T_rocks[r_i], float) + f.far_rhs
-            if rock_sources is not None and rock_sources[r_i] is not None:
-                xs, ps = rock_sources[r_i]
-                if len(xs):
-                    b = b + _spread(*edge_weights(r, xs), ps, b.size)
-            b_r.append(b)
             gi = np.asarray(cont[0], dtype=np.int64)
             if gi.size == 0:
                 couple.append(None)
                 continue
             kc = np.broadcast_to(np.asarray(cont[2] if len(cont) > 2 else k_c, float), gi.shape)
-            lo, hi, wt = edge_weights(r, cont[1])
-            lo, hi = f.pos[lo], f.pos[hi]                     # on the interface dofs
-            if np.any(lo < 0) or np.any(hi < 0):
-                raise ValueError("an interface point has a basis value at a dof off the interface")
-            y = f.lu.solve(b)                                 # the rock alone
-            u, ui = np.unique(gi, return_inverse=True)        # grains touching this rock
-            if 8 * f.s.size <= u.size:
-                rows_p = np.arange(gi.size)
-                phi = sp.csr_matrix((np.concatenate([1 - wt, wt]), (np.r_[rows_p, rows_p], np.r_[lo, hi])),
-                                    shape=(gi.size, f.s.size))               # (m, n_s)
-                # interface dofs as unknowns: [C/dt + L + D, -K_c phi; -phi^T K_c, S + phi^T K_c phi]
+            key = (r_i, id(cont[0]), id(cont[1]))
+            g = geo.get(key)
+            if g is None:
+                lo, hi, wt = edge_weights(r, cont[1])
+                lo, hi = f.pos[lo], f.pos[hi]                 # on the interface dofs
+                if np.any(lo < 0) or np.any(hi < 0):
+                    raise ValueError("an interface point has a basis value at a dof off the interface")
+                u, ui = np.unique(gi, return_inverse=True)    # grains touching this rock
+                g = geo[key] = {"lo": lo, "hi": hi, "wt": wt, "u": u, "ui": ui, "dofs": 8 * f.s.size <= u.size}
+            lo, hi, wt = g["lo"], g["hi"], g["wt"]
+            if g["dofs"]:
+                # interface dofs as unknowns: [C/dt + L + D, -K_c phi; -phi^T K_c, S + phi^T K_c phi],
+                # phi's two entries per contact (1 - wt at lo, wt at hi) written out
                 off = n_tot
                 n_tot += f.s.size
-                pc = phi.tocoo()
-                v = -kc[pc.row] * pc.data
-                Br = (phi.T @ sp.diags(kc) @ phi).tocoo()
-                ii, jj = np.meshgrid(np.arange(f.s.size), np.arange(f.s.size), indexing="ij")
-                rows += [gi, gi[pc.row], off + pc.col, off + Br.row, off + ii.ravel()]
-                cols += [gi, off + pc.col, gi[pc.row], off + Br.col, off + jj.ravel()]
-                vals += [kc, v, v, Br.data, f.S.ravel()]
-                rhs_extra.append(f.S @ y[f.s])
-                couple.append(("dofs", gi, kc, phi, off))
+                w0, w1 = 1.0 - wt, wt
+                ii, jj = f.square
+                rows += [gi, gi, gi, off + lo, off + hi, off + lo, off + lo, off + hi, off + hi, off + ii]
+                cols += [gi, off + lo, off + hi, gi, gi, off + lo, off + hi, off + lo, off + hi, off + jj]
+                vals += [kc, -kc * w0, -kc * w1, -kc * w0, -kc * w1, kc * w0 * w0, kc * w0 * w1, kc * w0 * w1,
+                         kc * w1 * w1, f.S.ravel()]
+                couple.append(("dofs", gi, kc, lo, hi, wt, off))
                 continue
-            ys = y[f.s]
-            yc = (1 - wt) * ys[lo] + wt * ys[hi]              # contact-point temperatures of the rock alone
-            PX = (1 - wt)[:, None] * f.X[lo] + wt[:, None] * f.X[hi]          # phi X, (m, n_s)
-            W = (1 - wt)[None, :] * PX[:, lo] + wt[None, :] * PX[:, hi]       # phi X phi^T
-            W = 0.5 * (W + W.T)
-            sq = np.sqrt(kc)
-            Mx = cho_factor(np.eye(gi.size) + sq[:, None] * W * sq[None, :], lower=True)
-            SG = np.zeros((gi.size, u.size))                  # K_c^1/2 G on those grains
-            SG[np.arange(gi.size), ui] = sq
-            Z = solve_triangular(Mx[0], SG, lower=True, check_finite=False)
-            Hg = Z.T @ Z                                      # G^T H G = (L^-1 K_c^1/2 G)^T (L^-1 K_c^1/2 G)
-            H = _ContactMap(sq, Mx)
-            rhs_g[u] += np.bincount(ui, weights=H @ yc, minlength=u.size)
-            rr, cc = np.meshgrid(u, u, indexing="ij")
-            rows.append(rr.ravel())
-            cols.append(cc.ravel())
+            if "W" not in g:
+                PX = (1 - wt)[:, None] * f.X[lo] + wt[:, None] * f.X[hi]          # phi X, (m, n_s)
+                W = (1 - wt)[None, :] * PX[:, lo] + wt[None, :] * PX[:, hi]       # phi X phi^T
+                g["W"] = 0.5 * (W + W.T)
+                rr, cc = np.meshgrid(g["u"], g["u"], indexing="ij")
+                g["rc"] = (rr.ravel(), cc.ravel())
+            u, ui = g["u"], g["ui"]
+            act = np.nonzero(kc > 0)[0]                       # a contact of zero conductance carries nothing
+            Hg = np.zeros((u.size, u.size))
+            H = None
+            if act.size:
+                W = g["W"] if act.size == gi.size else g["W"][np.ix_(act, act)]
+                sq = np.sqrt(kc[act])
+                Mx = cho_factor(np.eye(act.size) + sq[:, None] * W * sq[None, :], lower=True, check_finite=False)
+                SG = np.zeros((act.size, u.size))             # K_c^1/2 G on those grains
+                SG[np.arange(act.size), ui[act]] = sq
+                Z = solve_triangular(Mx[0], SG, lower=True, check_finite=False)
+                Hg = Z.T @ Z                                  # G^T H G = (L^-1 K_c^1/2 G)^T (L^-1 K_c^1/2 G)
+                H = _ContactMap(sq, Mx)
+            rows.append(g["rc"][0])
+            cols.append(g["rc"][1])
             vals.append(Hg.ravel())
-            couple.append(("contacts", gi, H, yc, (lo, hi, wt)))
+            couple.append(("contacts", gi[act], H, lo[act], hi[act], wt[act], u, ui[act]))
         li, lj, lk = links.i, links.j, links.k                # the network Laplacian, entry by entry
-        A = self._assemble(np.concatenate([li, lj, li, lj, np.arange(ng)] + rows),
-                           np.concatenate([lj, li, li, lj, np.arange(ng)] + cols),
-                           np.concatenate([-lk, -lk, lk, lk, self.C / dt] + vals), n_tot)
-        X = self._grain_solver(A).solve(np.concatenate([rhs_g] + rhs_extra), sweeps=self.sweeps) if n_tot \
-            else np.zeros(0)
+        ar = np.arange(ng)
+        return {"rows": np.concatenate([li, lj, li, lj, ar] + rows),
+                "cols": np.concatenate([lj, li, li, lj, ar] + cols),
+                "vals": np.concatenate([-lk, -lk, lk, lk, self.C / dt] + vals),
+                "n": n_tot, "couple": couple}
+
+    def _advance(self, fac, dt, plan, solve, T_g, T_rocks, source, rock_sources):
+        """Solve one planned step from (T_g, T_rocks): grains (and coupled interface dofs), then each rock."""
+        ng = self.ng
+        rhs_g = self.C / dt * T_g
+        if source is not None:
+            rhs_g = rhs_g + source
+        rhs_extra, b_r, ycs = [], [], []
+        for r_i, (r, f, c) in enumerate(zip(self.rocks, fac, plan["couple"])):
+            b = r.M / dt * T_rocks[r_i] + f.far_rhs
+            if rock_sources is not None and rock_sources[r_i] is not None:
+                xs, ps = rock_sources[r_i]
+                if len(xs):
+                    b = b + _spread(*edge_weights(r, xs), ps, b.size)
+            b_r.append(b)
+            yc = None
+            if c is not None:
+                y = f.lu.solve(b)                             # the rock alone
+                if c[0] == "dofs":
+                    rhs_extra.append(f.S @ y[f.s])
+                else:
+                    _, gi, H, lo, hi, wt, u, ui = c
+                    ys = y[f.s]
+                    yc = (1 - wt) * ys[lo] + wt * ys[hi]      # contact-point temperatures of the rock alone
+                    if H is not None:
+                        rhs_g[u] += np.bincount(ui, weights=H @ yc, minlength=u.size)
+            ycs.append(yc)
+        X = solve(np.concatenate([rhs_g] + rhs_extra)) if plan["n"] else np.zeros(0)
         T_g_new = X[:ng]
         T_r_new = []
-        for r_i, (r, f) in enumerate(zip(self.rocks, fac)):
+        for r_i, (r, f, c) in enumerate(zip(self.rocks, fac, plan["couple"])):
             b = b_r[r_i]
-            c = couple[r_i]
             if c is not None:
                 b = b.copy()
                 if c[0] == "dofs":
-                    _, gi, kc, phi, off = c
-                    Q = kc * (T_g_new[gi] - phi @ X[off: off + f.s.size])
-                    b[f.s] += phi.T @ Q
-                else:
-                    _, gi, H, yc, (lo, hi, wt) = c
-                    Q = H @ (T_g_new[gi] - yc)                # W through each contact, into the rock
+                    _, gi, kc, lo, hi, wt, off = c
+                    Xs = X[off: off + f.s.size]
+                    Q = kc * (T_g_new[gi] - ((1 - wt) * Xs[lo] + wt * Xs[hi]))
+                    b[f.s] += _spread(lo, hi, wt, Q, f.s.size)
+                elif c[2] is not None:
+                    _, gi, H, lo, hi, wt, u, ui = c
+                    Q = H @ (T_g_new[gi] - ycs[r_i])          # W through each contact, into the rock
                     b[f.s] += _spread(lo, hi, wt, Q, f.s.size)
             T = f.lu.solve(b)
             for _ in range(self.sweeps):                      # the rock's residual is its energy error
@@ -445,7 +553,6 @@ class CoupledStep:
                   "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
                   "far_out_J": [dt * f for f in far]}
         return T_g_new, T_r_new, energy
-
 
 class MonolithicStep:
     """The former CoupledStep: grains + the two rocks (lower, upper) assembled into one sparse
@@ -472,6 +579,15 @@ class MonolithicStep:
                   "rocks_J": [float(np.sum(r.M * T)) for r, T in zip(self.rocks, T_r_new)],
                   "far_out_J": [dt * f for f in far]}
         return T_g_new, T_r_new, energy
+
+    def steps(self, T_g, T_rocks, dt, subs: list) -> list:
+        """CoupledStep.steps: the steps in turn."""
+        out = []
+        for s in subs:
+            T_g, T_rocks, e = self.step(T_g, T_rocks, dt, s["links"], s["k_c"], s["contacts"], s.get("source"),
+                                        s.get("rock_sources"))
+            out.append((T_g, T_rocks, e))
+        return out
 
     def system(self, T_g, T_rocks, dt, links: Links, k_c, contacts, source=None, rock_sources=None):
         """The monolithic matrix and right-hand side of one step (unknowns: grains, then each

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from coupling.geometry import WALL_BOTTOM as LOWER, WALL_TOP as UPPER, WALLS   # wall kinds of the store
-from coupling.thermal import NetworkSamples, interpolated_links
+from coupling.thermal import NetworkSamples, interpolated_links, substep_weight
 from .coupled import CoupledStep, RockOperators
 
 
@@ -66,6 +66,44 @@ def wall_contacts(ns: NetworkSamples, k: int, w: int, k_c: float) -> tuple:
     return g, _frame(x, ns.slip[k], w), np.full(g.size, k_c)
 
 
+def common_interval(ns: NetworkSamples) -> float:
+    """The slip between samples that intervals within 1e-9 of it are taken to be: the round-off
+    of the slip interpolation (~3e-12 of dry_H45's 5 um) would otherwise give every interval
+    its own dt, and the rocks would be factorised again for each."""
+    gaps = np.diff(ns.slip)
+    return float(np.median(gaps[gaps > 0])) if np.any(gaps > 0) else 0.0
+
+
+def interval_substeps(ns: NetworkSamples, k: int, *, k_c: float, velocity: float, substeps: int,
+                      ds_common: float | None = None) -> tuple[float, list]:
+    """The sub-steps of sample interval k (k to k + 1) at ``velocity``: (dt, a list of
+    CoupledStep.steps dicts, each with ``created_W``, the heat power of the DEM run that the
+    sub-step receives).  Links and wall contacts are those of both samples, weighted by
+    interpolation ((1 - w) k_c and w k_c at sub-step weight w); the contact grain and point
+    arrays are the same objects in every sub-step (only the conductances change), so that
+    CoupledStep.steps makes their geometry once and factorises the sub-steps together.
+    ``ds_common``: a slip interval that one within 1e-9 of it is taken to be (one dt per pass)."""
+    ds = ns.slip[k + 1] - ns.slip[k]
+    if ds_common and abs(ds - ds_common) <= 1e-9 * ds_common:
+        ds = ds_common
+    dt = ds / velocity / substeps
+    power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)                  # W per grain
+    wall_power = {w: (ns.wall_heat[w][k + 1] - ns.wall_heat[w][k]) / (ds / velocity) for w in WALLS}
+    created = float(power.sum() + sum(p.sum() for p in wall_power.values()))
+    pts, sources = [], []
+    for w in WALLS:
+        a, b = wall_contacts(ns, k, w, k_c), wall_contacts(ns, k + 1, w, k_c)
+        pts.append((np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]), a[0].size))
+        sources.append((_frame(ns.wall_x[w][k], ns.slip[k], w), wall_power[w]))
+    subs = []
+    for m in range(substeps):
+        wgt = substep_weight(m, substeps)
+        contacts = [(g, x, np.where(np.arange(g.size) < na, (1 - wgt) * k_c, wgt * k_c)) for g, x, na in pts]
+        subs.append({"links": interpolated_links(ns, k, wgt, k_c), "k_c": k_c, "contacts": contacts,
+                     "source": power, "rock_sources": sources, "created_W": created})
+    return dt, subs
+
+
 def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *, k_c: float, cp: float,
               velocity: float, substeps: int, t0: float = 300.0, report_slips=(), progress=None,
               method: str = "schur", samples: int | None = None) -> dict:
@@ -96,32 +134,14 @@ def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *,
     created = far_out = 0.0
     reports, want = {}, sorted(report_slips)
     nsamp = len(ns.slip)
-    # sample intervals that differ by less than 1e-9 (the round-off of the slip interpolation,
-    # ~3e-12 of dry_H45's 5 um) are taken as one: one dt per velocity, the rocks factorised once
-    gaps = np.diff(ns.slip)
-    ds_common = float(np.median(gaps[gaps > 0])) if np.any(gaps > 0) else 0.0
+    ds_common = common_interval(ns)
     for k in range(nsamp - 1 if samples is None else min(samples, nsamp - 1)):
-        ds = ns.slip[k + 1] - ns.slip[k]
-        if ds <= 0:
+        if ns.slip[k + 1] - ns.slip[k] <= 0:
             continue
-        if abs(ds - ds_common) <= 1e-9 * ds_common:
-            ds = ds_common
-        dt = ds / velocity / substeps
-        power = (ns.heat[k + 1] - ns.heat[k]) / (ds / velocity)              # W per grain
-        wall_power = {w: (ns.wall_heat[w][k + 1] - ns.wall_heat[w][k]) / (ds / velocity) for w in WALLS}
-        for m in range(substeps):
-            wgt = (m + 1.0) / substeps                                       # implicit: end of the sub-step
-            links = interpolated_links(ns, k, wgt, k_c)
-            contacts, sources = [], []
-            for w in WALLS:
-                # each sample's contacts, weighted like the links (linear interpolation)
-                a, b = wall_contacts(ns, k, w, (1 - wgt) * k_c), wall_contacts(ns, k + 1, w, wgt * k_c)
-                contacts.append(tuple(np.concatenate([p, q]) for p, q in zip(a, b)))
-                xa = _frame(ns.wall_x[w][k], ns.slip[k], w)
-                sources.append((xa, wall_power[w]))
-            T, T_r, e = step.step(T, T_r, dt, links, k_c, contacts, source=power, rock_sources=sources)
+        dt, subs = interval_substeps(ns, k, k_c=k_c, velocity=velocity, substeps=substeps, ds_common=ds_common)
+        for sub, (T, T_r, e) in zip(subs, step.steps(T, T_r, dt, subs)):
             far_out += sum(e["far_out_J"])
-            created += (power.sum() + sum(p.sum() for p in wall_power.values())) * dt
+            created += sub["created_W"] * dt
         while want and ns.slip[k + 1] >= want[0] - 1e-12:
             reports[want.pop(0)] = (T.copy(), [t.copy() for t in T_r])
         if progress:

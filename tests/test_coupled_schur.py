@@ -103,19 +103,56 @@ def test_factorisations_are_kept_per_dt_and_the_grain_pattern_reused(fem_ops):
     links, contacts, _ = _case(rng, ng, 1e-6)
     T, R = np.full(ng, 400.0), [np.full(fem_ops.K.shape[0], 300.0)] * 2
     step.step(T, R, 1e-6, links, 1e-6, contacts)
-    f, s = step.factors(1e-6), step._solver
+
+    def analysis():                                                  # the grain system's symbolic analysis
+        return step._native["chol"] if step.backend == "native-amd" else step._solver
+    f, s = step.factors(1e-6), analysis()
+    assert s is not None
     out1 = step.step(T, R, 1e-6, links, 1e-6, contacts)
-    assert step.factors(1e-6) is f and step._solver is s            # nothing refactorised symbolically
+    assert step.factors(1e-6) is f and analysis() is s               # nothing refactorised symbolically
     mono = MonolithicStep(C, fem_ops, fem_ops)
     for dt in (2e-6, 3e-6):                                          # the same pattern, new values
         new, old = step.step(T, R, dt, links, 1e-6, contacts), mono.step(T, R, dt, links, 1e-6, contacts)
-        assert step._solver is s
+        assert analysis() is s
         assert np.abs(new[0] - old[0]).max() <= 1e-12 * 400
         assert max(np.abs(x - y).max() for x, y in zip(new[1], old[1])) <= 1e-12 * 400
     assert set(step._factors) == {2e-6, 3e-6}                        # the last two dt
     # the same step again after the others: the same answer (values refilled, not stale)
     out2 = step.step(T, R, 1e-6, links, 1e-6, contacts)
     assert np.array_equal(out1[0], out2[0]) or np.abs(out1[0] - out2[0]).max() < 1e-12 * 400
+
+
+@pytest.mark.parametrize("kind", ["fem", "chain"])
+def test_the_sub_steps_of_a_sample_solved_together_are_the_steps_one_by_one(kind, fem_ops, chain_ops):
+    """CoupledStep.steps (the matrices of the sub-steps made first and, sharing a pattern,
+    factorised together; the contact geometry made once for the shared arrays; contacts of
+    zero conductance left out of the dense blocks) gives the temperatures and energy terms of
+    step() called in turn, and of the monolithic step, to round-off."""
+    ops = fem_ops if kind == "fem" else chain_ops
+    rng = np.random.default_rng(25)
+    ng, kc = 120, 1.5e-6
+    C = rng.uniform(1e-15, 5e-15, ng)
+    links0, contacts0, sources = _case(rng, ng, kc)
+    links1, contacts1, _ = _case(rng, ng, kc)
+    pts = [(np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]), a[0].size) for a, b in zip(contacts0, contacts1)]
+    src = rng.uniform(0, 1e-6, ng)
+    subs = []
+    for w in (0.25, 0.5, 0.75, 1.0):                                 # the last: sample 0's contacts at k_c = 0
+        links = Links(np.r_[links0.i, links1.i], np.r_[links0.j, links1.j],
+                      np.r_[np.full(links0.i.size, (1 - w) * kc), np.full(links1.i.size, w * kc)])
+        contacts = [(g, x, np.where(np.arange(g.size) < na, (1 - w) * kc, w * kc)) for g, x, na in pts]
+        subs.append({"links": links, "k_c": kc, "contacts": contacts, "source": src, "rock_sources": sources})
+    T0, R0 = rng.uniform(300.0, 1300.0, ng), [np.full(ops.K.shape[0], 300.0)] * 2
+    together = CoupledStep(C, ops, ops).steps(T0, R0, 1e-7, subs)
+    one, mono = CoupledStep(C, ops, ops), MonolithicStep(C, ops, ops)
+    T, R, Tm, Rm = T0, R0, T0, R0
+    for s, (Tt, Rt, et) in zip(subs, together):
+        T, R, e = one.step(T, R, 1e-7, s["links"], kc, s["contacts"], source=src, rock_sources=sources)
+        Tm, Rm, _ = mono.step(Tm, Rm, 1e-7, s["links"], kc, s["contacts"], source=src, rock_sources=sources)
+        for a, b in ((Tt, T), (Tt, Tm)) + tuple(zip(Rt, R)) + tuple(zip(Rt, Rm)):
+            assert np.abs(a - b).max() <= 1e-11 * 1000.0
+        assert et["grains_J"] == pytest.approx(e["grains_J"], rel=1e-13)
+        assert et["far_out_J"] == pytest.approx(e["far_out_J"], rel=1e-8, abs=1e-25)
 
 
 def test_rock_pass_schur_is_the_monolithic_pass(fem_ops):

@@ -186,6 +186,36 @@ def main(argv=None) -> int:
             print(f"[bench-rock] before: monolithic LU step ({name}): {t_old * 1e3:.2f} ms; speed-up "
                   f"{t_old / t_new:.1f}; answers differ by {diff:.2e} K after {args.steps + 1} steps "
                   f"(rise {scale:.3g} K)", file=sys.stderr, flush=True)
+    # the pass's own sub-steps: whole sample intervals (both samples' links and wall
+    # contacts, interpolated), solved together (CoupledStep.steps) and, as before, one by one
+    from fem.rock_pass import common_interval, interval_substeps
+    n_int = max(1, args.steps // 4)
+    ds_common = common_interval(ns)
+    for name, o in ops.items():
+        step = CoupledStep(C, o, o)
+        T, T_r = np.full(C.size, 300.0), [np.full(o.K.shape[0], 300.0)] * 2
+        dt, subs = interval_substeps(ns, kk - 1, k_c=k_c, velocity=1.0, substeps=4, ds_common=ds_common)
+        T, T_r, _ = step.steps(T, T_r, dt, subs)[-1]                  # (factorises the rocks)
+        ivals = [interval_substeps(ns, kk + i, k_c=k_c, velocity=1.0, substeps=4, ds_common=ds_common)
+                 for i in range(n_int)]
+        out = {}
+        for mode in ("together", "one_by_one"):
+            Tm, Tm_r = T, T_r
+            nsub, t0 = 0, time.perf_counter()
+            for dt_i, subs_i in ivals:
+                if mode == "together":
+                    Tm, Tm_r, _ = step.steps(Tm, Tm_r, dt_i, subs_i)[-1]
+                else:
+                    for sb in subs_i:
+                        Tm, Tm_r, _ = step.step(Tm, Tm_r, dt_i, sb["links"], k_c, sb["contacts"], source=sb["source"],
+                                                rock_sources=sb["rock_sources"])
+                nsub += len(subs_i)
+            out[mode] = {"s_per_substep": (time.perf_counter() - t0) / nsub, "T_max_K": float(Tm.max())}
+        out["contacts_per_rock"] = [int(sb.size) for sb, _, _ in subs[0]["contacts"]]
+        res[f"pass_{name}"] = out
+        print(f"[bench-rock] the pass's sub-steps ({name}, {n_int} sample intervals of 4): "
+              f"{out['together']['s_per_substep'] * 1e3:.2f} ms each solved together, "
+              f"{out['one_by_one']['s_per_substep'] * 1e3:.2f} ms one by one", file=sys.stderr, flush=True)
     for name in ops:
         # the coupled step against two bare rocks of the same kind (it solves both)
         res[f"ratio_coupled_{name}_over_two_bare_rocks"] = res[f"coupled_{name}"]["s_per_step"] / (2 * res[f"bare_{name}"]["s_per_step"])
@@ -198,10 +228,14 @@ def main(argv=None) -> int:
                "bare_fem_ms": res["bare_fem"]["s_per_step"] * 1e3,
                "ratio_coupled_chain": res["coupled_chain"]["s_per_step"] / res["bare_chain"]["s_per_step"],
                "coupled_chain_ms": res["coupled_chain"]["s_per_step"] * 1e3,
+               "pass_fem_substep_ms": res["pass_fem"]["together"]["s_per_substep"] * 1e3,
+               "pass_fem_substep_one_by_one_ms": res["pass_fem"]["one_by_one"]["s_per_substep"] * 1e3,
+               "ratio_pass_fem": res["pass_fem"]["together"]["s_per_substep"] / res["bare_dolfinx"]["s_per_step"],
+               "pass_chain_substep_ms": res["pass_chain"]["together"]["s_per_substep"] * 1e3,
                "grains": int(C.size), "fem_rock_unknowns": res["bare_fem"]["unknowns"], "steps": args.steps}
     if args.baseline_old:
         summary.update({"before_coupled_fem_ms": res["coupled_fem_monolithic_old"]["s_per_step"] * 1e3,
-                        "before_ratio_coupled_fem": res["coupled_fem_monolithic_old"]["s_per_step"] / res["bare_fem"]["s_per_step"],
+                        "before_ratio_coupled_fem": res["coupled_fem_monolithic_old"]["s_per_step"] / res["bare_dolfinx"]["s_per_step"],
                         "before_coupled_chain_ms": res["coupled_chain_monolithic_old"]["s_per_step"] * 1e3,
                         "speedup_coupled_fem": res["coupled_fem_monolithic_old"]["s_per_step"] / res["coupled_fem"]["s_per_step"],
                         "max_rel_diff_to_monolithic": max(res[f"coupled_{n}_monolithic_old"]["max_rel_diff_to_rise"] for n in ops)})

@@ -161,6 +161,15 @@ class Cholesky:
                                         f"(pivot of row {status[m] - 1} <= 0)")
         return factors
 
+    def adopt_work(self, other: "Cholesky") -> None:
+        """Take over the work buffer of ``other`` (a Cholesky no longer used; the C side keeps
+        the buffer zero): a new pattern's factorisations then reuse it instead of allocating
+        a zeroed one and faulting its pages in (a few MB: as long as a factorisation here)."""
+        w = getattr(other, "_work", None)
+        if w is not None and (getattr(self, "_work", None) is None or self._work.size < w.size):
+            self._work = w
+            other._work = None
+
     def solve_with(self, factor: np.ndarray, b) -> np.ndarray:
         """(L L^T)^-1 b with a factor of ``factor_many``."""
         x = np.array(b, dtype=float, copy=True, order="C")
