@@ -74,6 +74,21 @@ def load_samples(store: Store, points: bool = False) -> NetworkSamples:
                           **extra)
 
 
+def subsampled(ns: NetworkSamples, stride: int) -> NetworkSamples:
+    """Every ``stride``-th sample of ``ns`` (the first and, when the stride divides the count
+    of intervals, the last included): what a DEM run dumping ``stride`` times less often
+    would have stored, since the trajectory does not depend on the dump interval."""
+    n_int = len(ns.slip) - 1
+    if stride < 1 or n_int % stride:
+        raise ValueError(f"a stride of {stride} samples does not divide the {n_int} sample intervals")
+    sel = np.arange(0, n_int + 1, stride)
+    pick = (lambda d: None if d is None else {w: v[sel] for w, v in d.items()})
+    return NetworkSamples(slip=ns.slip[sel], links=[ns.links[k] for k in sel], wall_contacts=ns.wall_contacts[sel],
+                          heat=ns.heat[sel], heat_walls=ns.heat_walls[sel], y=ns.y[sel], mass=ns.mass,
+                          wall_points=None if ns.wall_points is None else [ns.wall_points[k] for k in sel],
+                          wall_x=pick(ns.wall_x), wall_heat=pick(ns.wall_heat))
+
+
 def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float) -> Links:
     """Links between samples k and k+1: each link of sample k weighs (1 - w) k_c and each of
     sample k+1 weighs w k_c (a link present in both keeps k_c): linear interpolation of
@@ -108,16 +123,26 @@ def pair_pattern_of(ns: NetworkSamples, k: int, ordered: bool = False) -> dict:
     return pat
 
 
-def substep_weight(m: int, substeps: int) -> float:
+RULES = ("end", "mid")
+
+
+def substep_weight(m: int, substeps: int, rule: str = "end") -> float:
     """Where sub-step m of a sample interval takes the network, as the weight w of sample k + 1
-    in the interpolation (1 - w) sample k + w sample k + 1."""
-    return (m + 1.0) / substeps                       # implicit: end of the sub-step
+    in the interpolation (1 - w) sample k + w sample k + 1: at the sub-step's end ("end", the
+    default: backward Euler in every term) or at its middle ("mid": the network averaged over
+    the sub-step, since it varies linearly in time; a grain whose contacts are gone at the next
+    sample keeps half of them over a single sub-step instead of none)."""
+    if rule == "end":
+        return (m + 1.0) / substeps
+    if rule == "mid":
+        return (m + 0.5) / substeps
+    raise ValueError(f"network time rule {rule!r}: expected one of {RULES}")
 
 
 def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
                 t0: float = 300.0, t_wall: float = 300.0, report_slips=(), method: str = "pattern",
                 backend: str | None = None, sweeps: int = 0, keep_factors: bool = True,
-                threads: int | None = None) -> dict:
+                threads: int | None = None, rule: str = "end") -> dict:
     """Integrate the network temperatures over the whole run for one physical velocity.
 
     Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
@@ -137,11 +162,12 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     refactorise numerically.  method "lu": the former path (the links
     rebuilt, a matrix assembled and a sparse LU per sub-step, ``ImplicitNetwork.step``), kept
     as the reference of the tests and the "before" of bench-thermal.  Both solve the same
-    systems; the answers agree to round-off.
+    systems; the answers agree to round-off.  ``rule``: where each sub-step takes the
+    interpolated network (``substep_weight``: "end" or "mid").
     """
     if method == "lu":
         return _second_pass_lu(ns, k_c=k_c, cp=cp, velocity=velocity, substeps=substeps, t0=t0,
-                               t_wall=t_wall, report_slips=report_slips)
+                               t_wall=t_wall, report_slips=report_slips, rule=rule)
     if method != "pattern":
         raise ValueError(f"unknown method {method!r}")
     backend = backend or default_backend()
@@ -166,10 +192,10 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
         a0[diag] += Cp / dt + k_c * wc0
         a1 = k_c * pat["lap1"]
         a1[diag] += Cp / dt + k_c * wc1
-        args = (pat, a0, a1, Cp, dt, theta[perm], power[perm], substeps, sweeps, keep_factors)
+        substeps_w = [substep_weight(m, substeps, rule) for m in range(substeps)]
+        args = (pat, a0, a1, Cp, dt, theta[perm], power[perm], substeps_w, sweeps, keep_factors)
         ths = _native_sample(*args, threads) if backend == "native" else _petsc_sample(*args, backend)
-        for m, th in enumerate(ths):
-            w = substep_weight(m, substeps)
+        for w, th in zip(substeps_w, ths):
             to_walls += float(np.sum(k_c * ((1 - w) * wc0 + w * wc1) * th) * dt)
             created += power.sum() * dt
         theta = np.empty(n)
@@ -184,7 +210,7 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
             "energy_rel_error": (stored + to_walls - created) / created if created else 0.0}
 
 
-def _petsc_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, backend):
+def _petsc_sample(pat, a0, a1, Cp, dt, th, src, ws, sweeps, keep, backend):
     """The sub-steps of one sample with a CholeskySolver (PETSc, CHOLMOD or scipy): each
     sub-step refills the values a0 (1 - w) + a1 w and refactorises numerically (the symbolic
     analysis made once per pattern).  Returns theta after each sub-step."""
@@ -196,8 +222,7 @@ def _petsc_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, backend)
     data = solver.data
     out = []
     try:
-        for m in range(substeps):
-            w = substep_weight(m, substeps)
+        for w in ws:
             np.multiply(a0, 1.0 - w, out=data)                 # the values: one axpy on the pattern
             data += w * a1
             solver.refactor()
@@ -209,7 +234,7 @@ def _petsc_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, backend)
     return out
 
 
-def _native_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, threads):
+def _native_sample(pat, a0, a1, Cp, dt, th, src, ws, sweeps, keep, threads):
     """The sub-steps of one sample with the native Cholesky: the matrices of all sub-steps
     (a0 (1 - w) + a1 w) factorised together (on ``threads`` threads: they do not depend on
     the temperatures), then the sub-steps solved in turn.  Returns theta after each sub-step."""
@@ -219,11 +244,10 @@ def _native_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, threads
         chol = Cholesky(pat["indptr"], pat["indices"])          # the analysis: once per pattern
         if keep:
             pat[("solver", "native")] = chol
-    ws = [substep_weight(m, substeps) for m in range(substeps)]
     # the values and factors of the sub-steps in arrays kept with the pattern: every velocity's
     # pass refills them (new arrays of this size per call cost their page faults each time)
     bufs = pat.get(("buffers", "native"))
-    if bufs is None or len(bufs[0]) != substeps:
+    if bufs is None or len(bufs[0]) != len(ws):
         bufs = ([np.empty(a0.size) for _ in ws], [np.empty(chol.nnz_factor) for _ in ws])
         if keep:
             pat[("buffers", "native")] = bufs
@@ -233,7 +257,7 @@ def _native_sample(pat, a0, a1, Cp, dt, th, src, substeps, sweeps, keep, threads
         v += a1 * w
     chol.factor_many(values, factors=factors, threads=threads)
     out = []
-    for m in range(substeps):
+    for m in range(len(ws)):
         b = Cp / dt * th + src
         th = chol.solve_with(factors[m], b)
         if sweeps:
@@ -258,7 +282,7 @@ def _intervals(ns: NetworkSamples, velocity: float, substeps: int):
 
 
 def _second_pass_lu(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, substeps: int,
-                    t0: float = 300.0, t_wall: float = 300.0, report_slips=()) -> dict:
+                    t0: float = 300.0, t_wall: float = 300.0, report_slips=(), rule: str = "end") -> dict:
     """second_pass(method="lu"): the former path, links and an LU per sub-step.
 
     Grains touching a wall exchange heat with it (held at t_wall) through k_c per contact.
@@ -275,7 +299,7 @@ def _second_pass_lu(ns: NetworkSamples, *, k_c: float, cp: float, velocity: floa
     created = 0.0
     for k, dt, power in _intervals(ns, velocity, substeps):
         for m in range(substeps):
-            w = substep_weight(m, substeps)
+            w = substep_weight(m, substeps, rule)
             links = interpolated_links(ns, k, w, k_c)
             D = k_c * ((1 - w) * ns.wall_contacts[k] + w * ns.wall_contacts[k + 1])
             T, qb = net.step(T, dt, links, source=power, to_boundary=D, t_boundary=t_wall)

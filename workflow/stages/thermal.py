@@ -19,6 +19,25 @@ from coupling.store import Store
 UM = 1e-6
 
 
+def slice_edges(st: Store, scene: dict) -> np.ndarray:
+    """Edges of the horizontal slices of the slice-corrected statistics (SPEC 4): from the
+    lower wall's surface up, analysis.slice_thickness_d50 x d50 thick, to the upper wall's
+    surface at the end of the run."""
+    y_all = st.field("y")
+    r = st.radius
+    y_bot = float(y_all[:, st.type == WALL_BOTTOM].mean() + r[st.type == WALL_BOTTOM].mean())
+    y_top = float(y_all[-1, st.type == WALL_TOP].mean() - r[st.type == WALL_TOP].mean())
+    dy = scene["analysis"]["slice_thickness_d50"] * st.attrs["d50_m"]
+    return y_bot + dy * np.arange(int(np.ceil((y_top - y_bot) / dy)) + 1)
+
+
+def temperature_figures(T: np.ndarray, y: np.ndarray, edges: np.ndarray) -> dict:
+    """The figures a pass reports of final grain temperatures: maximum, 99.9th percentile (the
+    robust one: a maximum is one grain's), mean and slice-corrected standard deviation (K)."""
+    return {"T_max": float(T.max()), "T_p999": float(np.percentile(T, 99.9)), "T_mean": float(T.mean()),
+            "T_std": float(thermal.slice_corrected(T, y, edges).std())}
+
+
 def run(args):
     scene = stage.load(args)
     net, th, mat = scene["network"], scene["thermal"], scene["material"]
@@ -30,13 +49,7 @@ def run(args):
     figs.mkdir(parents=True, exist_ok=True)
     with Store(args.store) as st:
         ns = thermal.load_samples(st)
-        y_all = st.field("y")
-        r = st.radius
-        rw = r[st.type == WALL_BOTTOM].mean()
-        y_bot = float(y_all[:, st.type == WALL_BOTTOM].mean() + rw)
-        y_top = float(y_all[-1, st.type == WALL_TOP].mean() - r[st.type == WALL_TOP].mean())
-        dy = scene["analysis"]["slice_thickness_d50"] * st.attrs["d50_m"]
-        edges = y_bot + dy * np.arange(int(np.ceil((y_top - y_bot) / dy)) + 1)
+        edges = slice_edges(st, scene)
     report = [s * UM for s in th["report_slips_um"] if s * UM <= ns.slip[-1] + 1e-12]
     t_ad = {s: en.adiabatic_temperature(np.array([np.interp(s, ns.slip, ns.heat[:, i]) for i in range(ns.mass.size)]),
                                         ns.mass, cp, t0) for s in report}
@@ -48,13 +61,12 @@ def run(args):
         res = thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=th["substeps_per_sample"],
                                   t0=t0, t_wall=t0, report_slips=report)
         results[V] = res
-        yk = ns.y[-1]
-        dev = thermal.slice_corrected(res["T"], yk, edges)
-        rows.append({"V": V, "T_max": float(res["T"].max()), "T_std": float(dev.std()),
+        rows.append({"V": V, **temperature_figures(res["T"], ns.y[-1], edges),
                      "energy_rel_error": float(res["energy_rel_error"]), "wall_clock_s": time.time() - t1})
         done = iv + 1
         rate = (time.time() - t_start) / done
-        print(f"[thermal] V = {V:g} m/s: T_max = {rows[-1]['T_max']:.1f} K, slice-corrected std = "
+        print(f"[thermal] V = {V:g} m/s: T_max = {rows[-1]['T_max']:.1f} K (99.9 % below "
+              f"{rows[-1]['T_p999']:.1f} K), slice-corrected std = "
               f"{rows[-1]['T_std']:.1f} K, energy balance {res['energy_rel_error']:+.1e} "
               f"({done}/{len(th['velocities_m_per_s'])}, {rate * (len(th['velocities_m_per_s']) - done):.0f} s left)",
               file=sys.stderr, flush=True)
@@ -120,6 +132,7 @@ def run(args):
                                                  "thermal_vs_velocity.png"]})
     summary = {"source_scene": net["source_scene"], "k_c_W_per_K": k_c,
                "V_m_per_s": vs, "T_max_K": [round(r_["T_max"], 2) for r_ in rows],
+               "T_p999_K": [round(r_["T_p999"], 2) for r_ in rows],
                "T_std_K": [round(r_["T_std"], 2) for r_ in rows],
                "T_adiabatic_max_K": round(float(t_ad_final.max()), 2),
                "thermal_energy_rel_error": [float(f"{r_['energy_rel_error']:.3g}") for r_ in rows],

@@ -158,6 +158,7 @@ def one_pass(scene: dict, ns, dims: dict, *, k_c: float, boundary: str, velocity
                 g.create_dataset("T_rock_upper_K", data=val[1][1])
             else:
                 g.create_dataset("T_K", data=val)
+        f.attrs["started_at_s"] = t_start                      # epoch seconds: the passes' span under make -j
         f.attrs["wall_clock_s"] = time.time() - t_start        # last: everything of the pass
     print(f"[thermal_rock] V = {velocity:g} m/s, {boundary}: T_max = {res['T'].max():.1f} K"
           + (f", rock share {res['rock_heat_fraction']:.3f}" if boundary != "fixed" else "")
@@ -309,6 +310,7 @@ def gather(scene: dict, *, store, verify_path, pass_paths, out: Path, kc_path=No
                "rock_h_far_um": round(h_far / UM, 3),
                "V_m_per_s": list(th["velocities_m_per_s"]),
                "T_max_K": [round(float(results[main][V]["T"].max()), 2) for V in velocities],
+               "T_p999_K": [round(float(np.percentile(results[main][V]["T"], 99.9)), 2) for V in velocities],
                "T_std_K": per_v(main, "T_std"),
                "rock_heat_fraction": per_v(main, "rock_heat_fraction", 4) if main != "fixed" else None,
                "coupled_energy_rel_error": float(f"{max(abs(r_['energy_rel_error']) for r_ in rock_runs):.3g}")
@@ -345,6 +347,11 @@ def gather(scene: dict, *, store, verify_path, pass_paths, out: Path, kc_path=No
     # the stage's time is its passes' and verification's as well as the gather's (summary.json)
     summary["wall_clock_parts_s"] = {"passes_sum": summary["pass_wall_clock_sum_s"],
                                      "verify": summary["verify_wall_clock_s"]}
+    # what a user waits for: from the first pass's start to the end of this gather (make -j N
+    # runs the passes side by side; a stage resumed in a later session has no meaningful span)
+    starts = [float(r["started_at_s"]) for r in every if "started_at_s" in r]
+    if len(starts) == len(every) and starts:
+        summary["stage_elapsed_s"] = round(time.time() - min(starts), 1)
     return summary
 
 

@@ -1,0 +1,93 @@
+"""The time rule of the second pass's sub-steps (coupling.thermal.substep_weight), the
+sub-sampled network samples (coupling.thermal.subsampled) and the error bookkeeping of the
+numerics study (workflow.numerics): exact answers."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from coupling.thermal import NetworkSamples, second_pass, subsampled, substep_weight
+from workflow.numerics import errors_against, observed_orders
+
+A, P = 4.0, 100.0           # k_c tau / C and P tau / C of the one-grain case
+
+
+def _losing_grain(k_c=2.0e-6, C=1.0e-12, ds=5e-6, V=1.0):
+    """One grain touching a wall (held at 300 K) at sample 0 and not at sample 1, heated at a
+    constant power: over the interval its conductance to the wall falls linearly to zero."""
+    tau = ds / V
+    kc = A * C / tau
+    cp = 1000.0
+    ns = NetworkSamples(slip=np.array([0.0, ds]), links=[(np.zeros(0, int), np.zeros(0, int))] * 2,
+                        wall_contacts=np.array([[1.0], [0.0]]), heat=np.array([[0.0], [P * C]]),
+                        heat_walls=np.zeros(2), y=np.zeros((2, 1)), mass=np.array([C / cp]))
+    return ns, kc, cp, V
+
+
+def _exact():
+    """theta(1) of C dtheta/dt = P - k_c (1 - t / tau) theta, theta(0) = 0, in units of tau."""
+    sol = solve_ivp(lambda s, th: P - A * (1.0 - s) * th, (0.0, 1.0), [0.0], rtol=1e-13, atol=1e-12,
+                    method="DOP853")
+    return float(sol.y[0, -1])
+
+
+@pytest.mark.parametrize("method", ["pattern", "lu"])
+def test_one_sub_step_takes_the_network_at_its_end_or_its_middle(method):
+    """One backward-Euler sub-step: at its end the grain has no contact left and heats
+    adiabatically (P tau / C); at its middle it keeps half its conductance, P tau / C / (1 + A/2)."""
+    ns, kc, cp, V = _losing_grain()
+    for rule, want in (("end", P), ("mid", P / (1.0 + 0.5 * A))):
+        T = second_pass(ns, k_c=kc, cp=cp, velocity=V, substeps=1, rule=rule, method=method)["T"]
+        assert T[0] - 300.0 == pytest.approx(want, rel=1e-12)
+
+
+def test_both_rules_converge_to_the_exact_solution_at_first_order():
+    ns, kc, cp, V = _losing_grain()
+    exact = _exact()
+    for rule in ("end", "mid"):
+        n = np.array([16, 32, 64, 128])
+        err = np.array([abs(second_pass(ns, k_c=kc, cp=cp, velocity=V, substeps=int(m), rule=rule)["T"][0]
+                            - 300.0 - exact) for m in n])
+        orders = observed_orders(list(1.0 / n), list(err))
+        assert all(0.9 < p < 1.1 for p in orders), (rule, orders)
+        assert err[-1] < 0.01 * exact
+
+
+def test_an_unknown_rule_is_refused():
+    with pytest.raises(ValueError, match="mid"):
+        substep_weight(0, 4, "start")
+
+
+def _steady_run(n=40, nsamp=9, seed=3):
+    """Samples of one unchanging network and a heat growing linearly in slip."""
+    rng = np.random.default_rng(seed)
+    i, j = rng.integers(0, n, 90), rng.integers(0, n, 90)
+    keep = i != j
+    links = [(i[keep], j[keep])] * nsamp
+    walls = np.zeros((nsamp, n))
+    walls[:, :4] = 1.0
+    rate = rng.uniform(0, 1e-13, n)
+    slip = np.linspace(0.0, 5e-6 * (nsamp - 1), nsamp)
+    return NetworkSamples(slip=slip, links=links, wall_contacts=walls, heat=np.outer(slip / 5e-6, rate),
+                          heat_walls=np.zeros(nsamp), y=np.zeros((nsamp, n)), mass=rng.uniform(1e-15, 4e-15, n))
+
+
+def test_a_coarser_sampling_of_an_unchanging_network_at_the_same_dt_is_the_same_pass():
+    ns = _steady_run()
+    coarse = subsampled(ns, 4)
+    assert coarse.slip.tolist() == ns.slip[::4].tolist() and len(coarse.links) == 3
+    a = second_pass(ns, k_c=1e-6, cp=800.0, velocity=0.3, substeps=3)
+    b = second_pass(coarse, k_c=1e-6, cp=800.0, velocity=0.3, substeps=12)
+    assert np.abs(a["T"] - b["T"]).max() <= 1e-10 * (a["T"].max() - 300.0)
+    with pytest.raises(ValueError, match="does not divide"):
+        subsampled(ns, 3)
+
+
+def test_errors_are_relative_to_the_reference_rise_and_orders_recover_the_power():
+    ref = {"figures": {"1": {"T_max": 400.0, "T_p999": 380.0, "T_mean": 350.0, "T_std": 10.0}}}
+    row = {"figures": {"1": {"T_max": 410.0, "T_p999": 380.0, "T_mean": 350.0, "T_std": 10.5}}}
+    errors_against([row], ref, 300.0)
+    assert row["errors"]["T_max@1"] == pytest.approx(0.1)        # 10 K of a 100 K rise
+    assert row["errors"]["T_std@1"] == pytest.approx(0.05)       # std: relative to itself
+    assert row["error"] == pytest.approx(0.1) and row["worst"] == "T_max@1"
+    h = [1.0, 0.5, 0.25]
+    assert observed_orders(h, [3.0 * x ** 2 for x in h]) == pytest.approx([2.0, 2.0])

@@ -1,0 +1,236 @@
+"""`make numerics`: the error of each approximation against what it costs (issue 11, part 1).
+
+This module holds the knobs of the second thermal pass (SPEC 4) over a stored DEM run:
+
+- ``substeps``: implicit sub-steps per network sample (1 .. 64), the sampling interval fixed,
+  with the network of each sub-step taken at its end (the default rule) and, as
+  ``substeps_mid``, at its middle (coupling.thermal.substep_weight);
+- ``sample_interval``: the slip between the network samples the pass interpolates between:
+  every s-th sample of a store of the same run sampled more often (``--interval-store``;
+  `make numerics` uses numerics_H45, dry_H45's run again stored every 1 um instead of 5), which
+  is what a run dumping s times less often stores (the trajectory does not depend on the dump
+  interval); the sub-step the same for every interval (sub-steps per sample x s).
+
+For each knob, every setting runs the pass at every velocity of the scene; its figures are the
+final grain temperatures' maximum, 99.9th percentile, mean and slice-corrected standard
+deviation (workflow.stages.thermal.temperature_figures), and its error is the largest over
+figures and velocities of |figure - reference| / reference rise (the rise over the initial
+temperature; for the standard deviation, the reference standard deviation itself).  The
+reference is the finest setting.  ``observed_order`` is log(e_i / e_i+1) / log(h_i / h_i+1)
+between consecutive settings (h: the sub-step, or the sampling interval).  Wall-clock: the
+passes of that setting at every velocity, their patterns built afresh.
+
+    python -m workflow.numerics thermal --scene S/scene.json --store SRC/store.h5 --kc KC --out results/numerics
+
+writes results/numerics/<knob>.json (setting, error per figure and velocity, wall-clock),
+figures/work_precision_<knob>.png (error against wall-clock, log-log, the scene's default
+ringed) and merges each knob into results/numerics/summary.json."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling import material, network, stage, thermal
+from coupling.scene import read_json, write_json
+from coupling.store import Store
+
+UM = 1e-6
+FIGURES = ("T_max", "T_p999", "T_mean", "T_std")
+
+
+def run_setting(ns, *, k_c: float, cp: float, velocities, substeps: int, t0: float, y, edges,
+                rule: str = "end") -> dict:
+    """The pass at every velocity with ``substeps`` per sample of ``ns``: figures per velocity,
+    the energy balance, and the wall-clock of all of them (patterns built afresh)."""
+    from workflow.stages.thermal import temperature_figures
+    ns.pairs.clear()
+    out, t_start = {}, time.perf_counter()
+    for V in velocities:
+        res = thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=substeps, t0=t0, t_wall=t0, rule=rule)
+        out[f"{V:g}"] = {**temperature_figures(res["T"], y, edges), "energy_rel_error": float(res["energy_rel_error"])}
+    ns.pairs.clear()
+    return {"figures": out, "wall_clock_s": time.perf_counter() - t_start}
+
+
+def errors_against(rows: list, ref: dict, t0: float) -> None:
+    """Adds to each row its error per figure and velocity and the largest (``error``)."""
+    for r in rows:
+        per = {}
+        for V, f_ref in ref["figures"].items():
+            f = r["figures"][V]
+            for name in FIGURES:
+                scale = f_ref[name] if name == "T_std" else f_ref[name] - t0
+                per[f"{name}@{V}"] = abs(f[name] - f_ref[name]) / scale if scale > 0 else 0.0
+        r["errors"] = per
+        r["error"] = max(per.values())
+        r["worst"] = max(per, key=per.get)
+
+
+def observed_orders(h: list, e: list) -> list:
+    """log(e_i / e_i+1) / log(h_i / h_i+1) for consecutive settings of non-zero error."""
+    out = []
+    for i in range(len(h) - 1):
+        if e[i] > 0 and e[i + 1] > 0 and h[i] != h[i + 1]:
+            out.append(float(np.log(e[i] / e[i + 1]) / np.log(h[i] / h[i + 1])))
+    return out
+
+
+def study(name: str, settings: list, run, h_of, default, t0: float, unit: str) -> dict:
+    """Runs every setting (the last is the reference), their errors and orders."""
+    rows = []
+    for i, s in enumerate(settings):
+        t1 = time.time()
+        r = {"setting": s, **run(s)}
+        rows.append(r)
+        left = (time.time() - t1) * (len(settings) - i - 1)
+        print(f"[numerics] {name} = {s} {unit}: {r['wall_clock_s']:.1f} s ({i + 1}/{len(settings)}; "
+              f"about {left:.0f} s left at that rate)", file=sys.stderr, flush=True)
+    ref = rows[-1]
+    errors_against(rows, ref, t0)
+    runs = rows[:-1]
+    orders = observed_orders([h_of(r["setting"]) for r in runs], [r["error"] for r in runs])
+    for r in rows:
+        print(f"[numerics] {name} {r['setting']:>6}: error {r['error']:.2e} ({r['worst']}), "
+              f"{r['wall_clock_s']:.1f} s", file=sys.stderr, flush=True)
+    return {"knob": name, "unit": unit, "default": default, "reference": ref["setting"],
+            "settings": rows, "observed_order": float(np.median(orders)) if orders else None,
+            "observed_orders": orders,
+            "summary": [{"setting": r["setting"], "error": r["error"], "wall_clock_s": round(r["wall_clock_s"], 3)}
+                        for r in runs]}
+
+
+def work_precision(path: Path, knobs: list, xlabel: str) -> None:
+    """Error against wall-clock (log-log), one point per setting, each knob of ``knobs`` a line
+    (variants of one knob side by side), the default ringed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for c, knob in enumerate(knobs):
+        rows = [r for r in knob["settings"] if r["setting"] != knob["reference"]]
+        x = [r["wall_clock_s"] for r in rows]
+        y = [max(r["error"], 1e-16) for r in rows]
+        ax.loglog(x, y, "o-", color=f"C{c}", label=knob["unit"])
+        for r, xi, yi in zip(rows, x, y):
+            ax.annotate(f"{r['setting']:g}", (xi, yi), textcoords="offset points", xytext=(5, 4), fontsize=8)
+            if r["setting"] == knob["default"]:
+                ax.plot([xi], [yi], "o", ms=14, mfc="none", mec="C3",
+                        label=f"default ({xlabel} {r['setting']:g})" if c == 0 else None)
+    ax.axhline(0.01, color="0.5", ls=":", label="1 % of the rise")
+    ax.set_xlabel("wall-clock of the setting's passes, all velocities (s)")
+    ax.set_ylabel("largest relative error (T_max, p99.9, mean, std)")
+    ax.set_title(f"{knobs[0]['knob']}: against {knobs[0]['reference']:g} {knobs[0]['unit']}", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _merge_summary(out: Path, knobs: dict) -> None:
+    path = out / "summary.json"
+    summary = read_json(path) if path.exists() else {}
+    for name, k in knobs.items():
+        summary[name] = {"default": k["default"], "reference": k["reference"], "unit": k["unit"],
+                         "observed_order": k["observed_order"], "settings": k["summary"]}
+    write_json(path, summary)
+
+
+def run_thermal(args) -> int:
+    scene = stage.load(args)
+    th, mat = scene["thermal"], scene["material"]
+    k_c = network.contact_conductance(scene["network"], args.kc)
+    cp = material.specific_heat(mat)
+    t0 = mat["initial_temperature_K"]
+    from workflow.stages.thermal import slice_edges
+    with Store(args.store) as st:
+        ns = thermal.load_samples(st)
+        edges = slice_edges(st, scene)
+    y = ns.y[-1]
+    velocities = args.velocities or th["velocities_m_per_s"]
+    default_sub = th["substeps_per_sample"]
+    out = Path(args.out)
+    knobs, t_all = {}, time.time()
+    common = dict(k_c=k_c, cp=cp, velocities=velocities, t0=t0, y=y, edges=edges)
+    subs = sorted(set(args.substeps))
+    knobs["thermal_substeps"] = study(
+        "thermal_substeps", subs, lambda n: run_setting(ns, substeps=n, **common), lambda n: 1.0 / n,
+        default_sub, t0, "sub-steps per sample, network at sub-step end")
+    # the same knob with the network taken at each sub-step's middle (thermal.substep_weight)
+    knobs["thermal_substeps_mid"] = study(
+        "thermal_substeps_mid", subs, lambda n: run_setting(ns, substeps=n, rule="mid", **common), lambda n: 1.0 / n,
+        default_sub, t0, "sub-steps per sample, network at mid-sub-step")
+    ns_i, y_i, edges_i = ns, y, edges
+    if args.interval_store and Path(args.interval_store) != Path(args.store):
+        with Store(args.interval_store) as st:
+            ns_i = thermal.load_samples(st)
+            edges_i = slice_edges(st, scene)
+        y_i = ns_i.y[-1]
+        if abs(ns_i.slip[-1] - ns.slip[-1]) > 1e-3 * ns.slip[-1]:
+            raise ValueError(f"--interval-store {args.interval_store}: {ns_i.slip[-1] / UM:g} um of slip, "
+                             f"not the {ns.slip[-1] / UM:g} um of {args.store}")
+    ds = float(np.median(np.diff(ns_i.slip)))
+    common_i = dict(common, y=y_i, edges=edges_i)
+    strides = sorted(set(args.strides), reverse=True)
+    n_int = len(ns_i.slip) - 1
+    bad = [s for s in strides if n_int % s]
+    if bad:
+        raise ValueError(f"--strides {bad}: a stride must divide the {n_int} sample intervals of "
+                         f"{args.interval_store or args.store}")
+    ref_sub = args.interval_substeps or default_sub
+    knobs["thermal_sample_interval"] = study(
+        "thermal_sample_interval", [round(s * ds / UM, 6) for s in strides],
+        lambda um: run_setting(thermal.subsampled(ns_i, int(round(um * UM / ds))),
+                               substeps=ref_sub * int(round(um * UM / ds)), **common_i),
+        lambda um: um, round(float(np.median(np.diff(ns.slip))) / UM, 6), t0, "um of slip")
+    knobs["thermal_sample_interval"].update(substeps_per_stored_interval=ref_sub,
+                                            interval_store=str(args.interval_store or args.store))
+    out.mkdir(parents=True, exist_ok=True)
+    for name, k in knobs.items():
+        k.update({"scene": args.scene.parent.name, "store": str(args.store),
+                  "velocities_m_per_s": list(velocities), "figures": list(FIGURES)})
+        write_json(out / f"{name}.json", k)
+    figs = out / "figures"
+    work_precision(figs / "work_precision_thermal_substeps.png",
+                   [knobs["thermal_substeps"], knobs["thermal_substeps_mid"]], "sub-steps")
+    work_precision(figs / "work_precision_thermal_sample_interval.png", [knobs["thermal_sample_interval"]],
+                   "interval (um)")
+    _merge_summary(out, knobs)
+    print(f"[numerics] thermal knobs done in {time.time() - t_all:.0f} s -> {out}", file=sys.stderr, flush=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m workflow.numerics", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="what", required=True)
+    t = sub.add_parser("thermal", help="the second thermal pass's sub-steps and sampling interval")
+    t.add_argument("--scene", required=True, type=Path, help="scene.json of a thermal scene (thermal_H45)")
+    t.add_argument("--store", required=True, type=Path, help="store.h5 of its source scene")
+    t.add_argument("--kc", required=True, type=Path, help="kc_calibration.json")
+    t.add_argument("--out", required=True, type=Path)
+    t.add_argument("--velocities", type=lambda s: [float(v) for v in s.split(",")], default=None,
+                   help="comma-separated velocities (m/s); default: the scene's")
+    t.add_argument("--substeps", type=lambda s: [int(v) for v in s.split(",")], default=[1, 2, 4, 8, 16, 64],
+                   help="sub-steps per sample to try, the largest the reference (default 1,2,4,8,16,64)")
+    t.add_argument("--interval-store", dest="interval_store", type=Path, default=None,
+                   help="store of the same run sampled more often, for the sample-interval knob (default --store)")
+    t.add_argument("--strides", type=lambda s: [int(v) for v in s.split(",")], default=[1, 2, 4, 10],
+                   help="sampling strides (every s-th sample of the interval store; the smallest the reference)")
+    t.add_argument("--interval-substeps", dest="interval_substeps", type=int, default=16,
+                   help="sub-steps per interval of the interval store in the sample-interval study (x the "
+                        "stride: the same sub-step for every interval; default 16)")
+    args = p.parse_args(argv)
+    try:
+        return run_thermal(args)
+    except (stage.StageError, FileNotFoundError, ValueError) as exc:
+        print(f"[numerics] FAILED: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
