@@ -91,3 +91,48 @@ def test_errors_are_relative_to_the_reference_rise_and_orders_recover_the_power(
     assert row["error"] == pytest.approx(0.1) and row["worst"] == "T_max@1"
     h = [1.0, 0.5, 0.25]
     assert observed_orders(h, [3.0 * x ** 2 for x in h]) == pytest.approx([2.0, 2.0])
+
+
+def _stiff_run(rng, n=120, nsamp=5, empty=None):
+    """Samples of changing random links (sample ``empty`` without any contact at all), wall
+    contacts on a few grains, grain 0 never touching anything, heat growing in every grain."""
+    links, walls = [], np.zeros((nsamp, n))
+    for k in range(nsamp):
+        i, j = rng.integers(1, n, 300), rng.integers(1, n, 300)
+        keep = i != j
+        links.append((i[keep], j[keep]) if k != empty else (np.zeros(0, int), np.zeros(0, int)))
+        if k != empty:
+            walls[k, rng.integers(1, n, 10)] = 1.0
+    heat = np.cumsum(rng.uniform(0, 1e-12, (nsamp, n)), axis=0)
+    heat[0] = 0.0
+    return NetworkSamples(slip=np.linspace(0.0, 5e-6 * (nsamp - 1), nsamp), links=links, wall_contacts=walls,
+                          heat=heat, heat_walls=np.zeros(nsamp), y=np.zeros((nsamp, n)),
+                          mass=rng.uniform(1e-15, 4e-15, n))
+
+
+@pytest.mark.parametrize("dt", [1e-12, 1e-9, 1e-6, 1e-3, 1.0])
+def test_the_pass_keeps_the_maximum_principle_and_the_energy_at_any_dt(dt):
+    """k_c 1e-3 W/K on grains of 1e-12 J/K (C/dt from 1e-24 to 1 k_c): no grain below the
+    initial and wall temperature, none above it by more than the sum over sub-steps of the
+    largest P_i dt / C_i (the bound backward Euler on an M-matrix gives), energy to round-off;
+    grain 0, which nothing touches, follows its own heat exactly."""
+    rng = np.random.default_rng(31)
+    ns, sub, cp = _stiff_run(rng, empty=2), 4, 800.0
+    V = (ns.slip[1] - ns.slip[0]) / (sub * dt)
+    r = second_pass(ns, k_c=1e-3, cp=cp, velocity=V, substeps=sub)
+    C = ns.mass * cp
+    bound = sum(np.max((ns.heat[k + 1] - ns.heat[k]) / C) for k in range(len(ns.slip) - 1))
+    assert r["T"].min() >= 300.0 - 1e-9 * bound
+    assert r["T"].max() <= 300.0 + bound * (1 + 1e-9)
+    assert abs(r["energy_rel_error"]) < 1e-11
+    assert r["T"][0] == pytest.approx(300.0 + ns.heat[-1, 0] / C[0], rel=1e-13)
+
+
+def test_a_run_without_any_contact_heats_each_grain_by_its_own_heat():
+    rng = np.random.default_rng(32)
+    ns = _stiff_run(rng, nsamp=3)
+    ns.links = [(np.zeros(0, int), np.zeros(0, int))] * 3
+    ns.wall_contacts[:] = 0.0
+    r = second_pass(ns, k_c=1e-6, cp=800.0, velocity=1.0, substeps=3)
+    assert np.allclose(r["T"], 300.0 + ns.heat[-1] / (ns.mass * 800.0), rtol=1e-13, atol=0)
+    assert r["to_walls_J"] == 0.0
