@@ -73,13 +73,36 @@ def material_vars(scene: dict, *, friction: float, rolling: float, wall_atom_mas
             "dt": dem["timestep_s"], "skin": dem["neighbor_skin_d50"] * g["d50_um"] * UM}
 
 
-def rayleigh_time(scene: dict) -> float:
-    """Rayleigh wave time of the smallest grain (s), the usual bound on the DEM step."""
+def _smallest_grain(scene: dict) -> tuple[float, float]:
+    """Radius (m) and mass (kg, a disc of the slab's thickness d50) of the smallest grain."""
     g, m = scene["geometry"], scene["material"]
     r_min = g["d50_um"] * UM / (1.0 + g["dmax_over_dmin"])
+    return r_min, m["density_kg_m3"] * math.pi * r_min ** 2 * g["d50_um"] * UM
+
+
+def rayleigh_time(scene: dict) -> float:
+    """Rayleigh wave time of the smallest grain (s), the usual bound on the DEM step."""
+    m = scene["material"]
+    r_min, _ = _smallest_grain(scene)
     nu = m["poisson_ratio"]
     shear_mod = m["youngs_modulus_GPa"] * 1e9 / (2.0 * (1.0 + nu))
     return math.pi * r_min * math.sqrt(m["density_kg_m3"] / shear_mod) / (0.1631 * nu + 0.8766)
+
+
+def hertz_time(scene: dict) -> dict:
+    """The Hertz contact of two smallest grains under the expected contact force sigma_n d50
+    t (t = d50, the slab): its overlap delta = (3 F / (4 E* sqrt(R*)))^(2/3), its stiffness
+    k_n = dF/d(delta) = 2 E* sqrt(R* delta) and its oscillation time pi sqrt(m* / k_n) (s),
+    the half period of the contact spring that the DEM step must resolve."""
+    g, m, lo = scene["geometry"], scene["material"], scene["loading"]
+    r_min, mass = _smallest_grain(scene)
+    nu = m["poisson_ratio"]
+    e_star = m["youngs_modulus_GPa"] * 1e9 / (2.0 * (1.0 - nu ** 2))
+    r_star, m_star = 0.5 * r_min, 0.5 * mass
+    force = lo["normal_stress_MPa"] * 1e6 * (g["d50_um"] * UM) ** 2
+    delta = (3.0 * force / (4.0 * e_star * math.sqrt(r_star))) ** (2.0 / 3.0)
+    k_n = 2.0 * e_star * math.sqrt(r_star * delta)
+    return {"time_s": math.pi * math.sqrt(m_star / k_n), "overlap_m": delta, "force_N": force}
 
 
 def read_text_dump(path) -> tuple[int, list[str], np.ndarray]:

@@ -30,6 +30,12 @@ MELT_REYNOLDS_MAX = 0.5
 #: the DEM step of a melt scene stays below this share of a melt sphere's Rayleigh time
 #: (phi_m = 30 %: at 0.145 the melt contacts created energy, at 0.072 the audit closes to 1e-5)
 MELT_RAYLEIGH_SHARE = 0.1
+#: the DEM step stays below these shares of the smallest grain's Rayleigh time and of the
+#: oscillation time of its Hertz contact under the expected force (coupling.dem): 0.2 is
+#: LIGGGHTS' own warning level for the Rayleigh time (fix check/timestep/gran), 0.1 of a
+#: contact's time the usual resolution of a collision
+RAYLEIGH_SHARE = 0.2
+HERTZ_SHARE = 0.1
 #: SPEC 6's melt viscosity, the reference of that Reynolds number
 MELT_VISCOSITY_PA_S = 10.0
 
@@ -89,7 +95,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "slip_um": Param(F, 500.0, 0.01, 1e5, "sliding distance of the upper wall"),
     },
     "dem": {
-        "timestep_s": Param(F, 5e-11, 1e-15, 1e-6, "DEM time step"),
+        "timestep_s": Param(F, 5e-11, 1e-15, 1e-6, "DEM time step (at most 0.2 x the smallest grain's Rayleigh time "
+                            "and 0.1 x the time of its Hertz contact under the expected force: coupling.dem)"),
         "pack_damping_time_s": Param(F, 1e-8, 1e-12, 1e-3, "relaxation time of the viscous damping during compaction"),
         "pack_chunk_steps": Param(I, 2000, 10, 10**7, "steps between two convergence checks of the compaction"),
         "pack_max_chunks": Param(I, 200, 1, 10**5, "compaction gives up after this many chunks"),
@@ -242,6 +249,17 @@ def _cross_checks(s: dict, path: str) -> None:
     if dem["sample_every_um"] > lo["slip_um"]:
         _fail(path, "dem.sample_every_um", dem["sample_every_um"],
               f"must not exceed loading.slip_um = {lo['slip_um']:g}")
+    from .dem import hertz_time, rayleigh_time
+    t_r, hz = rayleigh_time(s), hertz_time(s)
+    for share, t, what in ((RAYLEIGH_SHARE, t_r, "the Rayleigh time of the smallest grain"),
+                           (HERTZ_SHARE, hz["time_s"], "the oscillation time pi sqrt(m*/k_n) of two smallest "
+                            f"grains' Hertz contact at the expected overlap {hz['overlap_m'] / (g['d50_um'] * 1e-6):.3g} "
+                            f"d50 (force sigma_n d50^2 = {hz['force_N']:.3g} N)")):
+        if dem["timestep_s"] > share * t:
+            _fail(path, "dem.timestep_s", dem["timestep_s"],
+                  f"must be at most {share:g} x {t:.3g} s = {share * t:.3g} s, {what} (geometry.d50_um, "
+                  "geometry.dmax_over_dmin, material.density_kg_m3, material.youngs_modulus_GPa, "
+                  "material.poisson_ratio, loading.normal_stress_MPa): the step would not resolve it")
     mt = s["melt"]
     if mt["fraction"] > 0:
         if s["material"]["heat_sources"] != "all":

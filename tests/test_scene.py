@@ -120,3 +120,24 @@ def test_network_scene_rules_read_the_source_store_and_kc(tmp_path):
     for p in passes:
         assert {f"{tmp_path}/dry_H45/store.h5", f"{tmp_path}/kc_calibration/kc_calibration.json"} <= set(t[p])
     assert set(passes) <= set(t[f"{out}/thermal_rock.h5"])
+
+
+def test_a_dem_step_the_grains_cannot_resolve_is_refused_naming_the_bound(tmp_path):
+    """0.2 x the smallest grain's Rayleigh time binds at 200 MPa (3.54e-10 s for d50 = 1 um,
+    dmax/dmin = 2, 2700 kg/m3, 70 GPa, nu = 0.25); at 1 GPa the Hertz contact of two smallest
+    grains is the faster one (its time falls as the force^-1/6)."""
+    from coupling.dem import hertz_time, rayleigh_time
+    base = "[loading]\nslip_um = 50.0\nnormal_stress_MPa = {s}\n[analysis]\nplateau_from_um = 20.0\n[dem]\ntimestep_s = {dt}\n"
+    s = load_scene(write(tmp_path, base.format(s=200.0, dt=5e-11), "ok.toml"))
+    r_min, rho, G, nu = 1e-6 / 3, 2700.0, 70e9 / 2.5, 0.25
+    assert rayleigh_time(s) == pytest.approx(3.14159265 * r_min * (rho / G) ** 0.5 / (0.1631 * nu + 0.8766), rel=1e-8)
+    hz = hertz_time(s)
+    e_star = 70e9 / (2 * (1 - nu ** 2))
+    assert 4 / 3 * e_star * (r_min / 2) ** 0.5 * hz["overlap_m"] ** 1.5 == pytest.approx(hz["force_N"], rel=1e-12)
+    for stress, dt, bound in ((200.0, 8e-11, "Rayleigh time"), (200.0, 1e-6, "Rayleigh time"),
+                              (1000.0, 6.8e-11, "Hertz contact")):
+        with pytest.raises(SceneError) as err:
+            load_scene(write(tmp_path, base.format(s=stress, dt=dt)))
+        msg = str(err.value)
+        assert "bad.toml" in msg and "dem.timestep_s" in msg and f"{dt:g}" in msg and bound in msg, msg
+    load_scene(write(tmp_path, base.format(s=1000.0, dt=5e-11), "ok.toml"))   # sigma_n = 1 GPa at the default step
