@@ -29,7 +29,7 @@ help:
 	@echo "make calibrate-melt        bond damping of the melt clusters for 10 Pa s (SPEC 6)"
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
-	@echo "make numerics              error against run time of the thermal pass's knobs (sub-steps, sampling interval), results/numerics/"
+	@echo "make numerics              error against run time of the thermal pass's and the FEM rock's knobs, results/numerics/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
@@ -153,7 +153,9 @@ bench-rock: setup
 numerics: setup
 	$(MAKE) scene SCENE=thermal_H45
 	$(MAKE) results/numerics_H45/store.h5 SCENE=numerics_H45
+	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
 	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --interval-store results/numerics_H45/store.h5 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
+	$(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
 
 clean-scene:
 	rm -rf results/$(SCENE)

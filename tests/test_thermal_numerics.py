@@ -89,6 +89,9 @@ def test_errors_are_relative_to_the_reference_rise_and_orders_recover_the_power(
     assert row["errors"]["T_max@1"] == pytest.approx(0.1)        # 10 K of a 100 K rise
     assert row["errors"]["T_std@1"] == pytest.approx(0.05)       # std: relative to itself
     assert row["error"] == pytest.approx(0.1) and row["worst"] == "T_max@1"
+    ref["figures"]["1"]["rock_share"], row["figures"]["1"]["rock_share"] = 0.5, 0.49
+    errors_against([row], ref, 300.0)
+    assert row["errors"]["rock_share@1"] == pytest.approx(0.02)  # a share: relative to itself
     h = [1.0, 0.5, 0.25]
     assert observed_orders(h, [3.0 * x ** 2 for x in h]) == pytest.approx([2.0, 2.0])
 

@@ -22,7 +22,14 @@ passes of that setting at every velocity, their patterns built afresh.
 
     python -m workflow.numerics thermal --scene S/scene.json --store SRC/store.h5 --kc KC --out results/numerics
 
-writes results/numerics/<knob>.json (setting, error per figure and velocity, wall-clock),
+and those of the FEM rock in the coupled pass (fem.rock_pass, the FEM rock on both sides;
+velocities 0.1 and 10 m/s; the grains' figures and the share of the heat that went into the
+rock): its mesh size at the interface and far from it, its depth, and its time step (the
+coupled pass's steps per sample):
+
+    python -m workflow.numerics rock --scene S/scene.json --store SRC/store.h5 --kc KC --out results/numerics
+
+Each writes results/numerics/<knob>.json (setting, error per figure and velocity, wall-clock),
 figures/work_precision_<knob>.png (error against wall-clock, log-log, the scene's default
 ringed) and merges each knob into results/numerics/summary.json."""
 from __future__ import annotations
@@ -62,8 +69,8 @@ def errors_against(rows: list, ref: dict, t0: float) -> None:
         per = {}
         for V, f_ref in ref["figures"].items():
             f = r["figures"][V]
-            for name in FIGURES:
-                scale = f_ref[name] if name == "T_std" else f_ref[name] - t0
+            for name in FIGURES + (("rock_share",) if "rock_share" in f_ref else ()):
+                scale = f_ref[name] if name in ("T_std", "rock_share") else f_ref[name] - t0
                 per[f"{name}@{V}"] = abs(f[name] - f_ref[name]) / scale if scale > 0 else 0.0
         r["errors"] = per
         r["error"] = max(per.values())
@@ -204,6 +211,84 @@ def run_thermal(args) -> int:
     return 0
 
 
+ROCK_KNOBS = {
+    # knob: (section, key, settings coarse to fine (the last the reference), unit); the order's h
+    # is the setting itself, or its inverse for the counts (ROCK_INVERSE)
+    "rock_h_interface": ("rock", "h_interface_d50", [1.0, 0.5, 0.25, 0.125], "d50 (mesh size at the interface)"),
+    "rock_h_far": ("rock", "h_far_um", [80.0, 40.0, 20.0, 10.0], "um (mesh size far from the interface)"),
+    "rock_depth": ("rock", "depth_factor", [2.5, 5.0, 7.5, 10.0], "diffusion lengths of 0.1 m/s (rock depth)"),
+    "rock_substeps": ("thermal", "substeps_per_sample", [1, 2, 4, 16], "FEM steps per sample (the coupled step)"),
+}
+
+
+ROCK_INVERSE = ("rock_depth", "rock_substeps")
+
+
+def run_rock_setting(scene: dict, ns, dims: dict, *, k_c: float, velocities, y, edges) -> dict:
+    """The coupled pass with the FEM rock on both sides at every velocity: the grains' figures,
+    the share of the heat that went into the rock, the energy balance, the rock's size."""
+    from coupling.material import specific_heat
+    from fem.rock_pass import build_rocks, rock_pass, rock_size
+    from workflow.stages.thermal import temperature_figures
+    t_start = time.perf_counter()
+    t0 = scene["material"]["initial_temperature_K"]
+    size = rock_size(scene, length=dims["length"], d50=dims["d50"], slip=float(ns.slip[-1]))
+    ops, _ = build_rocks(scene, size, dims["slab"], ["fem"])
+    o = ops["fem"]
+    out = {}
+    for V in velocities:
+        res = rock_pass(ns, o, o, k_c=k_c, cp=specific_heat(scene["material"]), velocity=V,
+                        substeps=scene["thermal"]["substeps_per_sample"], t0=t0)
+        out[f"{V:g}"] = {**temperature_figures(res["T"], y, edges), "rock_share": float(res["rock_heat_fraction"]),
+                         "energy_rel_error": float(res["energy_rel_error"])}
+    return {"figures": out, "wall_clock_s": time.perf_counter() - t_start, "rock_dofs": int(o.K.shape[0] + o.n_far),
+            "rock_depth_um": size["depth"] / UM}
+
+
+def run_rock(args) -> int:
+    import copy
+    from workflow.stages.thermal import slice_edges
+    from workflow.stages.thermal_rock import _k_c, _load_samples
+    scene = stage.load(args)
+    k_c = _k_c(scene, args.kc)
+    t0 = scene["material"]["initial_temperature_K"]
+    ns, dims = _load_samples(args.store)
+    with Store(args.store) as st:
+        edges = slice_edges(st, scene)
+    y = ns.y[-1]
+    velocities = args.velocities
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    done, knobs = {}, {}
+    names = args.knobs or list(ROCK_KNOBS)
+    for name in names:
+        section, key, settings, unit = ROCK_KNOBS[name]
+
+        def run(value, section=section, key=key):
+            sc = copy.deepcopy(scene)
+            sc[section][key] = value
+            if key == "depth_factor":
+                sc["rock"]["depth_um"] = 0.0
+            tag = json_key(sc)
+            if tag not in done:                         # a setting shared by two knobs (the defaults) runs once
+                done[tag] = run_rock_setting(sc, ns, dims, k_c=k_c, velocities=velocities, y=y, edges=edges)
+            return done[tag]
+        default = scene[section][key] if not (key == "depth_factor" and scene["rock"]["depth_um"]) else None
+        k = study(name, settings, run, (lambda v: 1.0 / v) if name in ROCK_INVERSE else float, default, t0, unit)
+        k.update({"scene": args.scene.parent.name, "store": str(args.store), "velocities_m_per_s": list(velocities),
+                  "figures": list(FIGURES) + ["rock_share"]})
+        knobs[name] = k
+        write_json(out / f"{name}.json", k)
+        work_precision(out / "figures" / f"work_precision_{name}.png", [k], key)
+    _merge_summary(out, knobs)
+    return 0
+
+
+def json_key(scene: dict) -> str:
+    import json
+    return json.dumps({"rock": scene["rock"], "thermal": scene["thermal"]}, sort_keys=True)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m workflow.numerics", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -224,8 +309,22 @@ def main(argv=None) -> int:
     t.add_argument("--interval-substeps", dest="interval_substeps", type=int, default=16,
                    help="sub-steps per interval of the interval store in the sample-interval study (x the "
                         "stride: the same sub-step for every interval; default 16)")
+    r = sub.add_parser("rock", help="the FEM rock's mesh sizes, depth and time step in the coupled pass")
+    r.add_argument("--scene", required=True, type=Path, help="scene.json of a rock scene (thermal_rock)")
+    r.add_argument("--store", required=True, type=Path, help="store.h5 of its source scene")
+    r.add_argument("--kc", required=True, type=Path, help="kc_calibration.json")
+    r.add_argument("--out", required=True, type=Path)
+    r.add_argument("--velocities", type=lambda s: [float(v) for v in s.split(",")], default=[0.1, 10.0],
+                   help="comma-separated velocities (m/s); default 0.1,10")
+    r.add_argument("--knobs", type=lambda s: s.split(","), default=None,
+                   help=f"some of {','.join(ROCK_KNOBS)} (default: all)")
     args = p.parse_args(argv)
     try:
+        if args.what == "rock":
+            bad = [k for k in (args.knobs or []) if k not in ROCK_KNOBS]
+            if bad:
+                raise ValueError(f"--knobs {bad}: allowed {', '.join(ROCK_KNOBS)}")
+            return run_rock(args)
         return run_thermal(args)
     except (stage.StageError, FileNotFoundError, ValueError) as exc:
         print(f"[numerics] FAILED: {exc}", file=sys.stderr)
