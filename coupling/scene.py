@@ -159,7 +159,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
     },
     "thermal": {
         "velocities_m_per_s": Param(L, [0.1, 0.3, 1.0, 3.0, 10.0], doc="physical sliding velocities of the second pass", choices=None),
-        "substeps_per_sample": Param(I, 4, 1, 10000, "implicit thermal steps between two network samples"),
+        "substeps_per_sample": Param(I, 16, 1, 10000, "implicit thermal steps between two network samples "
+                                     "(16: within 1 % of 64 on dry_H45, make numerics)"),
         "report_slips_um": Param(L, [100.0, 250.0, 500.0], doc="slips at which profiles and distributions are reported", choices=None),
     },
     "analysis": {

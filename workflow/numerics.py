@@ -214,10 +214,10 @@ def run_thermal(args) -> int:
 ROCK_KNOBS = {
     # knob: (section, key, settings coarse to fine (the last the reference), unit); the order's h
     # is the setting itself, or its inverse for the counts (ROCK_INVERSE)
-    "rock_h_interface": ("rock", "h_interface_d50", [1.0, 0.5, 0.25, 0.125], "d50 (mesh size at the interface)"),
-    "rock_h_far": ("rock", "h_far_um", [80.0, 40.0, 20.0, 10.0], "um (mesh size far from the interface)"),
-    "rock_depth": ("rock", "depth_factor", [2.5, 5.0, 7.5, 10.0], "diffusion lengths of 0.1 m/s (rock depth)"),
-    "rock_substeps": ("thermal", "substeps_per_sample", [1, 2, 4, 16], "FEM steps per sample (the coupled step)"),
+    "rock_h_interface": ("rock", "h_interface_d50", [1.0, 0.5, 0.25, 0.125], "mesh size at the interface, d50"),
+    "rock_h_far": ("rock", "h_far_um", [80.0, 40.0, 20.0, 10.0], "mesh size far from the interface, um"),
+    "rock_depth": ("rock", "depth_factor", [2.5, 5.0, 7.5, 10.0], "rock depth, diffusion lengths of 0.1 m/s"),
+    "rock_substeps": ("thermal", "substeps_per_sample", [1, 2, 4, 16], "FEM steps per sample"),
 }
 
 

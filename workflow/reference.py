@@ -174,11 +174,15 @@ def tables() -> str:
         out += [_row(["second pass over dry_H45, after 500 um"] + [f"V = {v:g} m/s" for v in vs]), _row(["---"] * (len(vs) + 1))]
         if th:
             out.append(_row(["T_max, walls at 300 K (K)"] + [_f(v, "{:.1f}") for v in th["T_max_K"]]))
+            if th.get("T_p999_K"):
+                out.append(_row(["99.9th percentile, walls at 300 K (K)"] + [_f(v, "{:.1f}") for v in th["T_p999_K"]]))
             out.append(_row(["slice-corrected std, walls at 300 K (K)"] + [_f(v, "{:.1f}") for v in th["T_std_K"]]))
         if rk:
             for b, label in (("", rk.get("rock_boundary", "fem").upper() + " rock"), ("_chain", "1D chain")):
                 if f"T_max_K{b}" in rk:
                     out.append(_row([f"T_max, {label} (K)"] + [_f(v, "{:.1f}") for v in rk[f"T_max_K{b}"]]))
+                    if rk.get(f"T_p999_K{b}"):
+                        out.append(_row([f"99.9th percentile, {label} (K)"] + [_f(v, "{:.1f}") for v in rk[f"T_p999_K{b}"]]))
                     out.append(_row([f"slice-corrected std, {label} (K)"] + [_f(v, "{:.1f}") for v in rk[f"T_std_K{b}"]]))
                     if rk.get(f"rock_heat_fraction{b}"):
                         out.append(_row([f"share of the heat into the rock, {label}"]
@@ -189,6 +193,24 @@ def tables() -> str:
                        f"{_f(rk.get('erf_L2_rate_dt'), '{:.2f}')} in dt; energy balance of the coupled passes within "
                        f"{_f(rk.get('coupled_energy_rel_error'), '{:.1e}')}.")
             out.append("")
+    num = _load("numerics")
+    if num:
+        out += ["Numerics (`reference/numerics/summary.json`, `make numerics`): the largest error of each setting "
+                "over the figures (T_max, 99.9th percentile, mean, slice-corrected std; and the rock's heat share "
+                "for the rock knobs) and the velocities, against the finest setting (the reference), in % of the "
+                "reference's rise (of itself for the std and the share); the default in bold.", "",
+                _row(["knob", "settings: error (%)", "reference", "observed order", "wall-clock per setting (s)"]),
+                _row(["---"] * 5)]
+        for name, k in num.items():
+            cells = []
+            for r in k["settings"]:
+                e = f"{r['setting']:g}: {100 * r['error']:.2f}"
+                cells.append(f"**{e}**" if r["setting"] == k.get("default") else e)
+            order = k.get("observed_order")
+            out.append(_row([f"{name} ({k.get('unit', '')})", ", ".join(cells), f"{k['reference']:g}",
+                             "" if order is None else f"{order:.2f}",
+                             ", ".join(f"{r['wall_clock_s']:.0f}" for r in k["settings"])]))
+        out.append("")
     return "\n".join(out).rstrip() + "\n"
 
 
