@@ -224,7 +224,7 @@ def test_one_process_run_is_the_split_run(rock_run, tiny_store, tmp_path):
     a = json.loads((rock_run / "thermal_rock.json").read_text())
     b = json.loads((tmp_path / "thermal_rock.json").read_text())
     clocks = {"wall_clock_s", "pass_wall_clock_s", "pass_wall_clock_sum_s", "pass_integration_s", "verify_wall_clock_s",
-              "wall_clock_parts_s"}
+              "wall_clock_parts_s", "stage_elapsed_s"}
     assert set(a) == set(b) and {k: v for k, v in a.items() if k not in clocks} == \
         {k: v for k, v in b.items() if k not in clocks}
     with h5py.File(rock_run / "thermal_rock.h5") as fa, h5py.File(tmp_path / "thermal_rock.h5") as fb:
