@@ -69,9 +69,39 @@ def load_samples(store: Store, points: bool = False) -> NetworkSamples:
         extra = {"wall_points": wall_points,
                  "wall_x": {kd: x[:, store.type == kd] for kd in WALLS},
                  "wall_heat": {kd: heat[:, store.type == kd] for kd in WALLS}}
-    return NetworkSamples(slip=slip, links=links, wall_contacts=walls, heat=heat[:, g],
-                          heat_walls=heat[:, ~g].sum(axis=1), y=store.field("y")[:, g], mass=store.mass[g],
-                          **extra)
+    out = NetworkSamples(slip=slip, links=links, wall_contacts=walls, heat=heat[:, g],
+                         heat_walls=heat[:, ~g].sum(axis=1), y=store.field("y")[:, g], mass=store.mass[g],
+                         **extra)
+    check_samples(out, store.path)
+    return out
+
+
+def check_samples(ns: NetworkSamples, source) -> None:
+    """Refuse samples a pass cannot interpolate between (coupling.stage.StageError naming
+    ``source``): fewer than two, slip going back, an interval without slip in which heat was
+    still created (the pass skips such intervals: their heat would be lost), temperatures'
+    inputs that are not finite."""
+    from .stage import StageError
+    n = len(ns.slip)
+    if n < 2:
+        raise StageError(f"{source}: {n} sample(s): a thermal pass interpolates between samples and needs at least 2")
+    ds = np.diff(ns.slip)
+    for name, arr in (("heat_J", ns.heat), ("y", ns.y), ("slip", ns.slip)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            k = int(np.nonzero(bad.reshape(n, -1).any(axis=1))[0][0])
+            raise StageError(f"{source}: sample {k} has non-finite {name} values")
+    if np.any(ds < 0):
+        k = int(np.nonzero(ds < 0)[0][0])
+        raise StageError(f"{source}: the slip goes back from sample {k} ({ns.slip[k] * 1e6:g} um) to sample {k + 1} "
+                         f"({ns.slip[k + 1] * 1e6:g} um)")
+    grew = (ns.heat[1:].sum(axis=1) + ns.heat_walls[1:]) - (ns.heat[:-1].sum(axis=1) + ns.heat_walls[:-1])
+    lost = (ds <= 0) & (grew > 0)
+    if lost.any():
+        k = int(np.nonzero(lost)[0][0])
+        raise StageError(f"{source}: samples {k} and {k + 1} are at the same slip ({ns.slip[k] * 1e6:g} um) but "
+                         f"{grew[k]:.3g} J of heat was created between them: an interval without slip cannot "
+                         "carry it (a duplicated or mis-stepped dump)")
 
 
 def subsampled(ns: NetworkSamples, stride: int) -> NetworkSamples:

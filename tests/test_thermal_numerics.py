@@ -139,3 +139,26 @@ def test_a_run_without_any_contact_heats_each_grain_by_its_own_heat():
     r = second_pass(ns, k_c=1e-6, cp=800.0, velocity=1.0, substeps=3)
     assert np.allclose(r["T"], 300.0 + ns.heat[-1] / (ns.mass * 800.0), rtol=1e-13, atol=0)
     assert r["to_walls_J"] == 0.0
+
+
+def test_samples_a_pass_cannot_interpolate_are_refused_by_name():
+    from coupling.stage import StageError
+    from coupling.thermal import check_samples
+    ns = _steady_run(nsamp=4)
+    check_samples(ns, "good.h5")
+    one = subsampled(ns, 3)
+    one.slip, one.links, one.heat = one.slip[:1], one.links[:1], one.heat[:1]
+    with pytest.raises(StageError, match="one.h5: 1 sample"):
+        check_samples(one, "one.h5")
+    back = _steady_run(nsamp=4)
+    back.slip = back.slip[[0, 2, 1, 3]]
+    with pytest.raises(StageError, match="back.h5: the slip goes back from sample 1"):
+        check_samples(back, "back.h5")
+    dup = _steady_run(nsamp=4)
+    dup.slip[2] = dup.slip[1]
+    with pytest.raises(StageError, match="dup.h5: samples 1 and 2 are at the same slip"):
+        check_samples(dup, "dup.h5")
+    nan = _steady_run(nsamp=4)
+    nan.heat[3, 5] = np.nan
+    with pytest.raises(StageError, match="nan.h5: sample 3 has non-finite heat_J"):
+        check_samples(nan, "nan.h5")
