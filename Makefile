@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -30,6 +30,7 @@ help:
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
 	@echo "make numerics              error against run time of the thermal pass's and the FEM rock's knobs, results/numerics/"
+	@echo "make extreme               the stiff and extreme cases of the thermal pass and the refusals, results/extreme/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
@@ -156,6 +157,10 @@ numerics: setup
 	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
 	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --interval-store results/numerics_H45/store.h5 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
 	$(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
+
+extreme: setup
+	$(MAKE) scene SCENE=thermal_H45
+	$(PY) -m workflow.extreme --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/extreme
 
 clean-scene:
 	rm -rf results/$(SCENE)

@@ -162,3 +162,28 @@ def test_samples_a_pass_cannot_interpolate_are_refused_by_name():
     nan.heat[3, 5] = np.nan
     with pytest.raises(StageError, match="nan.h5: sample 3 has non-finite heat_J"):
         check_samples(nan, "nan.h5")
+
+
+def test_the_extreme_suite_bounds_hold_with_signed_sources_and_catch_a_breach(monkeypatch):
+    """workflow.extreme.bounded_pass: heat sinks (negative increments, as the heat fix's
+    per-atom kick correction gives some grains) widen the bound downwards; a temperature
+    outside the bounds (here a pass made 1 mK too cold at one sample) is reported."""
+    import coupling.thermal as th
+    from workflow.extreme import bounded_pass
+    rng = np.random.default_rng(33)
+    ns = _stiff_run(rng)
+    keep = ns.heat[:, 0].copy()
+    ns.heat[:, 0] = -np.linspace(0.0, 1e-12, len(ns.slip))   # grain 0 (touching nothing) is a heat sink
+    r = bounded_pass(ns, k_c=1e-6, cp=800.0, velocity=0.5, substeps=4, t0=300.0)
+    assert r["max_principle_ok"] and r["negative_heat_increments"] >= 1 and r["lowest_K"] < 300.0
+    true_pass = th.second_pass
+
+    def too_cold(*a, **kw):
+        out = true_pass(*a, **kw)
+        s = sorted(out["reports"])[1]
+        out["reports"][s] = np.minimum(out["reports"][s], 300.0 - 1e-3)
+        return out
+    monkeypatch.setattr(th, "second_pass", too_cold)
+    ns.heat[:, 0] = keep                            # no sinks: nothing may fall below 300 K
+    r = bounded_pass(ns, k_c=1e-6, cp=800.0, velocity=0.5, substeps=4, t0=300.0)
+    assert not r["max_principle_ok"] and r["below_initial_K"] > 5e-4

@@ -1,0 +1,197 @@
+"""`make extreme`: the stiff and extreme suite (issue 11, part 2), the cases that need no new
+DEM run: each runs to its end or is refused before it starts with a message naming the key,
+the value and the limit.
+
+Thermal cases, on dry_H45's store (the second pass, walls at the initial temperature):
+
+- ``kc_x1000``, ``kc_x0.001``: the contact conductance 1000 x and 1/1000 x the calibrated one,
+  at the slowest and the fastest velocity of the scene (the stiffest and the least stiff
+  networks, the largest and the smallest C / (k_c dt));
+- ``V_0.01``, ``V_100``, ``V_10000``: the diffusion-dominated and the adiabatic limits.  At
+  0.01 m/s nearly all the heat must have left through the walls (stored share -> 0); as V
+  grows the grains must approach their adiabatic temperatures (no conduction at all: the
+  mean of |T - T_adiabatic| against the rise of the adiabatic mean falls);
+- ``isolated_grains``: the run with every contact of the grains of the lowest tenth of the
+  gouge's height removed: those grains must follow their own heat exactly.
+
+For each case that runs: the discrete maximum principle at every stored sample (every grain
+between the initial temperature and that plus the sum, over the sub-steps so far, of the
+largest P_i dt / C_i: what backward Euler on an M-matrix guarantees), the energy balance,
+no NaN.  Refusal cases: a DEM step above the stability bound (coupling.scene), a store of
+one sample and an interval without slip that carries heat (coupling.thermal.check_samples).
+
+    python -m workflow.extreme --scene results/thermal_H45/scene.json --store SRC/store.h5 --kc KC --out results/extreme
+
+writes results/extreme/summary.json: per case ``outcome`` (ran / refused), ``max_principle_ok``,
+``energy_rel_error``, ``message`` and the case's own figures."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling import material, network, stage, thermal
+from coupling.scene import SceneError, read_json, write_json
+from coupling.store import Store
+
+
+def bounded_pass(ns, *, k_c: float, cp: float, velocity: float, substeps: int, t0: float) -> dict:
+    """The second pass with the temperatures of every sample, checked against the maximum
+    principle of backward Euler on an M-matrix with walls at T0 and signed sources:
+    T0 + sum_k min(0, min_i dQ_ik / C_i) <= T <= T0 + sum_k max(0, max_i dQ_ik / C_i) over the
+    sample intervals so far (a tolerance of 1e-9 of the span for round-off).  (The stored
+    heat of a grain can fall over an interval: the heat fix gives each atom the second half
+    kick's correction of its own velocity, which can exceed its share of the interval's
+    contact heat.)"""
+    reports = list(ns.slip[1:])
+    r = thermal.second_pass(ns, k_c=k_c, cp=cp, velocity=velocity, substeps=substeps, t0=t0, t_wall=t0,
+                            report_slips=reports)
+    C = ns.mass * cp
+    dq = np.diff(ns.heat, axis=0) / C                       # per interval and grain, K
+    rise = np.cumsum(np.maximum(dq.max(axis=1), 0.0))       # the bounds, signed sources
+    fall = np.cumsum(np.minimum(dq.min(axis=1), 0.0))
+    worst_low, worst_high, finite = 0.0, 0.0, bool(np.all(np.isfinite(r["T"])))
+    for k, s in enumerate(ns.slip[1:]):
+        T = r["reports"].get(s)
+        if T is None:
+            continue
+        finite = finite and bool(np.all(np.isfinite(T)))
+        tol = 1e-9 * (rise[k] - fall[k])
+        worst_low = max(worst_low, float(t0 + fall[k] - T.min()) - tol)
+        worst_high = max(worst_high, float(T.max() - t0 - rise[k]) - tol)
+    r["negative_heat_increments"] = int((dq < 0).sum())
+    r["lowest_K"] = float(min(T.min() for T in r["reports"].values()) if r["reports"] else r["T"].min())
+    r["max_principle_ok"] = bool(finite and worst_low <= 0 and worst_high <= 0)
+    r["below_initial_K"] = max(worst_low, 0.0)
+    r["above_bound_K"] = max(worst_high, 0.0)
+    r["finite"] = finite
+    return r
+
+
+def _ran(r: dict, **extra) -> dict:
+    return {"outcome": "ran", "max_principle_ok": r["max_principle_ok"],
+            "energy_rel_error": float(r["energy_rel_error"]), "no_nan": r["finite"], "lowest_K": r["lowest_K"],
+            "message": "", **extra}
+
+
+def thermal_cases(scene: dict, ns, *, k_c: float, cp: float, t0: float) -> dict:
+    th = scene["thermal"]
+    sub = th["substeps_per_sample"]
+    vs = th["velocities_m_per_s"]
+    cases = {}
+    for factor in (1000.0, 0.001):
+        runs = {f"{V:g}": bounded_pass(ns, k_c=k_c * factor, cp=cp, velocity=V, substeps=sub, t0=t0)
+                for V in (min(vs), max(vs))}
+        worst = max(runs.values(), key=lambda r: abs(r["energy_rel_error"]))
+        dt = {V: (ns.slip[1] - ns.slip[0]) / float(V) / sub for V in runs}
+        cases[f"kc_x{factor:g}"] = {
+            "outcome": "ran", "max_principle_ok": all(r["max_principle_ok"] for r in runs.values()),
+            "energy_rel_error": float(worst["energy_rel_error"]), "no_nan": all(r["finite"] for r in runs.values()),
+            "message": "", "k_c_W_per_K": k_c * factor, "lowest_K": min(r["lowest_K"] for r in runs.values()),
+            "C_over_kc_dt_min": float(np.min(ns.mass * cp) / (k_c * factor * max(dt.values()))),
+            "T_max_K": {V: float(r["T"].max()) for V, r in runs.items()}}
+    from coupling import energy as en
+    t_ad = en.adiabatic_temperature(ns.heat[-1], ns.mass, cp, t0)
+    slow = bounded_pass(ns, k_c=k_c, cp=cp, velocity=0.01, substeps=sub, t0=t0)
+    stored = slow["stored_J"] / slow["heat_created_J"]
+    cases["V_0.01"] = _ran(slow, stored_share=float(stored), T_max_K=float(slow["T"].max()),
+                           limit="all the heat conducted to the walls: the stored share -> 0")
+    for V in (100.0, 1e4):
+        fast = bounded_pass(ns, k_c=k_c, cp=cp, velocity=V, substeps=sub, t0=t0)
+        dev = float(np.mean(np.abs(fast["T"] - t_ad)) / (t_ad.mean() - t0))
+        cases[f"V_{V:g}"] = _ran(fast, mean_abs_deviation_from_adiabatic=dev, T_max_K=float(fast["T"].max()),
+                                 T_adiabatic_max_K=float(t_ad.max()),
+                                 limit="no conduction: T -> the adiabatic temperatures (the deviation falls as "
+                                       "the diffusion length sqrt(alpha slip / V) falls below a grain)")
+    # grains of the lowest tenth of the height lose every contact: each follows its own heat
+    y0 = ns.y[0]
+    low = y0 <= np.quantile(y0, 0.1)
+    iso = thermal.NetworkSamples(**{f: getattr(ns, f) for f in ("slip", "links", "wall_contacts", "heat",
+                                                                 "heat_walls", "y", "mass")})
+    iso.links = [(i[~(low[i] | low[j])], j[~(low[i] | low[j])]) for i, j in ns.links]
+    iso.wall_contacts = np.where(low[None, :], 0.0, ns.wall_contacts)
+    r = bounded_pass(iso, k_c=k_c, cp=cp, velocity=1.0, substeps=sub, t0=t0)
+    own = t0 + ns.heat[-1, low] / (ns.mass[low] * cp)
+    err = float(np.max(np.abs(r["T"][low] - own) / (own - t0 + 1e-300)))
+    cases["isolated_grains"] = _ran(r, grains=int(low.sum()), max_rel_error_own_heat=err,
+                                    own_heat_ok=bool(err < 1e-12))
+    return cases
+
+
+def refusal_cases(ns) -> dict:
+    """Inputs that must be refused before any stage, with the message they get."""
+    import tempfile
+    from coupling.scene import load_scene
+    cases = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        bad = Path(tmp) / "dt_above_bound.toml"
+        bad.write_text("[loading]\nslip_um = 50.0\n[analysis]\nplateau_from_um = 20.0\n[dem]\ntimestep_s = 1e-6\n")
+        try:
+            load_scene(bad)
+            cases["dem_step_above_bound"] = {"outcome": "ran", "message": "accepted: a defect"}
+        except SceneError as exc:
+            cases["dem_step_above_bound"] = {"outcome": "refused", "message": str(exc)}
+    one = thermal.subsampled(ns, len(ns.slip) - 1)
+    one.slip, one.links, one.heat, one.y = one.slip[:1], one.links[:1], one.heat[:1], one.y[:1]
+    one.wall_contacts, one.heat_walls = one.wall_contacts[:1], one.heat_walls[:1]
+    dup = thermal.subsampled(ns, 1)
+    dup.slip = dup.slip.copy()
+    dup.slip[2] = dup.slip[1]
+    for name, samples in (("store_with_one_sample", one), ("interval_without_slip", dup)):
+        try:
+            thermal.check_samples(samples, f"{name} (made from the store)")
+            cases[name] = {"outcome": "ran", "message": "accepted: a defect"}
+        except stage.StageError as exc:
+            cases[name] = {"outcome": "refused", "message": str(exc)}
+    return cases
+
+
+def run(args) -> int:
+    scene = stage.load(args)
+    k_c = network.contact_conductance(scene["network"], args.kc)
+    cp = material.specific_heat(scene["material"])
+    t0 = scene["material"]["initial_temperature_K"]
+    with Store(args.store) as st:
+        ns = thermal.load_samples(st)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.time()
+    cases = thermal_cases(scene, ns, k_c=k_c, cp=cp, t0=t0)
+    cases.update(refusal_cases(ns))
+    dq = np.diff(ns.heat, axis=0)
+    negative = {"count": int((dq < 0).sum()), "of": int(dq.size), "most_negative_J": float(dq.min()),
+                "largest_J": float(dq.max())}
+    for name, c in cases.items():
+        ok = c["outcome"] == "refused" or (c.get("max_principle_ok") and c.get("no_nan")
+                                           and abs(c.get("energy_rel_error", 0.0)) < 1e-10)
+        c["checks_ok"] = bool(ok)
+        print(f"[extreme] {name}: {c['outcome']}" + (f", maximum principle {c['max_principle_ok']}, energy "
+              f"{c['energy_rel_error']:+.1e}" if c["outcome"] == "ran" else f": {c['message'][:150]}"),
+              file=sys.stderr, flush=True)
+    summary = {"cases": cases, "scene": args.scene.parent.name, "store": str(args.store),
+               "negative_grain_heat_increments": negative,
+               "wall_clock_s": round(time.time() - t_start, 2), "all_ok": all(c["checks_ok"] for c in cases.values())}
+    write_json(out / "summary.json", summary)
+    return 0 if summary["all_ok"] else 1
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m workflow.extreme", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scene", required=True, type=Path, help="scene.json of a thermal scene (thermal_H45)")
+    p.add_argument("--store", required=True, type=Path, help="store.h5 of its source scene")
+    p.add_argument("--kc", required=True, type=Path, help="kc_calibration.json")
+    p.add_argument("--out", required=True, type=Path)
+    args = p.parse_args(argv)
+    try:
+        return run(args)
+    except (stage.StageError, SceneError, FileNotFoundError, ValueError) as exc:
+        print(f"[extreme] FAILED: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
