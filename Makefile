@@ -160,6 +160,7 @@ numerics: setup
 
 extreme: setup
 	$(MAKE) scene SCENE=thermal_H45
+	$(MAKE) scene SCENE=extreme_sigma1GPa
 	$(PY) -m workflow.extreme --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/extreme
 
 clean-scene:

@@ -19,6 +19,9 @@ between the initial temperature and that plus the sum, over the sub-steps so far
 largest P_i dt / C_i: what backward Euler on an M-matrix guarantees), the energy balance,
 no NaN.  Refusal cases: a DEM step above the stability bound (coupling.scene), a store of
 one sample and an interval without slip that carries heat (coupling.thermal.check_samples).
+DEM cases (their own scenes, run first by make extreme): ``extreme_sigma1GPa``, the demo gouge
+under 1 GPa at the default step (largest overlap / d50, the step and its bounds, the energy
+audit within its tolerance of 1e-3).
 
     python -m workflow.extreme --scene results/thermal_H45/scene.json --store SRC/store.h5 --kc KC --out results/extreme
 
@@ -121,6 +124,33 @@ def thermal_cases(scene: dict, ns, *, k_c: float, cp: float, t0: float) -> dict:
     return cases
 
 
+#: the DEM runs of the suite: scene -> what it stresses (their summaries, run by make extreme)
+DEM_CASES = {"extreme_sigma1GPa": "sigma_n = 1 GPa on the demo gouge at the default step"}
+#: the energy audit's tolerance (workflow.reference: every dry run within it)
+AUDIT_TOLERANCE = 1e-3
+
+
+def dem_cases(results: Path) -> dict:
+    """The DEM cases from their scenes' summaries (results/<scene>/summary.json)."""
+    from coupling.scene import load_scene
+    from coupling.dem import hertz_time, rayleigh_time
+    cases = {}
+    for name, what in DEM_CASES.items():
+        path = results / name / "summary.json"
+        if not path.exists():
+            cases[name] = {"outcome": "not run", "message": f"{path} is missing: make scene SCENE={name}"}
+            continue
+        d = read_json(path)
+        sc = load_scene(Path(__file__).parent / "scenes" / f"{name}.toml")
+        audit = float(d["energy_audit_rel_error"])
+        cases[name] = {"outcome": "ran", "what": what, "energy_audit_rel_error": audit,
+                       "audit_ok": abs(audit) <= AUDIT_TOLERANCE, "max_overlap_over_d50": d.get("max_overlap_over_d50"),
+                       "timestep_s": sc["dem"]["timestep_s"], "rayleigh_time_s": rayleigh_time(sc),
+                       "hertz_time_s": hertz_time(sc)["time_s"], "mu_steady": d.get("mu_steady"),
+                       "no_nan": all(np.isfinite(v) for v in (audit, d.get("mu_steady", 0.0))), "message": ""}
+    return cases
+
+
 def refusal_cases(ns) -> dict:
     """Inputs that must be refused before any stage, with the message they get."""
     import tempfile
@@ -161,16 +191,25 @@ def run(args) -> int:
     t_start = time.time()
     cases = thermal_cases(scene, ns, k_c=k_c, cp=cp, t0=t0)
     cases.update(refusal_cases(ns))
+    cases.update(dem_cases(Path(args.results)))
     dq = np.diff(ns.heat, axis=0)
     negative = {"count": int((dq < 0).sum()), "of": int(dq.size), "most_negative_J": float(dq.min()),
                 "largest_J": float(dq.max())}
     for name, c in cases.items():
-        ok = c["outcome"] == "refused" or (c.get("max_principle_ok") and c.get("no_nan")
-                                           and abs(c.get("energy_rel_error", 0.0)) < 1e-10)
+        if "audit_ok" in c:
+            ok = c["audit_ok"] and c["no_nan"]
+        else:
+            ok = c["outcome"] == "refused" or (c.get("max_principle_ok") and c.get("no_nan")
+                                               and abs(c.get("energy_rel_error", 0.0)) < 1e-10)
         c["checks_ok"] = bool(ok)
-        print(f"[extreme] {name}: {c['outcome']}" + (f", maximum principle {c['max_principle_ok']}, energy "
-              f"{c['energy_rel_error']:+.1e}" if c["outcome"] == "ran" else f": {c['message'][:150]}"),
-              file=sys.stderr, flush=True)
+        if "audit_ok" in c:
+            detail = (f", audit {c['energy_audit_rel_error']:+.1e}, max overlap {c['max_overlap_over_d50']} d50 at "
+                      f"dt {c['timestep_s']:g} s")
+        elif c["outcome"] == "ran":
+            detail = f", maximum principle {c['max_principle_ok']}, energy {c['energy_rel_error']:+.1e}"
+        else:
+            detail = f": {c['message'][:150]}"
+        print(f"[extreme] {name}: {c['outcome']}{detail}", file=sys.stderr, flush=True)
     summary = {"cases": cases, "scene": args.scene.parent.name, "store": str(args.store),
                "negative_grain_heat_increments": negative,
                "wall_clock_s": round(time.time() - t_start, 2), "all_ok": all(c["checks_ok"] for c in cases.values())}
@@ -185,6 +224,7 @@ def main(argv=None) -> int:
     p.add_argument("--store", required=True, type=Path, help="store.h5 of its source scene")
     p.add_argument("--kc", required=True, type=Path, help="kc_calibration.json")
     p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--results", type=Path, default=Path("results"), help="where the DEM cases' scenes ran")
     args = p.parse_args(argv)
     try:
         return run(args)
