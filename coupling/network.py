@@ -285,6 +285,43 @@ class CholeskySolver:
             x += self._solve1(b - self.A @ x)
         return x
 
+    def batch(self, values: list, sweeps: int = 1, factors: list | None = None, threads: int = 1) -> list:
+        """The native backends: several value sets on this pattern (each aligned with
+        ``indices``, as ``data``) factorised together (``native.Cholesky.factor_many``, the
+        symbolic analysis of this solver), one function ``solve(b)`` per set, with ``sweeps``
+        steps of iterative refinement on its own values.  ``factors``: arrays of at least
+        ``nnz_factor`` values to factorise into (kept by the caller across patterns)."""
+        if self.backend not in ("native", "native-amd"):
+            raise ValueError(f"CholeskySolver.batch needs a native backend, not {self.backend!r}")
+        nat = self._native
+        src, perm = self._src, self._perm
+        outs = None if factors is None else [f[:nat.nnz_factor] for f in factors[:len(values)]]
+        facs = nat.factor_many([v if src is None else np.asarray(v)[src] for v in values], factors=outs,
+                               threads=threads)
+
+        def solver(v, f):
+            A = sp.csr_matrix((v, self.indices, self.indptr), shape=(self.n, self.n), copy=False)
+
+            def one(b):
+                if perm is None:
+                    return nat.solve_with(f, b)
+                x = np.empty(self.n)
+                x[perm] = nat.solve_with(f, b[perm])
+                return x
+
+            def solve(b):
+                x = one(b)
+                for _ in range(sweeps):
+                    x += one(b - A @ x)
+                return x
+            return solve
+        return [solver(v, f) for v, f in zip(values, facs)]
+
+    @property
+    def nnz_factor(self) -> int:
+        """Entries of the Cholesky factor (native backends)."""
+        return self._native.nnz_factor
+
     def destroy(self):
         if self.backend in ("native", "native-amd"):
             self._native.close()

@@ -292,7 +292,6 @@ class CoupledStep:
         self.sweeps = sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
         self._solver = None                                   # the grain system's, while its pattern holds
-        self._native = None                                   # the native one's analysis, while its pattern holds
         self._factor_pool = []                                # arrays for the native factors
 
     def factors(self, dt: float) -> list:
@@ -322,8 +321,9 @@ class CoupledStep:
         return sp.csr_matrix((data, cache["indices"], cache["indptr"]), shape=(n, n), copy=False)
 
     def _grain_solver(self, A: sp.csr_matrix):
-        """A CholeskySolver for A (the non-native backends): the previous one with its values
-        refilled when A has its pattern (its symbolic analysis reused), else a new one."""
+        """A CholeskySolver for A: the previous one with its values refilled when A has its
+        pattern (its symbolic analysis reused), else a new one (which takes over the former
+        native one's work buffer)."""
         from coupling.network import CholeskySolver
         s = self._solver
         if s is not None and s.indices.size == A.indices.size and np.array_equal(s.indptr, A.indptr) \
@@ -331,18 +331,22 @@ class CoupledStep:
             s.data[:] = A.data
             s.refactor()
             return s
+        new = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
         if s is not None:
+            if self.backend == "native-amd":
+                new._native.adopt_work(s._native)
             s.destroy()
-        self._solver = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
-        return self._solver
+        self._solver = new
+        return new
 
     def _grain_solves(self, mats: list) -> list:
         """One function ``solve(b)`` per grain system of ``mats`` (CSR matrices), each with
         ``self.sweeps`` steps of iterative refinement.  The native backend factorises them
-        together (``native.Cholesky.factor_many``: the sub-steps of one sample share a pattern,
-        their matrices do not depend on the temperatures), on the pattern put once in an AMD
-        order and analysed once while the pattern holds.  The other backends refactorise one
-        CholeskySolver per matrix, when its solve is called (in order)."""
+        together (``CholeskySolver.batch``: the sub-steps of one sample share a pattern, their
+        matrices do not depend on the temperatures), the analysis reused while the pattern
+        holds, into factor arrays kept from one pattern to the next (fresh ones cost their
+        page faults).  The other backends refactorise the solver per matrix, when its solve is
+        called (in order)."""
         A0 = mats[0]
         same = all(m.indices.size == A0.indices.size and np.array_equal(m.indptr, A0.indptr)
                    and np.array_equal(m.indices, A0.indices) for m in mats[1:])
@@ -350,51 +354,20 @@ class CoupledStep:
             def lazy(A):
                 return lambda b: self._grain_solver(A).solve(b, sweeps=self.sweeps)
             return [lazy(A) for A in mats]
-        from coupling.native import Cholesky, default_threads
-        from coupling.network import fill_reducing_order, permuted
-        g = self._native
-        if g is None or g["indptr"].size != A0.indptr.size or g["indices"].size != A0.indices.size \
-                or not (np.array_equal(g["indptr"], A0.indptr) and np.array_equal(g["indices"], A0.indices)):
-            perm = fill_reducing_order(A0.indptr, A0.indices)
-            ip, ix, src = permuted(A0.indptr, A0.indices, perm)
-            chol = Cholesky(ip, ix)
-            if g is not None:
-                chol.adopt_work(g["chol"])
-                g["chol"].close()
-            g = {"indptr": A0.indptr.copy(), "indices": A0.indices.copy(), "perm": perm, "src": src, "chol": chol}
-            self._native = g
-        chol, perm, src = g["chol"], g["perm"], g["src"]
-        # the factors in arrays kept from one pattern to the next (fresh ones cost their page faults)
+        from coupling.native import default_threads
+        s = self._grain_solver(A0)
         pool = self._factor_pool
+        while len(pool) < len(mats):
+            pool.append(np.empty(0))
         for i in range(len(mats)):
-            if i == len(pool):
-                pool.append(np.empty(0))
-            if pool[i].size < chol.nnz_factor:
-                pool[i] = np.empty(int(1.25 * chol.nnz_factor))
-        factors = chol.factor_many([A.data[src] for A in mats], factors=[b[:chol.nnz_factor] for b in pool[:len(mats)]],
-                                   threads=default_threads())
-
-        def refined(A, f):
-            def one(b):
-                x = np.empty(b.size)
-                x[perm] = chol.solve_with(f, b[perm])
-                return x
-
-            def solve(b):
-                x = one(b)
-                for _ in range(self.sweeps):
-                    x += one(b - A @ x)
-                return x
-            return solve
-        return [refined(A, f) for A, f in zip(mats, factors)]
+            if pool[i].size < s.nnz_factor:
+                pool[i] = np.empty(int(1.25 * s.nnz_factor))
+        return s.batch([A.data for A in mats], sweeps=self.sweeps, factors=pool, threads=default_threads())
 
     def __del__(self):
-        for name in ("_solver", "_native"):
-            s = getattr(self, name, None)
-            if s is None:
-                continue
+        if getattr(self, "_solver", None) is not None:
             try:
-                s.destroy() if name == "_solver" else s["chol"].close()
+                self._solver.destroy()
             except Exception:
                 pass
 

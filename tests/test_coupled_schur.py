@@ -105,7 +105,7 @@ def test_factorisations_are_kept_per_dt_and_the_grain_pattern_reused(fem_ops):
     step.step(T, R, 1e-6, links, 1e-6, contacts)
 
     def analysis():                                                  # the grain system's symbolic analysis
-        return step._native["chol"] if step.backend == "native-amd" else step._solver
+        return step._solver
     f, s = step.factors(1e-6), analysis()
     assert s is not None
     out1 = step.step(T, R, 1e-6, links, 1e-6, contacts)

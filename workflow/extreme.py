@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 import time
 from pathlib import Path
 
@@ -112,10 +113,9 @@ def thermal_cases(scene: dict, ns, *, k_c: float, cp: float, t0: float) -> dict:
     # grains of the lowest tenth of the height lose every contact: each follows its own heat
     y0 = ns.y[0]
     low = y0 <= np.quantile(y0, 0.1)
-    iso = thermal.NetworkSamples(**{f: getattr(ns, f) for f in ("slip", "links", "wall_contacts", "heat",
-                                                                 "heat_walls", "y", "mass")})
-    iso.links = [(i[~(low[i] | low[j])], j[~(low[i] | low[j])]) for i, j in ns.links]
-    iso.wall_contacts = np.where(low[None, :], 0.0, ns.wall_contacts)
+    keep = [~(low[i] | low[j]) for i, j in ns.links]
+    iso = replace(ns, links=[(i[k], j[k]) for (i, j), k in zip(ns.links, keep)],
+                  wall_contacts=np.where(low[None, :], 0.0, ns.wall_contacts), pairs={})
     r = bounded_pass(iso, k_c=k_c, cp=cp, velocity=1.0, substeps=sub, t0=t0)
     own = t0 + ns.heat[-1, low] / (ns.mass[low] * cp)
     err = float(np.max(np.abs(r["T"][low] - own) / (own - t0 + 1e-300)))
@@ -164,12 +164,9 @@ def refusal_cases(ns) -> dict:
             cases["dem_step_above_bound"] = {"outcome": "ran", "message": "accepted: a defect"}
         except SceneError as exc:
             cases["dem_step_above_bound"] = {"outcome": "refused", "message": str(exc)}
-    one = thermal.subsampled(ns, len(ns.slip) - 1)
-    one.slip, one.links, one.heat, one.y = one.slip[:1], one.links[:1], one.heat[:1], one.y[:1]
-    one.wall_contacts, one.heat_walls = one.wall_contacts[:1], one.heat_walls[:1]
-    dup = thermal.subsampled(ns, 1)
-    dup.slip = dup.slip.copy()
-    dup.slip[2] = dup.slip[1]
+    one = replace(ns, slip=ns.slip[:1], links=ns.links[:1], wall_contacts=ns.wall_contacts[:1], heat=ns.heat[:1],
+                  heat_walls=ns.heat_walls[:1], y=ns.y[:1], pairs={})
+    dup = replace(ns, slip=np.r_[ns.slip[:2], ns.slip[1], ns.slip[3:]], pairs={})
     for name, samples in (("store_with_one_sample", one), ("interval_without_slip", dup)):
         try:
             thermal.check_samples(samples, f"{name} (made from the store)")

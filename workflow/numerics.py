@@ -35,6 +35,7 @@ ringed) and merges each knob into results/numerics/summary.json."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -285,7 +286,6 @@ def run_rock(args) -> int:
 
 
 def json_key(scene: dict) -> str:
-    import json
     return json.dumps({"rock": scene["rock"], "thermal": scene["thermal"]}, sort_keys=True)
 
 
