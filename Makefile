@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics numerics-dem extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -30,6 +30,7 @@ help:
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
 	@echo "make numerics              error against run time of the thermal pass's and the FEM rock's knobs, results/numerics/"
+	@echo "make numerics-dem          the DEM time step alone: 100 um runs of dry_H45 at 0.25 .. 1 x its bound, and past it"
 	@echo "make extreme               the stiff and extreme cases of the thermal pass and the refusals, results/extreme/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
@@ -157,10 +158,20 @@ numerics: setup
 	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
 	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --interval-store results/numerics_H45/store.h5 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
 	$(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
+	$(MAKE) numerics-dem
+
+# the DEM step: 100 um runs of dry_H45 at 0.25 .. 1 x its bound and past it (runs resume; about 1 h on 2 cores)
+numerics-dem: setup
+	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
+	$(PY) -m workflow.numerics_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/numerics
 
 extreme: setup
 	$(MAKE) scene SCENE=thermal_H45
 	$(MAKE) scene SCENE=extreme_sigma1GPa
+	$(MAKE) scene SCENE=demo
+	$(MAKE) scene SCENE=extreme_seed2
+	$(MAKE) scene SCENE=extreme_seed3
+	$(MAKE) scene SCENE=extreme_phi100
 	$(PY) -m workflow.extreme --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/extreme
 
 clean-scene:

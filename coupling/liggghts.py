@@ -44,6 +44,28 @@ def read_log(path) -> str:
     return Path(path).read_bytes().decode("utf-8", errors="replace")
 
 
+#: what LIGGGHTS' errors mean in this project's runs, for the headline of a failed stage
+ERROR_HINTS = {
+    "Lost atoms": "grains left the simulation box: the DEM step is too large for the contacts "
+                  "(dem.timestep_s against the bound validate states), or a grain was shot through a wall",
+    "Out of range atoms": "grains moved further than the neighbour lists allow in one step: the DEM step "
+                          "is too large (dem.timestep_s) or the contacts blew up",
+}
+
+
+def explain(log_text: str, stdout: Path) -> str:
+    """': <LIGGGHTS' first ERROR line> (<what it means here>)', or '' when there is none."""
+    try:
+        text = log_text + "\n" + read_log(stdout)
+    except FileNotFoundError:
+        text = log_text
+    line = next((ln.strip() for ln in text.splitlines() if ln.lstrip().startswith("ERROR")), "")
+    if not line:
+        return ""
+    hint = next((h for key, h in ERROR_HINTS.items() if key in line), "")
+    return f": {line}" + (f" ({hint})" if hint else "")
+
+
 def tail(path, n=30) -> str:
     try:
         lines = read_log(path).splitlines()
@@ -180,6 +202,6 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
     text = read_log(log) if log.exists() else ""
     if proc.returncode != 0 or "ERROR" in text:
         raise LiggghtsError(
-            f"{label}: LIGGGHTS failed (exit {proc.returncode}); command: {' '.join(cmd)}\n"
+            f"{label}: LIGGGHTS failed (exit {proc.returncode}){explain(text, out)}; command: {' '.join(cmd)}\n"
             f"--- tail of {log} ---\n{tail(log)}\n--- tail of {out} ---\n{tail(out, 10)}")
     return wall

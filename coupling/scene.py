@@ -174,6 +174,23 @@ SCHEMA: dict[str, dict[str, Param]] = {
 }
 
 
+def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
+    """The DEM step's bounds of a scene (a complete one): (share, time, what), the step at
+    most share x time: the Rayleigh time of the smallest grain, and the Hertz contact time."""
+    from .dem import hertz_time, rayleigh_time
+    g = s["geometry"]
+    t_r, hz = rayleigh_time(s), hertz_time(s)
+    return [(RAYLEIGH_SHARE, t_r, "the Rayleigh time of the smallest grain"),
+            (HERTZ_SHARE, hz["time_s"], "the oscillation time pi sqrt(m*/k_n) of two smallest grains' Hertz "
+             f"contact at the expected overlap {hz['overlap_m'] / (g['d50_um'] * 1e-6):.3g} d50 (force sigma_n "
+             f"d50^2 = {hz['force_N']:.3g} N)")]
+
+
+def timestep_bound(s: dict) -> float:
+    """The largest DEM step a scene's validation allows (s): the smallest of its bounds."""
+    return min(share * t for share, t, _ in timestep_bounds(s))
+
+
 def _fail(path, key, value, allowed):
     raise SceneError(f"{path}: key '{key}' = {value!r}: {allowed}")
 
@@ -250,12 +267,7 @@ def _cross_checks(s: dict, path: str) -> None:
     if dem["sample_every_um"] > lo["slip_um"]:
         _fail(path, "dem.sample_every_um", dem["sample_every_um"],
               f"must not exceed loading.slip_um = {lo['slip_um']:g}")
-    from .dem import hertz_time, rayleigh_time
-    t_r, hz = rayleigh_time(s), hertz_time(s)
-    for share, t, what in ((RAYLEIGH_SHARE, t_r, "the Rayleigh time of the smallest grain"),
-                           (HERTZ_SHARE, hz["time_s"], "the oscillation time pi sqrt(m*/k_n) of two smallest "
-                            f"grains' Hertz contact at the expected overlap {hz['overlap_m'] / (g['d50_um'] * 1e-6):.3g} "
-                            f"d50 (force sigma_n d50^2 = {hz['force_N']:.3g} N)")):
+    for share, t, what in timestep_bounds(s):
         if dem["timestep_s"] > share * t:
             _fail(path, "dem.timestep_s", dem["timestep_s"],
                   f"must be at most {share:g} x {t:.3g} s = {share * t:.3g} s, {what} (geometry.d50_um, "

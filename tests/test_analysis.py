@@ -230,3 +230,33 @@ def test_layer_shear_rate_of_an_affine_flow_is_exact():
     xu[:, 30:] += rng.normal(0, 1e-6, (ns, n - 30))          # the others move anyhow
     rates = layer_shear_rate(xu, y, mass, times, members, np.array([True, False, True]))
     assert rates.shape == (2,) and np.allclose(rates, gdot, rtol=1e-9)
+
+
+def test_a_run_off_its_normal_stress_or_off_the_gouge_is_refused():
+    """analyse refuses a wall series whose upper wall did not carry the imposed load over the
+    plateau (mu = shear stress / imposed normal stress would be wrong), or had no contact
+    force over a whole block, and passes one within 10 %."""
+    import pytest
+    from coupling import stage
+    from workflow.stages.analyse import NORMAL_STRESS_TOL, check_normal_stress
+    sigma = 200e6
+    slip = np.linspace(0, 100e-6, 101)
+    plateau = slip >= 30e-6
+    rng = np.random.default_rng(1)
+    ok = sigma * (1 + 0.05 * rng.standard_normal(slip.size))
+    check_normal_stress({"normal_stress_Pa": ok, "fy_on_top_mean_N": ok * 1e-10, "slip_m": slip},
+                        plateau, sigma, 30, "s.h5")
+    high = ok * (1 + NORMAL_STRESS_TOL + 0.02)
+    with pytest.raises(stage.StageError, match="not at its normal stress.*loading.normal_stress_MPa = 200"):
+        check_normal_stress({"normal_stress_Pa": high, "fy_on_top_mean_N": high, "slip_m": slip},
+                            plateau, sigma, 30, "s.h5")
+    low = ok * (1 - NORMAL_STRESS_TOL - 0.02)
+    with pytest.raises(stage.StageError, match="not at its normal stress"):
+        check_normal_stress({"normal_stress_Pa": low, "fy_on_top_mean_N": low, "slip_m": slip},
+                            plateau, sigma, 30, "s.h5")
+    lifted = ok.copy()
+    block = ok * 1e-10
+    block[40] = 0.0                     # one block without any contact force: the wall was off the gouge
+    with pytest.raises(stage.StageError, match="lost contact.*1 of 101 blocks.*slip 40 um"):
+        check_normal_stress({"normal_stress_Pa": lifted, "fy_on_top_mean_N": block, "slip_m": slip},
+                            plateau, sigma, 30, "s.h5")

@@ -35,3 +35,16 @@ def test_logs_with_liggghts_garbage_bytes_are_read(tmp_path):
                     b" p\xce\xf9\x06\xb5U (fix_heat_friction.cpp:174)\n")
     assert "ERROR: fix heat/friction" in liggghts.read_log(log)
     assert "ERROR: fix heat/friction" in liggghts.tail(log, 5)
+
+
+def test_failure_headline_names_the_error_and_what_it_means(tmp_path):
+    """A failed LIGGGHTS run's first ERROR line (from the log or the screen output) heads the
+    stage's message, with what it means in this project's runs."""
+    out = tmp_path / "shear.stdout"
+    out.write_text("Step Atoms KinEng\n0 333 2.7e-11\nERROR: Lost atoms: original 333 current 331 (thermo.cpp:445)\n")
+    head = liggghts.explain("run 1429 upto\n", out)
+    assert head.startswith(": ERROR: Lost atoms: original 333 current 331")
+    assert "grains left the simulation box" in head and "dem.timestep_s" in head
+    assert liggghts.explain("ERROR: Illegal fix command (fix.cpp:1)\n", tmp_path / "none") == \
+        ": ERROR: Illegal fix command (fix.cpp:1)"
+    assert liggghts.explain("all fine\n", out.with_name("missing")) == ""

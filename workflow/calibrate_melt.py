@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.scene import write_json
-from workflow.jobs import run_parallel
+from workflow.jobs import dem_run_command, run_parallel
 
 
 def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, slip_um: float,
@@ -48,14 +48,7 @@ def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, s
         print(f"calibrate-melt: {d} was run with other parameters; moved to {aside.name}", file=sys.stderr)
     d.mkdir(parents=True, exist_ok=True)
     write_json(d / "scene.json", sc)
-    py = sys.executable
-    # a stage whose output exists is not redone (a run of 100 um costs half an hour)
-    return ["sh", "-c", f"( [ -f {d}/shear/manifest.json ] || {py} -m workflow.stages.shear --scene {d}/scene.json"
-                        f" --packing {packing} --out {d}/shear )"
-                        f" && ( [ -f {d}/store.h5 ] || {py} -m workflow.stages.store --scene {d}/scene.json"
-                        f" --shear {d}/shear --out {d}/store.h5 )"
-                        f" && {py} -m workflow.stages.analyse --scene {d}/scene.json --store {d}/store.h5"
-                        f" --out {d}/analysis.h5"]
+    return dem_run_command(d, packing)
 
 
 def run_all(jobs: list[tuple[str, Path, list[str]]], parallel: int, name: str = "calibrate-melt") -> None:

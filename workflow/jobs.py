@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Callable
@@ -31,3 +32,16 @@ def run_parallel(jobs: list[tuple[str, Path, list[str]]], parallel: int, done: C
                     raise SystemExit(f"{name}: {label} failed; tail of {d / 'run.txt'}:\n"
                                      + (d / "run.txt").read_text(errors="replace")[-3000:])
                 print(f"{name}: finished {label}", flush=True)
+
+
+def dem_run_command(d: Path, packing: Path) -> list[str]:
+    """The shell command of a short run's shear, store and analyse stages in folder ``d``
+    (its scene.json there, the packing given); a DEM stage whose output exists is not redone
+    (a run of 100 um costs half an hour), analyse always is."""
+    py = sys.executable
+    return ["sh", "-c", f"( [ -f {d}/shear/manifest.json ] || {py} -m workflow.stages.shear --scene {d}/scene.json"
+                        f" --packing {packing} --out {d}/shear )"
+                        f" && ( [ -f {d}/store.h5 ] || {py} -m workflow.stages.store --scene {d}/scene.json"
+                        f" --shear {d}/shear --out {d}/store.h5 )"
+                        f" && {py} -m workflow.stages.analyse --scene {d}/scene.json --store {d}/store.h5"
+                        f" --out {d}/analysis.h5"]

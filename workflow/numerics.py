@@ -111,9 +111,13 @@ def study(name: str, settings: list, run, h_of, default, t0: float, unit: str) -
                         for r in runs]}
 
 
-def work_precision(path: Path, knobs: list, xlabel: str) -> None:
+def work_precision(path: Path, knobs: list, xlabel: str, *,
+                   ylabel: str = "largest relative error (T_max, p99.9, mean, std)",
+                   xlabel_time: str = "wall-clock of the setting's passes, all velocities (s)",
+                   floor: float | None = None, floor_label: str = "") -> None:
     """Error against wall-clock (log-log), one point per setting, each knob of ``knobs`` a line
-    (variants of one knob side by side), the default ringed."""
+    (variants of one knob side by side), the default ringed; ``floor``: a level drawn across
+    (the scatter of a chaotic run, below which an error is noise)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -129,8 +133,10 @@ def work_precision(path: Path, knobs: list, xlabel: str) -> None:
                 ax.plot([xi], [yi], "o", ms=14, mfc="none", mec="C3",
                         label=f"default ({xlabel} {r['setting']:g})" if c == 0 else None)
     ax.axhline(0.01, color="0.5", ls=":", label="1 % of the rise")
-    ax.set_xlabel("wall-clock of the setting's passes, all velocities (s)")
-    ax.set_ylabel("largest relative error (T_max, p99.9, mean, std)")
+    if floor:
+        ax.axhline(floor, color="C2", ls="--", label=floor_label)
+    ax.set_xlabel(xlabel_time)
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{knobs[0]['knob']}: against {knobs[0]['reference']:g} {knobs[0]['unit']}", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -144,7 +150,8 @@ def _merge_summary(out: Path, knobs: dict) -> None:
     summary = read_json(path) if path.exists() else {}
     for name, k in knobs.items():
         summary[name] = {"default": k["default"], "reference": k["reference"], "unit": k["unit"],
-                         "observed_order": k["observed_order"], "settings": k["summary"]}
+                         "observed_order": k["observed_order"], "settings": k["summary"],
+                         **{key: k[key] for key in ("scatter", "first_unstable", "bound_s") if key in k}}
     write_json(path, summary)
 
 

@@ -198,7 +198,9 @@ def tables() -> str:
         out += ["Numerics (`reference/numerics/summary.json`, `make numerics`): the largest error of each setting "
                 "over the figures (T_max, 99.9th percentile, mean, slice-corrected std; and the rock's heat share "
                 "for the rock knobs) and the velocities, against the finest setting (the reference), in % of the "
-                "reference's rise (of itself for the std and the share); the default in bold.", "",
+                "reference's rise (of itself for the std and the share); for dem_timestep, over mu_steady, W_c, the "
+                "largest adiabatic rise and the largest overlap, relative, with the scatter of the run itself (a "
+                "step 0.1 % longer) and the first unstable step after the table; the default in bold.", "",
                 _row(["knob", "settings: error (%)", "reference", "observed order", "wall-clock per setting (s)"]),
                 _row(["---"] * 5)]
         for name, k in num.items():
@@ -211,6 +213,13 @@ def tables() -> str:
                              "" if order is None else f"{order:.2f}",
                              ", ".join(f"{r['wall_clock_s']:.0f}" for r in k["settings"])]))
         out.append("")
+        dem = num.get("dem_timestep")
+        if dem and "scatter" in dem:
+            un = dem.get("first_unstable")
+            out += [f"dem_timestep: the bound is {dem['bound_s']:.3g} s; the run's own scatter "
+                    + ", ".join(f"{k_} {100 * v_:.2f} %" for k_, v_ in dem["scatter"].items()) + "; "
+                    + (f"first unstable step {un['setting']:g} x the bound ({un['timestep_s']:.3g} s): {un['reason']}."
+                       if un else "no step past the bound that was run is unstable."), ""]
     return "\n".join(out).rstrip() + "\n"
 
 

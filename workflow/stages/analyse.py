@@ -24,6 +24,37 @@ def _num(v) -> float | None:
     v = float(v)
     return float(f"{v:.6g}") if np.isfinite(v) else None
 
+#: the plateau's mean normal stress on the upper wall may differ from the imposed one by this
+#: share (the dry and extreme scenes: 0.5 % at most); friction is the shear stress over the
+#: imposed normal stress, so beyond it mu would be a wrong number
+NORMAL_STRESS_TOL = 0.1
+
+
+def check_normal_stress(w: dict, plateau_rows, sigma: float, plateau_from_um: float, store) -> None:
+    """Refuses a run whose upper wall did not carry its load over the plateau: it lost contact
+    with the gouge (no contact force over a block of the wall series), or the gouge is not at
+    the imposed normal stress (e.g. sheared from a packing made at another stress)."""
+    fy = np.asarray(w["normal_stress_Pa"])
+    # the block means over every step between two rows of the wall series (a block without
+    # any contact force: the wall was off the gouge all through it)
+    block = np.asarray(w["fy_on_top_mean_N"]) if "fy_on_top_mean_N" in w else fy
+    lost = np.nonzero(block <= 0.0)[0]
+    if lost.size:
+        raise stage.StageError(
+            f"{store}: the upper wall lost contact with the gouge: no contact force on it over "
+            f"{lost.size} of {fy.size} blocks of the wall series, the first at slip "
+            f"{w['slip_m'][lost[0]] / UM:.3g} um; mu and the profiles would be wrong numbers")
+    if not np.any(plateau_rows):
+        return
+    mean = float(np.mean(fy[plateau_rows]))
+    if abs(mean / sigma - 1.0) > NORMAL_STRESS_TOL:
+        raise stage.StageError(
+            f"{store}: the gouge is not at its normal stress: {mean / 1e6:.4g} MPa on the upper wall over the "
+            f"plateau (slip >= analysis.plateau_from_um = {plateau_from_um:g} um), against loading.normal_stress_MPa "
+            f"= {sigma / 1e6:.4g}; allowed within {NORMAL_STRESS_TOL:.0%}. mu (the shear stress over the imposed "
+            "normal stress) would be a wrong number: run longer, start the plateau later, or pack at this stress")
+
+
 def run(args):
     scene = stage.load(args)
     A = scene["analysis"]
@@ -37,6 +68,7 @@ def run(args):
         fr = an.friction_stats(slip, mu, window=A["moving_average_um"] * UM,
                                plateau_from=A["plateau_from_um"] * UM)
         plateau_rows = slip >= A["plateau_from_um"] * UM
+        check_normal_stress(w, plateau_rows, sigma, A["plateau_from_um"], args.store)
         g = st.grains
         r = st.radius
         y = st.field("y")
