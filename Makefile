@@ -10,7 +10,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics numerics-dem extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -31,6 +31,7 @@ help:
 	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
 	@echo "make numerics              error against run time of the thermal pass's and the FEM rock's knobs, results/numerics/"
 	@echo "make numerics-dem          the DEM time step alone: 100 um runs of dry_H45 at 0.25 .. 1 x its bound, and past it"
+	@echo "make numerics-melt         the melt clusters alone: resolution and bond stiffness at phi_m = 100 and 30 %"
 	@echo "make extreme               the stiff and extreme cases of the thermal pass and the refusals, results/extreme/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
@@ -158,7 +159,16 @@ numerics: setup
 	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
 	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --interval-store results/numerics_H45/store.h5 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
 	$(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
+	$(MAKE) results/numerics_H45_fine/store.h5 SCENE=numerics_H45_fine
+	$(PY) -m workflow.numerics interval --scene results/thermal_H45/scene.json --store results/numerics_H45_fine/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
 	$(MAKE) numerics-dem
+	$(MAKE) numerics-melt
+
+# the melt clusters' resolution and bond stiffness: 30 um runs of the demo gouge's molten centre
+# (extreme_phi100) at phi_m = 100 and 30 % (runs resume; about 1 h on 2 cores)
+numerics-melt: setup
+	$(MAKE) scene SCENE=extreme_phi100
+	$(PY) -m workflow.numerics_melt --scene results/extreme_phi100/scene.json --packing results/extreme_phi100/packing.h5 --out results/numerics
 
 # the DEM step: 100 um runs of dry_H45 at 0.25 .. 1 x its bound and past it (runs resume; about 1 h on 2 cores)
 numerics-dem: setup

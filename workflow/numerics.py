@@ -155,6 +155,49 @@ def _merge_summary(out: Path, knobs: dict) -> None:
     write_json(path, summary)
 
 
+def interval_study(name: str, ns_i, strides, ref_sub: int, default, common: dict, t0: float, source: str) -> dict:
+    """The sampling-interval knob: every s-th sample of ``ns_i`` (a store sampled s times more
+    often than a run dumping every s-th), at ``ref_sub`` sub-steps per stored interval for all
+    (the same sub-step), the smallest stride the reference."""
+    ds = float(np.median(np.diff(ns_i.slip)))
+    strides = sorted(set(strides), reverse=True)
+    n_int = len(ns_i.slip) - 1
+    bad = [s for s in strides if n_int % s]
+    if bad:
+        raise ValueError(f"--strides {bad}: a stride must divide the {n_int} sample intervals of {source}")
+    k = study(name, [round(s * ds / UM, 6) for s in strides],
+              lambda um: run_setting(thermal.subsampled(ns_i, int(round(um * UM / ds))),
+                                     substeps=ref_sub * int(round(um * UM / ds)), **common),
+              lambda um: um, default, t0, "um of slip")
+    k.update(substeps_per_stored_interval=ref_sub, interval_store=source)
+    return k
+
+
+def run_interval(args) -> int:
+    """The sampling-interval knob alone, on one store (``--store``), as knob ``--name``."""
+    scene = stage.load(args)
+    th, mat = scene["thermal"], scene["material"]
+    k_c = network.contact_conductance(scene["network"], args.kc)
+    cp = material.specific_heat(mat)
+    t0 = mat["initial_temperature_K"]
+    from workflow.stages.thermal import slice_edges
+    with Store(args.store) as st:
+        ns = thermal.load_samples(st)
+        edges = slice_edges(st, scene)
+    velocities = args.velocities or th["velocities_m_per_s"]
+    common = dict(k_c=k_c, cp=cp, velocities=velocities, t0=t0, y=ns.y[-1], edges=edges)
+    k = interval_study(args.name, ns, args.strides, args.interval_substeps, args.default_um, common, t0,
+                       str(args.store))
+    k.update({"scene": args.scene.parent.name, "store": str(args.store), "slip_um": float(ns.slip[-1] / UM),
+              "velocities_m_per_s": list(velocities), "figures": list(FIGURES)})
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / f"{args.name}.json", k)
+    work_precision(out / "figures" / f"work_precision_{args.name}.png", [k], "interval (um)")
+    _merge_summary(out, {args.name: k})
+    return 0
+
+
 def run_thermal(args) -> int:
     scene = stage.load(args)
     th, mat = scene["thermal"], scene["material"]
@@ -188,22 +231,10 @@ def run_thermal(args) -> int:
         if abs(ns_i.slip[-1] - ns.slip[-1]) > 1e-3 * ns.slip[-1]:
             raise ValueError(f"--interval-store {args.interval_store}: {ns_i.slip[-1] / UM:g} um of slip, "
                              f"not the {ns.slip[-1] / UM:g} um of {args.store}")
-    ds = float(np.median(np.diff(ns_i.slip)))
-    common_i = dict(common, y=y_i, edges=edges_i)
-    strides = sorted(set(args.strides), reverse=True)
-    n_int = len(ns_i.slip) - 1
-    bad = [s for s in strides if n_int % s]
-    if bad:
-        raise ValueError(f"--strides {bad}: a stride must divide the {n_int} sample intervals of "
-                         f"{args.interval_store or args.store}")
-    ref_sub = args.interval_substeps or default_sub
-    knobs["thermal_sample_interval"] = study(
-        "thermal_sample_interval", [round(s * ds / UM, 6) for s in strides],
-        lambda um: run_setting(thermal.subsampled(ns_i, int(round(um * UM / ds))),
-                               substeps=ref_sub * int(round(um * UM / ds)), **common_i),
-        lambda um: um, round(float(np.median(np.diff(ns.slip))) / UM, 6), t0, "um of slip")
-    knobs["thermal_sample_interval"].update(substeps_per_stored_interval=ref_sub,
-                                            interval_store=str(args.interval_store or args.store))
+    knobs["thermal_sample_interval"] = interval_study(
+        "thermal_sample_interval", ns_i, args.strides, args.interval_substeps or default_sub,
+        round(float(np.median(np.diff(ns.slip))) / UM, 6), dict(common, y=y_i, edges=edges_i), t0,
+        str(args.interval_store or args.store))
     out.mkdir(parents=True, exist_ok=True)
     for name, k in knobs.items():
         k.update({"scene": args.scene.parent.name, "store": str(args.store),
@@ -225,7 +256,7 @@ ROCK_KNOBS = {
     "rock_h_interface": ("rock", "h_interface_d50", [1.0, 0.5, 0.25, 0.125], "mesh size at the interface, d50"),
     "rock_h_far": ("rock", "h_far_um", [80.0, 40.0, 20.0, 10.0], "mesh size far from the interface, um"),
     "rock_depth": ("rock", "depth_factor", [2.5, 5.0, 7.5, 10.0], "rock depth, diffusion lengths of 0.1 m/s"),
-    "rock_substeps": ("thermal", "substeps_per_sample", [1, 2, 4, 16], "FEM steps per sample"),
+    "rock_substeps": ("thermal", "substeps_per_sample", [1, 2, 4, 8, 16, 64], "FEM steps per sample"),
 }
 
 
@@ -316,6 +347,20 @@ def main(argv=None) -> int:
     t.add_argument("--interval-substeps", dest="interval_substeps", type=int, default=16,
                    help="sub-steps per interval of the interval store in the sample-interval study (x the "
                         "stride: the same sub-step for every interval; default 16)")
+    i = sub.add_parser("interval", help="the sampling interval alone, on one finely sampled store")
+    i.add_argument("--scene", required=True, type=Path, help="scene.json of a thermal scene (thermal_H45)")
+    i.add_argument("--store", required=True, type=Path, help="a store sampled finely (numerics_H45_fine)")
+    i.add_argument("--kc", required=True, type=Path, help="kc_calibration.json")
+    i.add_argument("--out", required=True, type=Path)
+    i.add_argument("--name", default="thermal_sample_interval_fine", help="the knob's name in the summary")
+    i.add_argument("--velocities", type=lambda s: [float(v) for v in s.split(",")], default=None,
+                   help="comma-separated velocities (m/s); default: the scene's")
+    i.add_argument("--strides", type=lambda s: [int(v) for v in s.split(",")], default=[1, 2, 4, 8, 20, 40],
+                   help="every s-th sample (the smallest the reference; default 1,2,4,8,20,40)")
+    i.add_argument("--interval-substeps", dest="interval_substeps", type=int, default=1,
+                   help="sub-steps per stored interval, for all strides (default 1)")
+    i.add_argument("--default-um", dest="default_um", type=float, default=5.0,
+                   help="the interval the scenes use, ringed in the plot (default 5)")
     r = sub.add_parser("rock", help="the FEM rock's mesh sizes, depth and time step in the coupled pass")
     r.add_argument("--scene", required=True, type=Path, help="scene.json of a rock scene (thermal_rock)")
     r.add_argument("--store", required=True, type=Path, help="store.h5 of its source scene")
@@ -327,6 +372,8 @@ def main(argv=None) -> int:
                    help=f"some of {','.join(ROCK_KNOBS)} (default: all)")
     args = p.parse_args(argv)
     try:
+        if args.what == "interval":
+            return run_interval(args)
         if args.what == "rock":
             bad = [k for k in (args.knobs or []) if k not in ROCK_KNOBS]
             if bad:
