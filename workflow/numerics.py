@@ -173,17 +173,22 @@ def interval_study(name: str, ns_i, strides, ref_sub: int, default, common: dict
     return k
 
 
-def run_interval(args) -> int:
-    """The sampling-interval knob alone, on one store (``--store``), as knob ``--name``."""
+def _thermal_inputs(args):
+    """A thermal study's scene, its thermal section, k_c, c_p, T0, the store's samples and slices."""
+    from workflow.stages.thermal import slice_edges
     scene = stage.load(args)
     th, mat = scene["thermal"], scene["material"]
     k_c = network.contact_conductance(scene["network"], args.kc)
     cp = material.specific_heat(mat)
-    t0 = mat["initial_temperature_K"]
-    from workflow.stages.thermal import slice_edges
     with Store(args.store) as st:
         ns = thermal.load_samples(st)
         edges = slice_edges(st, scene)
+    return scene, th, k_c, cp, mat["initial_temperature_K"], ns, edges
+
+
+def run_interval(args) -> int:
+    """The sampling-interval knob alone, on one store (``--store``), as knob ``--name``."""
+    scene, th, k_c, cp, t0, ns, edges = _thermal_inputs(args)
     velocities = args.velocities or th["velocities_m_per_s"]
     common = dict(k_c=k_c, cp=cp, velocities=velocities, t0=t0, y=ns.y[-1], edges=edges)
     k = interval_study(args.name, ns, args.strides, args.interval_substeps, args.default_um, common, t0,
@@ -199,15 +204,7 @@ def run_interval(args) -> int:
 
 
 def run_thermal(args) -> int:
-    scene = stage.load(args)
-    th, mat = scene["thermal"], scene["material"]
-    k_c = network.contact_conductance(scene["network"], args.kc)
-    cp = material.specific_heat(mat)
-    t0 = mat["initial_temperature_K"]
-    from workflow.stages.thermal import slice_edges
-    with Store(args.store) as st:
-        ns = thermal.load_samples(st)
-        edges = slice_edges(st, scene)
+    scene, th, k_c, cp, t0, ns, edges = _thermal_inputs(args)
     y = ns.y[-1]
     velocities = args.velocities or th["velocities_m_per_s"]
     default_sub = th["substeps_per_sample"]
