@@ -155,9 +155,8 @@ bench-rock: setup
 
 numerics: setup
 	$(MAKE) scene SCENE=thermal_H45
-	$(MAKE) results/numerics_H45/store.h5 SCENE=numerics_H45
 	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
-	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --interval-store results/numerics_H45/store.h5 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
+	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --substeps 1,2,4,8,16,32 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
 	$(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
 	$(MAKE) results/numerics_H45_fine/store.h5 SCENE=numerics_H45_fine
 	$(PY) -m workflow.numerics interval --scene results/thermal_H45/scene.json --store results/numerics_H45_fine/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics

@@ -6,10 +6,12 @@ This module holds the knobs of the second thermal pass (SPEC 4) over a stored DE
   with the network of each sub-step taken at its end (the default rule) and, as
   ``substeps_mid``, at its middle (coupling.thermal.substep_weight);
 - ``sample_interval``: the slip between the network samples the pass interpolates between:
-  every s-th sample of a store of the same run sampled more often (``--interval-store``;
-  `make numerics` uses numerics_H45, dry_H45's run again stored every 1 um instead of 5), which
-  is what a run dumping s times less often stores (the trajectory does not depend on the dump
-  interval); the sub-step the same for every interval (sub-steps per sample x s).
+  every s-th sample of a store (``--interval-store``, default ``--store``: `make numerics` uses
+  dry_H45's, stored every 1 um), which is what a run dumping s times less often stores (the
+  trajectory does not depend on the dump interval, only on the restart steps: LIGGGHTS
+  reneighbours there); the sub-step the same for every interval
+  (sub-steps per sample x s).  ``interval`` runs this knob alone on a store sampled more finely
+  still (numerics_H45_fine: dry_H45's first 100 um every 0.25 um).
 
 For each knob, every setting runs the pass at every velocity of the scene; its figures are the
 final grain temperatures' maximum, 99.9th percentile, mean and slice-corrected standard
