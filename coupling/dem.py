@@ -40,8 +40,9 @@ def setup(scene: dict) -> DemSetup:
     L, d50 = g["length_um"] * UM, g["d50_um"] * UM
     dt, V = dem["timestep_s"], lo["velocity_m_per_s"]
     step_slip = V * dt
-    nsteps = max(1, int(round(lo["slip_um"] * UM / step_slip)))
     nsample = max(1, int(round(dem["sample_every_um"] * UM / step_slip)))
+    # a whole number of samples: the run ends at a sample (the audit's last elastic energy)
+    nsteps = nsample * max(1, int(round(lo["slip_um"] * UM / (step_slip * nsample))))
     nrestart = max(1, int(round(dem["restart_every_um"] * UM / step_slip)))
     nthermo = min(dem["thermo_every_steps"], nsample)
     return DemSetup(

@@ -61,3 +61,15 @@ def test_melt_runs_keep_their_lattice_within_its_step_bound(tmp_path):
     longer = numerics_melt.run_scene(sc, "l", {}, step_factor=1.001)
     assert math.isclose(longer["dem"]["timestep_s"], 2.5025e-11, rel_tol=1e-9)
     assert sc["melt"]["spheres_across"] == 7                                  # the base is left alone
+
+
+def test_a_run_ends_at_a_sample_whatever_its_step(tmp_path):
+    """The energy audit ends at the last sample (its elastic energy): a step that does not
+    divide the sample interval must still give a whole number of samples."""
+    from coupling import dem
+    for dt in (5e-11, 1.772e-11, 7.089e-11, 3.548e-11):
+        path = tmp_path / "s.toml"
+        path.write_text(BASE.format(dt=dt))
+        s = dem.setup(load_scene(path))
+        assert s.nsteps % s.nsample == 0, dt
+        assert abs(s.nsteps * dt * s.velocity - 50e-6) <= s.nsample * dt * s.velocity / 2

@@ -160,7 +160,11 @@ def run(args):
         else:
             e_el = {k: en.hertz_elastic_energy(c["fn"], c["overlap"])
                     for k, c in ((k_, st.contacts(k_)) for k_ in sorted({0, k_a, k_b}))}
-        rows = w["step"] >= st.steps[k_a]
+        # the audit ends at the last sample, whose elastic energy it takes: a run whose last
+        # steps follow its last sample (a slip that is no whole number of samples) would
+        # otherwise pair the end of the wall series with an earlier elastic energy
+        upto = w["step"] <= st.steps[k_b]
+        rows = (w["step"] >= st.steps[k_a]) & upto
         requested = mat.get("heat_sources", "coulomb")      # scene.json of the first version: coulomb
         sources = en.heat_sources_of_run(requested, w)
         if sources != requested:
@@ -189,12 +193,13 @@ def run(args):
             md = st.dynamic_mass[g]
             ke0 = float(np.sum(0.5 * md * (s0["vx"][g] ** 2 + s0["vy"][g] ** 2)
                                + 0.5 * material.inertia(md, r[g]) * s0["omegaz"][g] ** 2))
-            whole = en.audit_whole_run(w, dt, e_el[0], e_el[k_b], heat=sources, ke_start=ke0)
+            whole = en.audit_whole_run({k_: np.asarray(v_)[upto] for k_, v_ in w.items()}, dt, e_el[0], e_el[k_b],
+                                       heat=sources, ke_start=ke0)
             whole_from = "step 0"
         else:
             print(f"[analyse] the store's first sample is at step {st.steps[0]}, not 0: the whole-run "
                   "audit starts there", file=sys.stderr)
-            whole = en.audit(w, dt, w["step"] >= st.steps[0], e_el[0], e_el[k_b], heat=sources)
+            whole = en.audit(w, dt, (w["step"] >= st.steps[0]) & upto, e_el[0], e_el[k_b], heat=sources)
             whole_from = f"step {int(st.steps[0])}"
         heat = st.field("heat_J")
         t_ad = en.adiabatic_temperature(heat[:, g], st.mass[g], cp, mat["initial_temperature_K"])
