@@ -153,7 +153,7 @@ def _merge_summary(out: Path, knobs: dict) -> None:
     for name, k in knobs.items():
         summary[name] = {"default": k["default"], "reference": k["reference"], "unit": k["unit"],
                          "observed_order": k["observed_order"], "settings": k["summary"],
-                         **{key: k[key] for key in ("scatter", "first_unstable", "bound_s") if key in k}}
+                         **{key: k[key] for key in ("scatter", "first_unstable", "first_inaccurate", "bound_s") if key in k}}
     write_json(path, summary)
 
 

@@ -14,10 +14,12 @@ few micrometres, so their figures differ by the run's own scatter, which no step
 away.  One more run, at the second-finest fraction x (1 + 1e-3), measures that scatter
 (``scatter``): an error below it is noise, not the step's.
 
-Past the bound, ``--beyond`` fractions (2, 4, 8 by default, in that order) run until the first
-that is unstable: its run fails (a lost grain, a NaN: the shear stage stops with LIGGGHTS'
-message), or its energy audit exceeds the extreme suite's 1e-3.  It is reported as such, and
-the larger ones are not run.
+Past the bound, ``--beyond`` fractions (2, 4, 8, 16 by default, in that order) run until the
+first whose run fails (a lost grain, a NaN: the shear stage stops with LIGGGHTS' message);
+the larger ones are not run.  A run is unstable when it fails or when a figure lies more than
+10 times the run's scatter from the reference (a local blow-up, e.g. one grain's adiabatic
+temperature, that the global energy audit does not see); one that ends sane but whose
+audit exceeds the extreme suite's 1e-3 is inaccurate.
 
     python -m workflow.numerics_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/numerics
 
@@ -40,6 +42,7 @@ from workflow.numerics import _merge_summary, observed_orders, work_precision
 FIGURES = ("mu_steady", "W_c_J_per_m", "T_adiabatic_max_K", "max_overlap_over_d50")
 AUDIT_TOLERANCE = 1e-3          # the extreme suite's, for a DEM run
 SCATTER_SHIFT = 1e-3            # the step of the scatter run: a neighbour's x (1 + this)
+BLOWUP = 10.0                   # past the bound, a figure this many times the scatter away is a blow-up
 
 
 def step_of(base: dict, fraction: float, bound: float, default: float) -> float:
@@ -47,10 +50,14 @@ def step_of(base: dict, fraction: float, bound: float, default: float) -> float:
     return base["dem"]["timestep_s"] if fraction == default else float(f"{fraction * bound:.6g}")
 
 
-def run_scene(base: dict, dt: float, name: str, *, slip_um: float, plateau_um: float) -> dict:
-    """``base`` at the step ``dt``, over ``slip_um`` of slip, on one rank."""
+def run_scene(base: dict, dt: float, name: str, *, slip_um: float, plateau_um: float,
+              sample_every_um: float = 5.0) -> dict:
+    """``base`` at the step ``dt``, over ``slip_um`` of slip, on one rank, sampled every
+    ``sample_every_um`` (the study's own: the largest overlap is taken at the samples, and a
+    change of the base scene's sampling must not make other runs of the study)."""
     sc = json.loads(json.dumps(base))
     sc["dem"]["timestep_s"] = dt
+    sc["dem"]["sample_every_um"] = sample_every_um
     sc["dem"]["ranks"] = 1
     sc["dem"]["restart_every_um"] = min(sc["dem"]["restart_every_um"], slip_um / 4)
     sc["loading"]["slip_um"] = slip_um
@@ -103,10 +110,12 @@ def main(argv=None) -> int:
     p.add_argument("--fractions", type=fr, default=[0.25, 0.5, 1.0],
                    help="fractions of the step bound, the smallest the reference (the scene's own step is "
                         "added; default 0.25,0.5,1)")
-    p.add_argument("--beyond", type=fr, default=[2.0, 4.0, 8.0],
-                   help="fractions past the bound, run in order until the first unstable (default 2,4,8)")
+    p.add_argument("--beyond", type=fr, default=[2.0, 4.0, 8.0, 16.0],
+                   help="fractions past the bound, run in order until the first unstable (default 2,4,8,16)")
     p.add_argument("--slip-um", type=float, default=100.0)
     p.add_argument("--plateau-from-um", type=float, default=50.0)
+    p.add_argument("--sample-every-um", dest="sample_every_um", type=float, default=5.0,
+                   help="the runs' sampling (default 5: the largest overlap is read at the samples)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     args = p.parse_args(argv)
     base = read_json(args.scene)
@@ -133,7 +142,8 @@ def main(argv=None) -> int:
     for tag, f in sorted(runs.items(), key=lambda kv: kv[1]):           # the finest (longest) first
         d = dem_dir / f"dt_{tag}"
         dt = step_of(base, f, bound, default) if not tag.endswith("scatter") else float(f"{f * bound:.6g}")
-        prepare(run_scene(base, dt, d.name, slip_um=args.slip_um, plateau_um=args.plateau_from_um), d)
+        prepare(run_scene(base, dt, d.name, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
+                          sample_every_um=args.sample_every_um), d)
         jobs.append((f"step {tag} x bound ({dt:.4g} s)", d, dem_run_command(d, args.packing)))
     t_start = time.time()
     run_parallel(jobs, args.jobs, lambda d: (d / "analyse.json").exists(), "numerics dem")
@@ -155,7 +165,7 @@ def main(argv=None) -> int:
             continue
         d = dem_dir / f"dt_{f:g}"
         prepare(run_scene(base, step_of(base, f, bound, default), d.name, slip_um=args.slip_um,
-                          plateau_um=args.plateau_from_um), d)
+                          plateau_um=args.plateau_from_um, sample_every_um=args.sample_every_um), d)
         label = f"step {f:g} x bound ({f * bound:.3g} s)"
         row = {"setting": f, "timestep_s": float(f"{f * bound:.6g}")}
         try:
@@ -170,14 +180,20 @@ def main(argv=None) -> int:
             row["errors"] = relative_errors(row["figures"], ref["figures"], t0)
             row["error"] = max(row["errors"].values())
             audit = row["energy_audit_rel_error"]
-            if abs(audit) > AUDIT_TOLERANCE:
-                row.update(outcome="unstable", reason=f"energy audit {audit:+.2e} beyond {AUDIT_TOLERANCE:g}")
+            wild = {k: e for k, e in row["errors"].items() if not e <= BLOWUP * max(scatter[k], 0.01)}
+            if wild:
+                k = max(wild, key=wild.get)
+                row.update(outcome="unstable", reason=f"{k} {row['figures'][k]:.6g}: an error of {wild[k]:.3g}, "
+                           f"beyond {BLOWUP:g} x the run's scatter ({scatter[k]:.3g}); the energy audit "
+                           f"({audit:+.2e}) does not see it")
+            elif abs(audit) > AUDIT_TOLERANCE:
+                row.update(outcome="inaccurate", reason=f"energy audit {audit:+.2e} beyond {AUDIT_TOLERANCE:g}")
             else:
                 row["outcome"] = "ran"
         beyond.append(row)
         print(f"[numerics] dem step {f:g} x bound: {row['outcome']}"
               + (f" ({row['reason']})" if "reason" in row else ""), file=sys.stderr, flush=True)
-        if row["outcome"] == "unstable":
+        if "figures" not in row:                      # the run failed: larger steps fail too
             break
 
     settings = [rows[f"{f:g}"] for f in fractions]
@@ -190,6 +206,7 @@ def main(argv=None) -> int:
     print(f"[numerics] dem scatter (step x {1 + SCATTER_SHIFT:g} at {scatter_of:g}): "
           + ", ".join(f"{k} {v:.2e}" for k, v in scatter.items()), file=sys.stderr, flush=True)
     first_unstable = next((r for r in beyond if r["outcome"] == "unstable"), None)
+    first_inaccurate = next((r for r in beyond if r["outcome"] != "ran"), None)
     k = {"knob": "dem_timestep", "unit": "x step bound", "default": default, "reference": fractions[0],
          "bound_s": bound, "scene": args.scene.parent.name, "packing": str(args.packing),
          "slip_um": args.slip_um, "plateau_from_um": args.plateau_from_um, "figures": list(FIGURES),
@@ -198,6 +215,9 @@ def main(argv=None) -> int:
          "first_unstable": None if first_unstable is None else {
              "setting": first_unstable["setting"], "timestep_s": first_unstable["timestep_s"],
              "reason": first_unstable["reason"]},
+         "first_inaccurate": None if first_inaccurate is None else {
+             "setting": first_inaccurate["setting"], "timestep_s": first_inaccurate["timestep_s"],
+             "reason": first_inaccurate["reason"]},
          "observed_order": float(sorted(orders)[len(orders) // 2]) if orders else None, "observed_orders": orders,
          "summary": [{"setting": r["setting"], "error": r["error"], "wall_clock_s": r["wall_clock_s"]}
                      for r in coarse],

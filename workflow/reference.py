@@ -200,7 +200,8 @@ def tables() -> str:
                 "for the rock knobs) and the velocities, against the finest setting (the reference), in % of the "
                 "reference's rise (of itself for the std and the share); for dem_timestep, over mu_steady, W_c, the "
                 "largest adiabatic rise and the largest overlap, relative, with the scatter of the run itself (a "
-                "step 0.1 % longer) and the first unstable step after the table; the default in bold.", "",
+                "step 0.1 % longer) and the first unstable step after the table; for the melt knobs, over eta_eq and "
+                "mu_steady at phi_m = 100 and 30 %, relative; the default in bold.", "",
                 _row(["knob", "settings: error (%)", "reference", "observed order", "wall-clock per setting (s)"]),
                 _row(["---"] * 5)]
         for name, k in num.items():
