@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.scene import write_json
-from workflow.jobs import dem_run_command, run_parallel
+from workflow.jobs import dem_run_command, prepare_run, run_parallel
 
 
 def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, slip_um: float,
@@ -40,14 +40,7 @@ def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, s
     sc["dem"]["sample_every_um"] = min(sc["dem"]["sample_every_um"], slip_um / 20)
     sc["dem"]["restart_every_um"] = min(sc["dem"]["restart_every_um"], slip_um / 4)
     sc["name"] = d.name
-    old = d / "scene.json"
-    if old.exists() and json.loads(old.read_text()) != json.loads(json.dumps(sc)):
-        # a run of other parameters (the defaults changed since): kept aside, never reused
-        aside = d.with_name(f"{d.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
-        d.rename(aside)
-        print(f"calibrate-melt: {d} was run with other parameters; moved to {aside.name}", file=sys.stderr)
-    d.mkdir(parents=True, exist_ok=True)
-    write_json(d / "scene.json", sc)
+    prepare_run(sc, d, "calibrate-melt")
     return dem_run_command(d, packing)
 
 

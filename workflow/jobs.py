@@ -1,6 +1,7 @@
 """A few long runs side by side, one per core: the sweeps of the calibration targets."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -45,3 +46,24 @@ def dem_run_command(d: Path, packing: Path) -> list[str]:
                         f" --shear {d}/shear --out {d}/store.h5 )"
                         f" && {py} -m workflow.stages.analyse --scene {d}/scene.json --store {d}/store.h5"
                         f" --out {d}/analysis.h5"]
+
+
+def prepare_run(sc: dict, d: Path, name: str) -> None:
+    """Folder ``d`` with its scene ``sc``; a folder run with another scene (the defaults
+    changed since) is moved aside, never reused nor deleted."""
+    from coupling.scene import read_json, write_json
+    old = d / "scene.json"
+    if old.exists() and read_json(old) != json.loads(json.dumps(sc)):
+        aside = d.with_name(f"{d.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
+        d.rename(aside)
+        print(f"{name}: {d} was run with another scene; moved to {aside.name}", file=sys.stderr)
+    d.mkdir(parents=True, exist_ok=True)
+    write_json(d / "scene.json", sc)
+
+
+def run_outputs(d: Path) -> tuple[dict, dict, dict, float]:
+    """A finished run's analyse.json, store.json and shear.json (dem_run_command's stages)
+    and the wall-clock of the three (s)."""
+    from coupling.scene import read_json
+    a, st, sh = (read_json(d / f) for f in ("analyse.json", "store.json", "shear.json"))
+    return a, st, sh, round(sh["wall_clock_s"] + st["wall_clock_s"] + a["wall_clock_s"], 1)

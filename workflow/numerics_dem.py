@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 from coupling.scene import read_json, timestep_bound, write_json
-from workflow.jobs import dem_run_command, run_parallel
+from workflow.jobs import dem_run_command, prepare_run, run_outputs, run_parallel
 from workflow.numerics import _merge_summary, observed_orders, work_precision
 
 FIGURES = ("mu_steady", "W_c_J_per_m", "T_adiabatic_max_K", "max_overlap_over_d50")
@@ -67,23 +67,11 @@ def run_scene(base: dict, dt: float, name: str, *, slip_um: float, plateau_um: f
     return sc
 
 
-def prepare(sc: dict, d: Path) -> None:
-    """The run's folder with its scene; a folder run with another scene is moved aside."""
-    old = d / "scene.json"
-    if old.exists() and read_json(old) != json.loads(json.dumps(sc)):
-        aside = d.with_name(f"{d.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
-        d.rename(aside)
-        print(f"[numerics] {d} was run with another scene; moved to {aside.name}", file=sys.stderr)
-    d.mkdir(parents=True, exist_ok=True)
-    write_json(d / "scene.json", sc)
-
-
 def figures_of(d: Path) -> dict:
     """A finished run's figures, audit and wall-clock (its three stages)."""
-    a, st, sh = (read_json(d / f) for f in ("analyse.json", "store.json", "shear.json"))
+    a, st, sh, wall = run_outputs(d)
     return {"figures": {k: (st if k == "max_overlap_over_d50" else a)[k] for k in FIGURES},
-            "energy_audit_rel_error": a["energy_audit_rel_error"],
-            "wall_clock_s": round(sh["wall_clock_s"] + st["wall_clock_s"] + a["wall_clock_s"], 1),
+            "energy_audit_rel_error": a["energy_audit_rel_error"], "wall_clock_s": wall,
             "shear_wall_clock_s": sh["wall_clock_s"], "dem_steps": sh["dem_steps"]}
 
 
@@ -142,8 +130,8 @@ def main(argv=None) -> int:
     for tag, f in sorted(runs.items(), key=lambda kv: kv[1]):           # the finest (longest) first
         d = dem_dir / f"dt_{tag}"
         dt = step_of(base, f, bound, default) if not tag.endswith("scatter") else float(f"{f * bound:.6g}")
-        prepare(run_scene(base, dt, d.name, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
-                          sample_every_um=args.sample_every_um), d)
+        prepare_run(run_scene(base, dt, d.name, slip_um=args.slip_um, plateau_um=args.plateau_from_um,
+                          sample_every_um=args.sample_every_um), d, "[numerics]")
         jobs.append((f"step {tag} x bound ({dt:.4g} s)", d, dem_run_command(d, args.packing)))
     t_start = time.time()
     run_parallel(jobs, args.jobs, lambda d: (d / "analyse.json").exists(), "numerics dem")
@@ -164,17 +152,20 @@ def main(argv=None) -> int:
         if f <= 1:
             continue
         d = dem_dir / f"dt_{f:g}"
-        prepare(run_scene(base, step_of(base, f, bound, default), d.name, slip_um=args.slip_um,
-                          plateau_um=args.plateau_from_um, sample_every_um=args.sample_every_um), d)
+        prepare_run(run_scene(base, step_of(base, f, bound, default), d.name, slip_um=args.slip_um,
+                          plateau_um=args.plateau_from_um, sample_every_um=args.sample_every_um), d, "[numerics]")
         label = f"step {f:g} x bound ({f * bound:.3g} s)"
         row = {"setting": f, "timestep_s": float(f"{f * bound:.6g}")}
-        try:
-            run_parallel([(label, d, dem_run_command(d, args.packing))], 1, lambda d: (d / "analyse.json").exists(),
-                         "numerics dem")
-        except SystemExit:
-            lines = [ln for ln in tail(d, 4000).splitlines() if "ERROR" in ln or "FAILED" in ln]
+        failed = d / "failed"          # a failure of this same scene (prepare_run moves others aside)
+        if not failed.exists():
+            try:
+                run_parallel([(label, d, dem_run_command(d, args.packing))], 1,
+                             lambda d: (d / "analyse.json").exists(), "numerics dem")
+            except SystemExit:
+                failed.write_text(tail(d, 4000))
+        if failed.exists():
+            lines = [ln for ln in failed.read_text().splitlines() if "ERROR" in ln or "FAILED" in ln]
             row.update(outcome="unstable", reason="the run failed: " + (lines[-1].strip() if lines else "see run.txt"))
-            (d / "failed").write_text(tail(d))
         if "outcome" not in row:
             row.update(figures_of(d))
             row["errors"] = relative_errors(row["figures"], ref["figures"], t0)

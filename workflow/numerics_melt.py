@@ -34,9 +34,9 @@ from pathlib import Path
 
 from coupling.melt import rayleigh_time, stable_timestep
 from coupling.scene import MELT_RAYLEIGH_SHARE, MELT_STEP_SAFETY, read_json, write_json
-from workflow.jobs import dem_run_command, run_parallel
+from workflow.jobs import dem_run_command, prepare_run, run_outputs, run_parallel
 from workflow.numerics import _merge_summary, observed_orders, work_precision
-from workflow.numerics_dem import SCATTER_SHIFT, prepare
+from workflow.numerics_dem import SCATTER_SHIFT
 
 FIGURES = ("eta_eq_Pa_s", "mu_steady")
 KNOBS = {
@@ -64,11 +64,10 @@ def run_scene(base: dict, name: str, melt: dict, *, step_factor: float = 1.0) ->
 
 
 def result(d: Path) -> dict:
-    a, st, sh = (read_json(d / f) for f in ("analyse.json", "store.json", "shear.json"))
+    a, _, _, wall = run_outputs(d)
     return {"figures": {k: a[k] for k in FIGURES}, "energy_audit_rel_error": a["energy_audit_rel_error"],
             "cluster_spheres": a.get("cluster_spheres"), "melt_dashpot_ratio": a.get("melt_dashpot_ratio"),
-            "timestep_s": read_json(d / "scene.json")["dem"]["timestep_s"],
-            "wall_clock_s": round(sh["wall_clock_s"] + st["wall_clock_s"] + a["wall_clock_s"], 1)}
+            "timestep_s": read_json(d / "scene.json")["dem"]["timestep_s"], "wall_clock_s": wall}
 
 
 def rel(a, b) -> float:
@@ -115,7 +114,7 @@ def main(argv=None) -> int:
         d = melt_dir / tag
         seen[sig] = tag
         runs[tag] = tag
-        prepare(sc, d)
+        prepare_run(sc, d, "[numerics]")
         cost = sc["melt"]["fraction"] * sc["melt"]["spheres_across"] ** 2 / sc["dem"]["timestep_s"]
         jobs.append((cost, (f"{tag} ({sc['dem']['timestep_s']:.3g} s)", d, dem_run_command(d, args.packing))))
     jobs = [j for _, j in sorted(jobs, key=lambda c: -c[0])]   # the longest first: both cores stay busy
