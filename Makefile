@@ -9,7 +9,7 @@ R            = results/$(SCENE)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry reference-tables check-reference save-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry campaign campaign-graph reference-tables check-reference save-reference verify-rock dry-profiles \
         numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -33,6 +33,7 @@ help:
 	@echo "make numerics-dem          the DEM time step alone: 100 um runs of dry_H45 at 0.25 .. 1 x its bound, and past it"
 	@echo "make numerics-melt         the melt clusters alone: resolution and bond stiffness at phi_m = 100 and 30 %"
 	@echo "make extreme               the stiff and extreme cases of the thermal pass and the refusals, results/extreme/"
+	@echo "make campaign [CORES=2]     every reference scene and study in one Make graph (resumes), results/campaign/"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
@@ -118,7 +119,7 @@ MELT_SCENES := melt_phi00 melt_phi05 melt_phi10 melt_phi20 melt_phi30 melt_phi40
                melt_phi60 melt_phi70 melt_phi80 melt_phi90 melt_phi100
 melt: setup
 	$(MAKE) $(addprefix melt-scene-,$(MELT_SCENES))
-	$(PY) -m workflow.melt_campaign --summaries $(foreach s,$(MELT_SCENES),results/$(s)/summary.json) --out results/melt
+	$(MELT_CMD)
 melt-scene-%:
 	$(MAKE) scene SCENE=$*
 
@@ -153,13 +154,23 @@ bench-rock: setup
 	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
 	$(PY) -m workflow.bench_rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/bench_rock
 
+# the commands of the studies, shared by their own targets and by the campaign's rules
+KC            := results/kc_calibration/kc_calibration.json
+NUMERICS_THERMAL_CMD  = $(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc $(KC) --substeps 1,2,4,8,16,32 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
+NUMERICS_ROCK_CMD     = $(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc $(KC) --out results/numerics
+NUMERICS_INTERVAL_CMD = $(PY) -m workflow.numerics interval --scene results/thermal_H45/scene.json --store results/numerics_H45_fine/store.h5 --kc $(KC) --out results/numerics
+NUMERICS_DEM_CMD      = $(PY) -m workflow.numerics_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/numerics
+NUMERICS_MELT_CMD     = $(PY) -m workflow.numerics_melt --scene results/extreme_phi100/scene.json --packing results/extreme_phi100/packing.h5 --out results/numerics
+EXTREME_CMD           = $(PY) -m workflow.extreme --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc $(KC) --out results/extreme
+MELT_CMD              = $(PY) -m workflow.melt_campaign --summaries $(foreach s,$(MELT_SCENES),results/$(s)/summary.json) --out results/melt
+
 numerics: setup
 	$(MAKE) scene SCENE=thermal_H45
 	$(MAKE) results/thermal_rock/scene.json SCENE=thermal_rock
-	$(PY) -m workflow.numerics thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --substeps 1,2,4,8,16,32 --strides 1,2,5,10,25,50 --interval-substeps 4 --out results/numerics
-	$(PY) -m workflow.numerics rock --scene results/thermal_rock/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
+	$(NUMERICS_THERMAL_CMD)
+	$(NUMERICS_ROCK_CMD)
 	$(MAKE) results/numerics_H45_fine/store.h5 SCENE=numerics_H45_fine
-	$(PY) -m workflow.numerics interval --scene results/thermal_H45/scene.json --store results/numerics_H45_fine/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/numerics
+	$(NUMERICS_INTERVAL_CMD)
 	$(MAKE) numerics-dem
 	$(MAKE) numerics-melt
 
@@ -167,12 +178,12 @@ numerics: setup
 # (extreme_phi100) at phi_m = 100 and 30 % (runs resume; about 1 h on 2 cores)
 numerics-melt: setup
 	$(MAKE) scene SCENE=extreme_phi100
-	$(PY) -m workflow.numerics_melt --scene results/extreme_phi100/scene.json --packing results/extreme_phi100/packing.h5 --out results/numerics
+	$(NUMERICS_MELT_CMD)
 
 # the DEM step: 100 um runs of dry_H45 at 0.25 .. 1 x its bound and past it (runs resume; about 1 h on 2 cores)
 numerics-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(PY) -m workflow.numerics_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/numerics
+	$(NUMERICS_DEM_CMD)
 
 extreme: setup
 	$(MAKE) scene SCENE=thermal_H45
@@ -181,7 +192,45 @@ extreme: setup
 	$(MAKE) scene SCENE=extreme_seed2
 	$(MAKE) scene SCENE=extreme_seed3
 	$(MAKE) scene SCENE=extreme_phi100
-	$(PY) -m workflow.extreme --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/extreme
+	$(EXTREME_CMD)
 
 clean-scene:
 	rm -rf results/$(SCENE)
+
+# --- the campaign ---------------------------------------------------------------------------
+# make campaign [CORES=N] [SCHEDULER=slurm]: every reference scene and study in one Make graph
+# (every scene's scene.mk included together), make -j J with J x the widest scene's LIGGGHTS
+# ranks <= CORES (CORES: default make's own -j, else the machine's cores); a second call does
+# only what is missing or out of date; the wall-clock of every stage in results/campaign/.
+CORES     ?=
+SCHEDULER ?= local
+EXTREME_SCENES   := demo extreme_sigma1GPa extreme_seed2 extreme_seed3 extreme_phi100
+# longest and most needed first: Make starts the chains in this order
+CAMPAIGN_SCENES  := dry_H45 dry_H90 kc_calibration thermal_H45 thermal_rock dry_H22 dry_H9 numerics_H45_fine \
+                    $(EXTREME_SCENES) $(MELT_SCENES)
+CAMPAIGN_STUDIES := numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme melt
+STUDY             = results/campaign/studies
+campaign: setup
+	+$(PY) -m workflow.campaign run --cores "$(CORES)" --scheduler $(SCHEDULER) --scenes $(CAMPAIGN_SCENES) --studies $(CAMPAIGN_STUDIES)
+
+ifneq ($(filter campaign-graph,$(MAKECMDGOALS)),)
+-include $(foreach s,$(CAMPAIGN_SCENES),results/$(s)/scene.mk)
+endif
+campaign-graph: $(foreach s,$(CAMPAIGN_SCENES),results/$(s)/summary.json) $(foreach s,$(CAMPAIGN_STUDIES),$(STUDY)/$(s).json)
+
+# a study is one file target: its record is written when it succeeds (the study resumes its runs);
+# the numerics studies merge into one summary under a lock, so they may run side by side
+$(STUDY)/numerics_thermal.json: results/thermal_H45/summary.json
+	+$(PY) -m workflow.campaign study --name numerics_thermal --out $@ -- $(NUMERICS_THERMAL_CMD)
+$(STUDY)/numerics_rock.json: results/thermal_rock/summary.json
+	+$(PY) -m workflow.campaign study --name numerics_rock --out $@ -- $(NUMERICS_ROCK_CMD)
+$(STUDY)/numerics_interval.json: results/numerics_H45_fine/summary.json results/kc_calibration/summary.json
+	+$(PY) -m workflow.campaign study --name numerics_interval --out $@ -- $(NUMERICS_INTERVAL_CMD)
+$(STUDY)/numerics_dem.json: results/dry_H45/summary.json
+	+$(PY) -m workflow.campaign study --name numerics_dem --out $@ -- $(NUMERICS_DEM_CMD)
+$(STUDY)/numerics_melt.json: results/extreme_phi100/summary.json
+	+$(PY) -m workflow.campaign study --name numerics_melt --out $@ -- $(NUMERICS_MELT_CMD)
+$(STUDY)/extreme.json: results/thermal_H45/summary.json $(foreach s,$(EXTREME_SCENES),results/$(s)/summary.json)
+	+$(PY) -m workflow.campaign study --name extreme --out $@ -- $(EXTREME_CMD)
+$(STUDY)/melt.json: $(foreach s,$(MELT_SCENES),results/$(s)/summary.json)
+	+$(PY) -m workflow.campaign study --name melt --out $@ -- $(MELT_CMD)

@@ -11,28 +11,42 @@ from typing import Callable
 
 def run_parallel(jobs: list[tuple[str, Path, list[str]]], parallel: int, done: Callable[[Path], bool],
                  name: str) -> None:
-    """Run each (label, folder, command) whose folder is not ``done`` yet, ``parallel`` at a
-    time, its output in ``folder/run.txt`` (appended: a resumed run keeps its history).  A
-    failed run stops the sweep with the tail of its output."""
+    """Run each (label, folder, command) whose folder is not ``done`` yet, at most ``parallel``
+    at a time, its output in ``folder/run.txt`` (appended: a resumed run keeps its history).
+    Under ``make -j`` (a campaign) each run beyond the first takes a slot of Make's job server
+    (workflow/jobserver.py), so the study never runs more jobs than Make's budget.  A failed
+    run stops the sweep with the tail of its output."""
+    from workflow.jobserver import JobServer
+    server = JobServer()
+    if server.state == "closed":
+        parallel = 1
     pending, running = list(jobs), []
-    while pending or running:
-        while pending and len(running) < parallel:
-            label, d, cmd = pending.pop(0)
-            if done(d):
-                print(f"{name}: {label} already done", flush=True)
-                continue
-            log = open(d / "run.txt", "a")
-            running.append((label, d, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)))
-            print(f"{name}: started {label}", flush=True)
-        time.sleep(5)
-        for item in list(running):
-            label, d, proc = item
-            if proc.poll() is not None:
-                running.remove(item)
-                if proc.returncode != 0:
-                    raise SystemExit(f"{name}: {label} failed; tail of {d / 'run.txt'}:\n"
-                                     + (d / "run.txt").read_text(errors="replace")[-3000:])
-                print(f"{name}: finished {label}", flush=True)
+    try:
+        while pending or running:
+            while pending and len(running) < parallel:
+                if running and server.state == "ok" and not server.try_acquire():
+                    break                    # Make's other jobs hold the slots: wait for one
+                label, d, cmd = pending.pop(0)
+                if done(d):
+                    if running and server.state == "ok":
+                        server.release()
+                    print(f"{name}: {label} already done", flush=True)
+                    continue
+                log = open(d / "run.txt", "a")
+                running.append((label, d, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)))
+                print(f"{name}: started {label}", flush=True)
+            time.sleep(5)
+            for item in list(running):
+                label, d, proc = item
+                if proc.poll() is not None:
+                    running.remove(item)
+                    server.release()         # a no-op for the implicit slot
+                    if proc.returncode != 0:
+                        raise SystemExit(f"{name}: {label} failed; tail of {d / 'run.txt'}:\n"
+                                         + (d / "run.txt").read_text(errors="replace")[-3000:])
+                    print(f"{name}: finished {label}", flush=True)
+    finally:
+        server.release_all()
 
 
 def dem_run_command(d: Path, packing: Path) -> list[str]:

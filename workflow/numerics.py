@@ -148,13 +148,19 @@ def work_precision(path: Path, knobs: list, xlabel: str, *,
 
 
 def _merge_summary(out: Path, knobs: dict) -> None:
+    """Merge knobs into out/summary.json under a lock: the studies of one campaign may finish
+    at the same time (make -j), and none may lose another's knobs."""
+    import fcntl
     path = out / "summary.json"
-    summary = read_json(path) if path.exists() else {}
-    for name, k in knobs.items():
-        summary[name] = {"default": k["default"], "reference": k["reference"], "unit": k["unit"],
-                         "observed_order": k["observed_order"], "settings": k["summary"],
-                         **{key: k[key] for key in ("scatter", "first_unstable", "first_inaccurate", "bound_s") if key in k}}
-    write_json(path, summary)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(out / ".summary.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        summary = read_json(path) if path.exists() else {}
+        for name, k in knobs.items():
+            summary[name] = {"default": k["default"], "reference": k["reference"], "unit": k["unit"],
+                             "observed_order": k["observed_order"], "settings": k["summary"],
+                             **{key: k[key] for key in ("scatter", "first_unstable", "first_inaccurate", "bound_s") if key in k}}
+        write_json(path, summary)
 
 
 def interval_study(name: str, ns_i, strides, ref_sub: int, default, common: dict, t0: float, source: str) -> dict:
