@@ -9,7 +9,7 @@ R            = results/$(SCENE)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry campaign campaign-graph reference-tables check-reference save-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview reference-tables check-reference save-reference verify-rock dry-profiles \
         numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -34,6 +34,8 @@ help:
 	@echo "make numerics-melt         the melt clusters alone: resolution and bond stiffness at phi_m = 100 and 30 %"
 	@echo "make extreme               the stiff and extreme cases of the thermal pass and the refusals, results/extreme/"
 	@echo "make campaign [CORES=2]     every reference scene and study in one Make graph (resumes), results/campaign/"
+	@echo "make report                results/report/index.html (self-contained) and report.md from what results/ holds"
+	@echo "make paraview SCENE=<name> results/<name>/paraview/grains.pvd: the grains as a ParaView time series"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
@@ -196,6 +198,16 @@ extreme: setup
 
 clean-scene:
 	rm -rf results/$(SCENE)
+
+# the report of whatever results/ holds (numbers from reference/ for scenes not run here)
+report: setup
+	$(PY) -m workflow.report --results results --out results/report
+
+# one scene's grains as a ParaView time series (VTU per sample + PVD), written with meshio
+paraview: setup
+	$(MAKE) results/$(SCENE)/paraview/grains.pvd SCENE=$(SCENE)
+results/%/paraview/grains.pvd: results/%/store.h5 workflow/export.py
+	$(PY) -m workflow.export --store $< $(if $(wildcard results/$*/analysis.h5),--analysis results/$*/analysis.h5) --out $@
 
 # --- the campaign ---------------------------------------------------------------------------
 # make campaign [CORES=N] [SCHEDULER=slurm]: every reference scene and study in one Make graph

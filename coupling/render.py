@@ -16,6 +16,12 @@ def _pyvista():
     return pv
 
 
+def _bar(title: str) -> dict:
+    """A vertical colour bar in the right band that ``frame`` leaves free."""
+    return {"title": title, "vertical": True, "position_x": 0.87, "position_y": 0.12, "width": 0.06,
+            "height": 0.7, "title_font_size": 14, "label_font_size": 12, "fmt": "%.4g"}
+
+
 def grain_map(path, x, y, radius, values, *, label: str, walls=None, cmap="viridis",
               clim=None, title: str = "", window=(1600, 900)):
     """Discs of the given radii at (x, y), coloured by ``values`` (NaN drawn grey);
@@ -28,7 +34,7 @@ def grain_map(path, x, y, radius, values, *, label: str, walls=None, cmap="virid
     glyphs = pts.glyph(geom=disc, scale="radius", orient=False)
     p = pv.Plotter(off_screen=True, window_size=list(window))
     p.add_mesh(glyphs, scalars=label, cmap=cmap, clim=clim, nan_color="lightgrey",
-               scalar_bar_args={"title": label, "vertical": True})
+               scalar_bar_args=_bar(label))
     if walls is not None:
         wx, wy, wr = walls
         wp = pv.PolyData(np.c_[wx / UM, wy / UM, np.zeros_like(wx)])
@@ -37,13 +43,39 @@ def grain_map(path, x, y, radius, values, *, label: str, walls=None, cmap="virid
     return _finish(p, path, title)
 
 
-def _finish(p, path, title: str) -> Path:
-    """Title, a flat x-y view, the screenshot as a PNG file."""
-    if title:
-        p.add_text(title, font_size=12)
+def frame(p, bounds=None, title_band: float = 0.1, bar_band: float = 0.16, bottom_band: float = 0.07,
+          left_band: float = 0.06) -> None:
+    """A flat x-y view that shows all of ``bounds`` (default: every mesh of the plotter) inside
+    the bands left free for the title (top), the colour bar (right) and the axes' labels
+    (bottom, left), whatever the picture's aspect (a tall rock crop or a wide gouge)."""
+    xmin, xmax, ymin, ymax = (bounds or p.bounds)[:4]
+    w, h = p.window_size
+    aspect = w / h
     p.view_xy()
     p.enable_parallel_projection()
-    p.camera.zoom(1.3)
+    # parallel_scale = half the height of the view, in data units
+    scale = 1.03 * max((ymax - ymin) / (2 * (1 - title_band - bottom_band)),
+                       (xmax - xmin) / (2 * aspect * (1 - bar_band - left_band)))
+    cx = 0.5 * (xmin + xmax) + scale * aspect * (bar_band - left_band)
+    cy = 0.5 * (ymin + ymax) + scale * (title_band - bottom_band)
+    cam = p.camera
+    dist = cam.distance
+    cam.focal_point = (cx, cy, 0.0)
+    cam.position = (cx, cy, dist)
+    cam.up = (0.0, 1.0, 0.0)
+    cam.parallel_scale = scale
+
+
+def _finish(p, path, title: str) -> Path:
+    """Title in its own band at the top, the content framed below it with its axes in um, the
+    screenshot as a PNG."""
+    bounds = p.bounds
+    p.show_bounds(bounds=bounds, grid=False, location="front", xtitle="x (um)", ytitle="y (um)", ztitle="",
+                  show_zaxis=False, show_zlabels=False, ticks="outside", font_size=10, color="black",
+                  use_2d=True)
+    frame(p, bounds, title_band=0.12)
+    if title:
+        p.add_text(title, position="upper_edge", font_size=11)
     p.screenshot(str(path))
     p.close()
     return Path(path)
@@ -195,7 +227,7 @@ def network_map(path, x, y, radius, mass, i, j, length, *, wall_links=None, titl
     gp["mass (kg)"] = mass
     p = pv.Plotter(off_screen=True, window_size=list(window))
     p.add_mesh(gp.glyph(geom=disc, scale="radius", orient=False), scalars="mass (kg)", cmap="Greys",
-               opacity=0.6, scalar_bar_args={"title": "grain mass (kg)"})
+               opacity=0.6, scalar_bar_args=_bar("grain mass (kg)"))
     p.add_mesh(segs, color="crimson", line_width=1.5)
     if wall_links is not None and len(wall_links[0]):
         p.add_mesh(_segments(pv, *wall_links, length), color="royalblue", line_width=1.5)
@@ -209,7 +241,7 @@ def rock_and_grains(path, rocks, grains, *, label: str = "T (K)", clim=None, cma
     (x, y, radius, values).  Saves a PNG."""
     pv = _pyvista()
     p = pv.Plotter(off_screen=True, window_size=list(window))
-    sbar = {"title": label, "vertical": True}
+    sbar = _bar(label)
     for grid in rocks:
         g = grid.copy()
         g.points = g.points / UM

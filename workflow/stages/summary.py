@@ -22,6 +22,22 @@ def mass_convention(folder: Path, scene: dict) -> str:
         return str(f.attrs.get("mass_convention", material.LEGACY_MASS_CONVENTION))
 
 
+def code_version() -> str:
+    """The commit of the code that ran (short hash, ``-dirty`` if the code folders had changes
+    not committed), or "unknown" outside a git checkout."""
+    import subprocess
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=10", "HEAD"], capture_output=True,
+                              text=True, check=True, timeout=20).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "coupling", "fem", "workflow",
+                                "liggghts_inputs", "liggghts_ext"], capture_output=True, text=True, check=True,
+                               timeout=20).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "")
+
+
 def collect(folder: Path, stages) -> dict:
     scene = read_json(folder / "scene.json")
     out = {"scene": scene["name"], "units": "SI; quasi-2D slab of thickness d50 (stresses = force / (L d50); "
@@ -47,6 +63,11 @@ def collect(folder: Path, stages) -> dict:
         for k, v in c.items():
             out.setdefault(k, v)
     out["wall_clock_s"]["total"] = round(sum(out["wall_clock_s"].values()), 2)
+    # which code made these numbers, and when (the report's table of targets cites both)
+    import time
+    out["run_commit"] = code_version()
+    out["run_date"] = time.strftime("%Y-%m-%d", time.gmtime(max((folder / f"{st}.json").stat().st_mtime
+                                                                for st in stages))) if stages else None
     return out
 
 
