@@ -6,10 +6,13 @@ SHELL       := /bin/bash
 PY          := .venv/bin/python
 SCENE       ?= demo
 R            = results/$(SCENE)
+# the launcher of every MPI run (LIGGGHTS stages, benches, tests): mpirun, or srun inside SLURM
+LAUNCHER    ?= mpirun
+export GOUGE_LAUNCHER := $(LAUNCHER)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview reference-tables check-reference save-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview test-cluster reference-tables check-reference save-reference verify-rock dry-profiles \
         numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -36,6 +39,7 @@ help:
 	@echo "make campaign [CORES=2]     every reference scene and study in one Make graph (resumes), results/campaign/"
 	@echo "make report                results/report/index.html (self-contained) and report.md from what results/ holds"
 	@echo "make paraview SCENE=<name> results/<name>/paraview/grains.pvd: the grains as a ParaView time series"
+	@echo "make test-cluster          a one-node SLURM here: the demo scenes through sbatch equal the local runs"
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
@@ -87,8 +91,9 @@ dry-scene-%:
 results/%/scene.json results/%/scene.mk results/%/dem.json: workflow/scenes/%.toml coupling/scene.py coupling/pipeline.py workflow/stages/validate.py | .venv/.setup-done
 	$(PY) -m workflow.stages.validate $< --outdir results/$*
 
+# the rules of SCENE (and of every scene in SCENES, for goals of several scenes at once)
 ifneq ($(findstring results/,$(MAKECMDGOALS)),)
--include results/$(SCENE)/scene.mk
+-include $(foreach s,$(SCENE) $(SCENES),results/$(s)/scene.mk)
 endif
 
 # --- reference results --------------------------------------------------------------------
@@ -209,6 +214,14 @@ paraview: setup
 results/%/paraview/grains.pvd: results/%/store.h5 workflow/export.py
 	$(PY) -m workflow.export --store $< $(if $(wildcard results/$*/analysis.h5),--analysis results/$*/analysis.h5) --out $@
 
+# a one-node SLURM on this machine (Debian's slurm-wlm and munge, config in workflow/cluster/),
+# the demo scenes submitted through sbatch from a copy of the checkout, compared with local runs
+test-cluster: setup
+	bash workflow/cluster/local_slurm.sh install
+	bash workflow/cluster/local_slurm.sh start
+	SLURM_CONF=$(CURDIR)/build/slurm/slurm.conf $(PY) -m workflow.cluster check --out results/test_cluster; \
+	  rc=$$?; bash workflow/cluster/local_slurm.sh stop; exit $$rc
+
 # --- the campaign ---------------------------------------------------------------------------
 # make campaign [CORES=N] [SCHEDULER=slurm]: every reference scene and study in one Make graph
 # (every scene's scene.mk included together), make -j J with J x the widest scene's LIGGGHTS
@@ -225,7 +238,8 @@ STUDY             = results/campaign/studies
 campaign: setup
 	+$(PY) -m workflow.campaign run --cores "$(CORES)" --scheduler $(SCHEDULER) --scenes $(CAMPAIGN_SCENES) --studies $(CAMPAIGN_STUDIES)
 
-ifneq ($(filter campaign-graph,$(MAKECMDGOALS)),)
+# the campaign's graph: every campaign scene's rules (CAMPAIGN=1: a SLURM job of one stage)
+ifneq ($(filter campaign-graph,$(MAKECMDGOALS))$(CAMPAIGN),)
 -include $(foreach s,$(CAMPAIGN_SCENES),results/$(s)/scene.mk)
 endif
 campaign-graph: $(foreach s,$(CAMPAIGN_SCENES),results/$(s)/summary.json) $(foreach s,$(CAMPAIGN_STUDIES),$(STUDY)/$(s).json)

@@ -74,8 +74,24 @@ def tail(path, n=30) -> str:
     return "\n".join(lines[-n:])
 
 
+#: the MPI launchers a run may use (GOUGE_LAUNCHER, set by the Makefile's LAUNCHER)
+LAUNCHERS = ("mpirun", "srun")
+
+
 def mpirun_prefix(ranks: int) -> list[str]:
-    """``mpirun -np <ranks>`` with the options this machine needs (root, more ranks than cores)."""
+    """The launcher of an MPI run of ``ranks`` ranks, one setting for every MPI run of the
+    project (LIGGGHTS stages, tests, benches): GOUGE_LAUNCHER=mpirun (default; ``mpirun -np``
+    with the options this machine needs: root, more ranks than cores) or srun (inside a SLURM
+    allocation, ``srun -n``)."""
+    launcher = os.environ.get("GOUGE_LAUNCHER", "") or "mpirun"
+    if launcher not in LAUNCHERS:
+        raise LiggghtsError(f"GOUGE_LAUNCHER={launcher!r}: allowed: {', '.join(LAUNCHERS)} "
+                            "(the Makefile's LAUNCHER)")
+    if launcher == "srun":
+        srun = shutil.which("srun")
+        if srun is None:
+            raise LiggghtsError("GOUGE_LAUNCHER=srun but srun is not found: run inside a SLURM job or use mpirun")
+        return [srun, "-n", str(ranks), "--mpi=" + (os.environ.get("GOUGE_SRUN_MPI", "") or "pmix")]
     mpirun = shutil.which("mpirun")
     if mpirun is None:
         raise LiggghtsError("mpirun not found: install openmpi-bin (make setup) or set dem.ranks = 1")

@@ -171,7 +171,18 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "maps_at_um": Param(F, 0.0, 0.0, 1e5, "slip of the displacement and melt maps (the sample nearest to it); "
                             "0 = the last sample"),
     },
+    # what a SLURM batch job of each stage asks for (make campaign SCHEDULER=slurm); the ranks
+    # of the DEM stages are [dem] ranks.  Not part of scene.json: a change here reruns nothing.
+    "cluster": {
+        "partition": Param(S, "", doc="SLURM partition of the jobs (empty: the cluster's default)"),
+        "account": Param(S, "", doc="SLURM account charged (empty: the user's default)"),
+        "time_minutes": Param(I, 240, 1, 10 ** 6, "wall-clock limit of a DEM stage's job (pack, shear)"),
+        "other_time_minutes": Param(I, 60, 1, 10 ** 6, "wall-clock limit of every other stage's job"),
+        "memory_mb": Param(I, 4000, 100, 10 ** 8, "memory per job (all its ranks)"),
+    },
 }
+#: sections that stay out of scene.json (they change how a stage is run, not what it computes)
+RUN_ONLY_SECTIONS = ("cluster",)
 
 
 def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
@@ -348,8 +359,21 @@ def load_scene(path) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
     scene = validate(raw, str(path))
+    for section in RUN_ONLY_SECTIONS:
+        scene.pop(section)
     scene["name"] = path.stem
     return scene
+
+
+def load_cluster(path) -> dict:
+    """The scene's [cluster] section (defaults filled in), validated with the whole scene."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (FileNotFoundError, tomllib.TOMLDecodeError):
+        load_scene(path)                      # raises the SceneError that names the problem
+        raise
+    return validate(raw, str(path))["cluster"]
 
 
 def dem_part(scene: dict) -> dict:
