@@ -225,6 +225,9 @@ class CholeskySolver:
             return
         from petsc4py import PETSc
         self._petsc = PETSc
+        if backend == "mpi":
+            self._init_mpi(PETSc)
+            return
         self.M = PETSc.Mat().createAIJWithArrays((self.n, self.n), (self.indptr, self.indices, self.data),
                                                  comm=PETSc.COMM_SELF)
         self.M.setOption(PETSc.Mat.Option.SYMMETRIC, True)
@@ -249,8 +252,55 @@ class CholeskySolver:
         self._b = PETSc.Vec().createSeq(self.n, comm=PETSc.COMM_SELF)
         self._fresh = True                       # the first solve factorises
 
+    # -- backend "mpi": the matrix distributed over PETSc.COMM_WORLD, MUMPS's parallel Cholesky --
+    def _init_mpi(self, PETSc):
+        """Every rank holds the whole pattern and values (the caller fills ``data`` the same on
+        all); the matrix is one PETSc matrix over COMM_WORLD whose rows are split in contiguous
+        blocks, factorised by MUMPS (Cholesky) across the ranks; ``solve`` gathers the whole
+        solution on every rank, so the caller's loop stays the serial one."""
+        comm = PETSc.COMM_WORLD
+        size, rank = comm.getSize(), comm.getRank()
+        bounds = np.linspace(0, self.n, size + 1).round().astype(int)
+        self._lo, self._hi = int(bounds[rank]), int(bounds[rank + 1])
+        lo, hi = self._lo, self._hi
+        self._lptr = (self.indptr[lo:hi + 1] - self.indptr[lo]).astype(np.int32)
+        self._lidx = self.indices[self.indptr[lo]:self.indptr[hi]]
+        self.M = PETSc.Mat().createAIJ(((hi - lo, self.n), (hi - lo, self.n)), comm=comm)
+        self.M.setPreallocationCSR((self._lptr, self._lidx))
+        self.M.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        self.M.setOption(PETSc.Mat.Option.SPD, True)
+        self._fill_mpi()
+        self.ksp = PETSc.KSP().create(comm)
+        self.ksp.setOperators(self.M)
+        self.ksp.setType("preonly")
+        pc = self.ksp.getPC()
+        pc.setType("cholesky")
+        pc.setFactorSolverType("mumps")
+        self._x = self.M.createVecRight()
+        self._b = self.M.createVecLeft()
+        self._gather, self._full = PETSc.Scatter.toAll(self._x)
+        self._fresh = True
+
+    def _fill_mpi(self):
+        lo, hi = self._lo, self._hi
+        self.M.zeroEntries()
+        self.M.setValuesCSR(self._lptr, self._lidx, self.data[self.indptr[lo]:self.indptr[hi]],
+                            addv=self._petsc.InsertMode.INSERT_VALUES)
+        self.M.assemble()
+
+    def _solve_mpi(self, b):
+        self._b.setArray(b[self._lo:self._hi])
+        self.ksp.solve(self._b, self._x)
+        self._gather.scatter(self._x, self._full, addv=self._petsc.InsertMode.INSERT_VALUES,
+                             mode=self._petsc.ScatterMode.FORWARD)
+        return self._full.getArray().copy()
+
     def refactor(self):
         """The values changed (in ``data``): factorise again (numerically) before the next solve."""
+        if self.backend == "mpi":
+            self._fill_mpi()                     # same pattern: MUMPS redoes only the numeric part
+            self.ksp.setOperators(self.M)
+            return
         if self.backend == "splu":
             self._lu = None
             return
@@ -274,6 +324,8 @@ class CholeskySolver:
             x = np.empty(self.n)
             x[self._perm] = self._native.solve(b[self._perm])
             return x
+        if self.backend == "mpi":
+            return self._solve_mpi(b)
         self._b.setArray(b)
         self.ksp.solve(self._b, self._x)
         return self._x.getArray().copy()
@@ -330,6 +382,9 @@ class CholeskySolver:
             self.M.destroy()
             self._x.destroy()
             self._b.destroy()
+            if self.backend == "mpi":
+                self._gather.destroy()
+                self._full.destroy()
 
 
 def fill_reducing_order(indptr, indices) -> np.ndarray:
@@ -398,10 +453,32 @@ def permute_pattern(pat: dict, perm: np.ndarray) -> dict:
     return out
 
 
+def mpi_size() -> int:
+    """The ranks this process runs among (1 unless started by an MPI launcher); read from the
+    launcher's environment, so that a serial run never initialises MPI for it."""
+    import os
+    for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_STEP_NUM_TASKS"):
+        if os.environ.get(key, "").isdigit():
+            return int(os.environ[key])
+    return 1
+
+
+def mpi_rank() -> int:
+    """This process's rank (0 when serial): the rank that writes a stage's files."""
+    import os
+    for key in ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK", "SLURM_PROCID"):
+        if os.environ.get(key, "").isdigit():
+            return int(os.environ[key])
+    return 0
+
+
 def default_backend() -> str:
-    """The network solver of the passes: "native" when the project's library is built
-    (``make setup``), else "petsc-natural" when petsc4py imports, else "splu"."""
+    """The network solver of the passes: "mpi" (MUMPS over COMM_WORLD) when started with
+    several MPI ranks, else "native" when the project's library is built (``make setup``),
+    else "petsc-natural" when petsc4py imports, else "splu"."""
     from . import native
+    if mpi_size() > 1:                         # started under mpirun / srun with several ranks
+        return "mpi"
     if native.available():
         return "native"
     if native.library_path().exists():         # built, but not loadable: say so once, then go on slower

@@ -171,14 +171,19 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "maps_at_um": Param(F, 0.0, 0.0, 1e5, "slip of the displacement and melt maps (the sample nearest to it); "
                             "0 = the last sample"),
     },
-    # what a SLURM batch job of each stage asks for (make campaign SCHEDULER=slurm); the ranks
-    # of the DEM stages are [dem] ranks.  Not part of scene.json: a change here reruns nothing.
+    # how the stages run, not what they compute: the ranks of the thermal stage, what a SLURM
+    # batch job of each stage asks for (make campaign SCHEDULER=slurm; the ranks of the DEM
+    # stages are [dem] ranks, which do change the trajectory).  Not part of scene.json: a
+    # change here reruns nothing.
     "cluster": {
         "partition": Param(S, "", doc="SLURM partition of the jobs (empty: the cluster's default)"),
         "account": Param(S, "", doc="SLURM account charged (empty: the user's default)"),
         "time_minutes": Param(I, 240, 1, 10 ** 6, "wall-clock limit of a DEM stage's job (pack, shear)"),
         "other_time_minutes": Param(I, 60, 1, 10 ** 6, "wall-clock limit of every other stage's job"),
         "memory_mb": Param(I, 4000, 100, 10 ** 8, "memory per job (all its ranks)"),
+        "study_cpus": Param(I, 2, 1, 4096, "CPUs of a study's job (its runs side by side: numerics-dem, the melt knobs)"),
+        "thermal_ranks": Param(I, 1, 1, 4096, "MPI ranks of the thermal stage (the network solved by MUMPS over the "
+                               "ranks, the same answer as serial to round-off; 1: the serial native Cholesky)"),
     },
 }
 #: sections that stay out of scene.json (they change how a stage is run, not what it computes)

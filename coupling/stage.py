@@ -39,6 +39,9 @@ def main(stage: str, body, argv=None, description: str = "", add_args=None, metr
     except (SceneError, LiggghtsError, StageError, FileNotFoundError) as exc:
         print(f"[{stage}] FAILED: {exc}", file=sys.stderr)
         return 1
+    from .network import mpi_rank
+    if mpi_rank() != 0:                       # a stage under mpirun: rank 0 writes its files
+        return 0
     metrics["wall_clock_s"] = round(time.time() - t0, 3)
     if metrics_file:
         write_json(args.scene.parent / f"{stage}.json", metrics)

@@ -288,7 +288,7 @@ class CoupledStep:
         self.sizes = [self.ng] + [r.K.shape[0] for r in self.rocks]
         self.offsets = np.cumsum([0] + self.sizes)
         # the native Cholesky in an AMD order made once per pattern (else PETSc's own, AMD)
-        self.backend = backend or {"native": "native-amd", "petsc-natural": "petsc"}.get(default_backend(), "splu")
+        self.backend = backend or {"native": "native-amd", "petsc-natural": "petsc", "mpi": "mpi"}.get(default_backend(), "splu")
         self.sweeps = sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
         self._solver = None                                   # the grain system's, while its pattern holds

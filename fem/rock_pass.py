@@ -51,7 +51,11 @@ def build_rocks(scene: dict, size: dict, slab: float, kinds) -> tuple[dict, obje
     t_far = mat["initial_temperature_K"]
     ops, rock = {}, None
     if "fem" in kinds:
-        rock = build_rock_mesh(size["length"], size["depth"], size["h_i"], size["h_far"], grading_depth=size["grading"])
+        # the rock's operators are serial (lumped P1, factorised once per dt): under mpirun every
+        # rank builds them whole, on its own communicator; the ranks share the grain system's solve
+        from mpi4py import MPI
+        rock = build_rock_mesh(size["length"], size["depth"], size["h_i"], size["h_far"], grading_depth=size["grading"],
+                               comm=MPI.COMM_SELF)
         ops["fem"] = rock_operators(rock, conductivity=k, rho_cp=rho_cp, t_far=t_far)
     if "chain" in kinds:
         ops["chain"] = chain_operators(length=size["length"], depth=size["depth"], h_interface=size["h_i"],

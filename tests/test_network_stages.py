@@ -106,3 +106,31 @@ def test_thermal_pass(network_run, tiny):
             assert "T_at_6um" in f[v] and "T_at_12um" in f[v]
     s = json.loads((tiny / "summary.json").read_text())
     assert s["T_adiabatic_max_K"] == pytest.approx(t_ad, abs=0.01)
+
+
+def test_the_thermal_stage_on_two_ranks_gives_the_serial_answer(network_run, tiny, tmp_path):
+    """The same stage under mpirun -np 2 (the network distributed over the ranks, MUMPS's
+    Cholesky) against the serial native Cholesky: every grain within 1e-10 of the rise, the
+    energy balance to round-off, one writer."""
+    import shutil
+    import subprocess
+    import sys
+    for f in ("scene.json", "kc_calibration.json"):
+        shutil.copy(network_run / f, tmp_path / f)
+    cmd = [sys.executable, "-m", "coupling.launch", "-n", "2", "--", sys.executable, "-m", "workflow.stages.thermal",
+           "--scene", str(tmp_path / "scene.json"), "--store", str(tiny / "store.h5"), "--kc",
+           str(tmp_path / "kc_calibration.json"), "--out", str(tmp_path / "thermal.h5")]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = json.loads((tmp_path / "thermal.json").read_text())
+    assert m["thermal_ranks"] == 2
+    assert json.loads((network_run / "thermal.json").read_text())["thermal_ranks"] == 1
+    assert max(abs(e) for e in m["thermal_energy_rel_error"]) < 1e-12
+    with h5py.File(network_run / "thermal.h5") as a, h5py.File(tmp_path / "thermal.h5") as b:
+        for V in a:
+            if not V.startswith("V_"):
+                continue
+            ta, tb = a[V]["T_final_K"][()], b[V]["T_final_K"][()]
+            rise = ta.max() - 300.0
+            assert rise > 0 and np.abs(ta - tb).max() <= 1e-10 * rise
+    assert not list(tmp_path.glob("*.tmp*"))

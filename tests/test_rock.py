@@ -231,3 +231,21 @@ def test_one_process_run_is_the_split_run(rock_run, tiny_store, tmp_path):
         names = []
         fa.visit(lambda n: names.append(n) if isinstance(fa[n], h5py.Dataset) else None)
         assert names and all(np.array_equal(fa[n][()], fb[n][()]) for n in names)
+
+
+def test_a_rock_pass_on_two_ranks_gives_the_serial_answer(rock_run, tiny_store, tmp_path):
+    """The FEM rock pass under mpirun -np 2 (each rank builds the rock operators whole, the grain
+    system with its rock blocks is solved by MUMPS over the ranks) against the serial pass."""
+    import subprocess
+    import sys
+    import h5py
+    out = tmp_path / "fem_V0.3.h5"
+    cmd = [sys.executable, "-m", "coupling.launch", "-n", "2", "--", sys.executable, "-m", "workflow.stages.thermal_rock",
+           "pass", "--scene", str(rock_run / "scene.json"), "--store", str(tiny_store), "--boundary", "fem",
+           "--velocity", "0.3", "--out", str(out)]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    with h5py.File(rock_run / "rock" / "fem_V0.3.h5") as a, h5py.File(out) as b:
+        for key in ("T_final_K", "T_rock_lower_K", "T_rock_upper_K"):
+            x, y = a[key][()], b[key][()]
+            assert np.abs(x - y).max() <= 1e-10 * (x.max() - 300.0), key

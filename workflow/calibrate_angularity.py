@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from coupling.scene import write_json
-from workflow.jobs import run_parallel
+from workflow.jobs import run_parallel, default_jobs
 
 
 def plateau_mu(shear_dir: Path, normal_force: float, plateau_from_steps: int) -> tuple[float, float]:
@@ -36,7 +35,7 @@ def main(argv=None) -> int:
     p.add_argument("--slip-um", type=float, default=150.0)
     p.add_argument("--plateau-from-um", type=float, default=50.0)
     p.add_argument("--target", type=float, default=0.46)
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--jobs", type=int, default=default_jobs())
     args = p.parse_args(argv)
     base = json.loads(args.scene.read_text())
     args.out.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.scene import write_json
-from workflow.jobs import dem_run_command, prepare_run, run_parallel
+from workflow.jobs import dem_run_command, prepare_run, run_parallel, default_jobs
 
 
 def job(base: dict, d: Path, packing: Path, *, viscosity: float | None = None, slip_um: float,
@@ -58,7 +57,7 @@ def main(argv=None) -> int:
     p.add_argument("--slip-um", type=float, default=60.0)
     p.add_argument("--plateau-from-um", type=float, default=30.0)
     p.add_argument("--target", type=float, default=10.0, help="equivalent viscosity aimed at (Pa s)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--jobs", type=int, default=default_jobs())
     p.add_argument("--rates", default="2.5,5,10,20", help="wall velocities (m/s) of the rate check at the "
                    "calibrated value ('' for none)")
     p.add_argument("--rate-slip-um", type=float, default=40.0)

@@ -150,6 +150,17 @@ def run(args) -> int:
         return 2
     res = Path(args.results)
     (res / "campaign").mkdir(parents=True, exist_ok=True)
+    if args.scheduler == "slurm":
+        from workflow import cluster
+        try:
+            jobs = cluster.submit(["campaign-graph"], ["CAMPAIGN=1"], res / "campaign" / "slurm",
+                                  os.environ.get("GOUGE_LAUNCHER", "") or "mpirun")
+        except cluster.ClusterError as exc:
+            print(f"[campaign] {exc}", file=sys.stderr)
+            return 2
+        print(f"[campaign] {len(jobs)} SLURM jobs submitted ({res / 'campaign' / 'slurm' / 'jobs.json'}); "
+              "`python -m workflow.cluster wait` waits for them, `make report` reads their results", file=sys.stderr)
+        return 0
     print(f"[campaign] {len(args.scenes)} scenes, {len(args.studies)} studies; {cores} cores: "
           f"make -j {jobs} (widest scene {max(ranks.values())} LIGGGHTS rank(s))", file=sys.stderr, flush=True)
     t0 = time.time()

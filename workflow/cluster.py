@@ -37,54 +37,54 @@ class ClusterError(Exception):
     pass
 
 
-def _make(args: list[str], env=None, check=False) -> subprocess.CompletedProcess:
-    cmd = [os.environ.get("MAKE", "make"), "--no-print-directory", "-C", str(ROOT), *args]
+def _make(args: list[str], env=None, check=False, root: Path = ROOT) -> subprocess.CompletedProcess:
+    cmd = [os.environ.get("MAKE", "make"), "--no-print-directory", "-C", str(root), *args]
     e = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     return subprocess.run(cmd, capture_output=True, text=True, env=env or e, check=check)
 
 
-def make_graph(goals: list[str], variables: list[str]) -> dict[str, list[str]]:
-    """Make's database for ``goals``: file target -> prerequisites, for targets with a recipe."""
+def make_graph(goals: list[str], variables: list[str], root: Path = ROOT) -> tuple[dict[str, list[str]], set[str]]:
+    """Make's database for ``goals``: every file target -> its prerequisites, and the set of
+    targets that have a recipe."""
     # first let Make remake the scenes' rules (validate writes scene.mk; Make then restarts and
     # would print its database twice, the first without those rules)
-    _make(["-q", *goals, *variables])
-    r = _make(["-pq", *goals, *variables])
+    _make(["-q", *goals, *variables], root=root)
+    r = _make(["-pq", *goals, *variables], root=root)
     if r.returncode not in (0, 1):
         raise ClusterError(f"make -pq {' '.join(goals)} failed:\n{r.stderr[-2000:]}")
     graph: dict[str, list[str]] = {}
-    lines = r.stdout.splitlines()
-    in_files = False
-    not_target = False
+    recipes: set[str] = set()
+    in_files = not_target = False
     current = None
-    for line in lines:
+    for line in r.stdout.splitlines():
         if line.startswith("# Files"):
             in_files = True
             continue
         if not in_files:
             continue
-        if line.startswith("# files hash-table stats") or line.startswith("# VPATH Search Paths"):
+        if line.startswith("# files hash-table stats"):
             break
         if line.startswith("# Not a target:"):
             not_target = True
             continue
         if line.startswith("#  recipe to execute") and current is not None:
-            graph[current[0]] = current[1]
+            recipes.add(current)
             continue
         m = re.match(r"^([^#\t\s][^:=]*?):(?![=:])\s*(.*)$", line)
         if m:
             if not_target:
                 not_target, current = False, None
                 continue
-            target = m.group(1).strip()
-            prereqs = m.group(2).split("|")[0].split()
-            current = (target, prereqs)
+            current = m.group(1).strip()
+            graph[current] = m.group(2).split("|")[0].split()
         elif not line.strip():
             current = None
-    return graph
+    return graph, recipes
 
 
-def job_targets(graph: dict[str, list[str]], goals: list[str]) -> list[str]:
-    """The targets under results/ with a recipe reachable from ``goals``, prerequisites first."""
+def job_targets(graph: dict[str, list[str]], recipes: set[str], goals: list[str]) -> list[str]:
+    """The targets under results/ with a recipe reachable from ``goals`` (a phony goal such as
+    campaign-graph included), prerequisites first."""
     order, seen = [], set()
 
     def visit(t, stack=()):
@@ -95,17 +95,16 @@ def job_targets(graph: dict[str, list[str]], goals: list[str]) -> list[str]:
         for p in graph[t]:
             visit(p, stack + (t,))
         seen.add(t)
-        if t.startswith("results/"):
+        if t.startswith("results/") and t in recipes:
             order.append(t)
 
     for g in goals:
         visit(g)
-        # a phony goal (campaign-graph) is not a results/ file: its prerequisites are the goals
     return order
 
 
-def out_of_date(target: str, variables: list[str]) -> bool:
-    return _make(["-q", target, *variables]).returncode != 0
+def out_of_date(target: str, variables: list[str], root: Path = ROOT) -> bool:
+    return _make(["-q", target, *variables], root=root).returncode != 0
 
 
 def scene_of(target: str) -> str | None:
@@ -143,7 +142,9 @@ def resources(target: str) -> dict:
     stage = stage_of(target)
     dem = stage in DEM_STAGES
     long_job = dem or stage.startswith("study:")
-    return {"ntasks": ranks if dem else 1, "time": cl["time_minutes"] if long_job else cl["other_time_minutes"],
+    rock_pass = stage == "thermal_rock" and "/rock/" in target and not target.endswith("verify.json")
+    ntasks = ranks if dem else cl["thermal_ranks"] if stage == "thermal" or rock_pass else 1
+    return {"ntasks": ntasks, "cpus": cl["study_cpus"] if stage.startswith("study:") else 1, "time": cl["time_minutes"] if long_job else cl["other_time_minutes"],
             "mem": cl["memory_mb"], "partition": cl["partition"], "account": cl["account"], "stage": stage,
             "scene": scene}
 
@@ -151,7 +152,7 @@ def resources(target: str) -> dict:
 def script(target: str, res: dict, deps: list[str], variables: list[str], logdir: Path, launcher: str) -> str:
     name = f"gouge:{res['scene'] or 'campaign'}:{res['stage']}"
     lines = ["#!/bin/bash", f"#SBATCH --job-name={name}", f"#SBATCH --ntasks={res['ntasks']}",
-             "#SBATCH --cpus-per-task=1", f"#SBATCH --time={res['time']}", f"#SBATCH --mem={res['mem']}M",
+             f"#SBATCH --cpus-per-task={res['cpus']}", f"#SBATCH --time={res['time']}", f"#SBATCH --mem={res['mem']}M",
              f"#SBATCH --chdir={ROOT}", f"#SBATCH --output={logdir}/%j_{res['scene'] or 'campaign'}_{res['stage'].replace(':', '_')}.txt",
              "#SBATCH --kill-on-invalid-dep=yes"]
     if res["partition"]:
@@ -173,8 +174,8 @@ def submit(goals: list[str], variables: list[str], out: Path, launcher: str) -> 
         if subprocess.run(["which", tool], capture_output=True).returncode != 0:
             raise ClusterError(f"{tool} not found: SCHEDULER=slurm needs SLURM's client commands on this machine "
                                "(make test-cluster stands up a one-node SLURM here)")
-    graph = make_graph(goals, variables)
-    todo = [t for t in job_targets(graph, goals) if out_of_date(t, variables)]
+    graph, recipes = make_graph(goals, variables)
+    todo = [t for t in job_targets(graph, recipes, goals) if out_of_date(t, variables)]
     out.mkdir(parents=True, exist_ok=True)
     logdir = out / "logs"
     logdir.mkdir(exist_ok=True)

@@ -9,6 +9,16 @@ from pathlib import Path
 from typing import Callable
 
 
+def default_jobs() -> int:
+    """How many runs a study may run side by side here: the CPUs of its SLURM job
+    (SLURM_CPUS_PER_TASK) inside one, else the CPUs this process may run on."""
+    import os
+    raw = os.environ.get("SLURM_CPUS_PER_TASK", "")
+    if raw.isdigit() and int(raw) > 0:
+        return int(raw)
+    return len(os.sched_getaffinity(0)) or 1
+
+
 def run_parallel(jobs: list[tuple[str, Path, list[str]]], parallel: int, done: Callable[[Path], bool],
                  name: str) -> None:
     """Run each (label, folder, command) whose folder is not ``done`` yet, at most ``parallel``

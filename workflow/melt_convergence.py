@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 from coupling.melt import rayleigh_time, stable_timestep
+from workflow.jobs import default_jobs
 from coupling.scene import MELT_RAYLEIGH_SHARE, MELT_STEP_SAFETY, write_json
 from workflow.calibrate_melt import job, run_all
 
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     p.add_argument("--fractions", default="1.0,0.3", help="phi_m of the resolution study")
     p.add_argument("--slip-um", type=float, default=60.0, help="as make calibrate-melt's runs")
     p.add_argument("--plateau-from-um", type=float, default=30.0)
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--jobs", type=int, default=default_jobs())
     args = p.parse_args(argv)
     t0 = time.time()
     base = json.loads(args.scene.read_text())

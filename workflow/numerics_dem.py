@@ -30,13 +30,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 from coupling.scene import read_json, timestep_bound, write_json
-from workflow.jobs import dem_run_command, prepare_run, run_outputs, run_parallel
+from workflow.jobs import dem_run_command, prepare_run, run_outputs, run_parallel, default_jobs
 from workflow.numerics import _merge_summary, observed_orders, work_precision
 
 FIGURES = ("mu_steady", "W_c_J_per_m", "T_adiabatic_max_K", "max_overlap_over_d50")
@@ -104,7 +103,7 @@ def main(argv=None) -> int:
     p.add_argument("--plateau-from-um", type=float, default=50.0)
     p.add_argument("--sample-every-um", dest="sample_every_um", type=float, default=5.0,
                    help="the runs' sampling (default 5: the largest overlap is read at the samples)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--jobs", type=int, default=default_jobs())
     args = p.parse_args(argv)
     base = read_json(args.scene)
     if "shear" not in base["scene"]["stages"] or base["melt"]["fraction"] > 0:

@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 from coupling.melt import rayleigh_time, stable_timestep
 from coupling.scene import MELT_RAYLEIGH_SHARE, MELT_STEP_SAFETY, read_json, write_json
-from workflow.jobs import dem_run_command, prepare_run, run_outputs, run_parallel
+from workflow.jobs import dem_run_command, prepare_run, run_outputs, run_parallel, default_jobs
 from workflow.numerics import _merge_summary, observed_orders, work_precision
 from workflow.numerics_dem import SCATTER_SHIFT
 
@@ -83,7 +82,7 @@ def main(argv=None) -> int:
     p.add_argument("--fractions", type=lambda s: [float(v) for v in s.split(",")], default=[1.0, 0.3],
                    help="phi_m of the runs (default 1,0.3)")
     p.add_argument("--knobs", type=lambda s: s.split(","), default=list(KNOBS), help=f"some of {','.join(KNOBS)}")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--jobs", type=int, default=default_jobs())
     args = p.parse_args(argv)
     base = read_json(args.scene)
     bad = [k for k in args.knobs if k not in KNOBS]

@@ -70,6 +70,9 @@ def run(args):
               f"{rows[-1]['T_std']:.1f} K, energy balance {res['energy_rel_error']:+.1e} "
               f"({done}/{len(th['velocities_m_per_s'])}, {rate * (len(th['velocities_m_per_s']) - done):.0f} s left)",
               file=sys.stderr, flush=True)
+    from coupling.network import mpi_rank, mpi_size
+    if mpi_rank() != 0:                      # under mpirun: the solves were shared, rank 0 writes
+        return None
     t_ad_final = en.adiabatic_temperature(ns.heat[-1], ns.mass, cp, t0)
     with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update(k_c_W_per_K=k_c, c_p=cp, source_scene=net["source_scene"])
@@ -135,6 +138,7 @@ def run(args):
                "T_p999_K": [round(r_["T_p999"], 2) for r_ in rows],
                "T_std_K": [round(r_["T_std"], 2) for r_ in rows],
                "T_adiabatic_max_K": round(float(t_ad_final.max()), 2),
+               "thermal_ranks": mpi_size(),
                "thermal_energy_rel_error": [float(f"{r_['energy_rel_error']:.3g}") for r_ in rows],
                "thermal_samples": int(ns.slip.size), "thermal_substeps_per_sample": th["substeps_per_sample"],
                "sample_interval_um": round(float(np.median(np.diff(ns.slip))) / UM, 4),

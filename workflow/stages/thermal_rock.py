@@ -133,6 +133,9 @@ def one_pass(scene: dict, ns, dims: dict, *, k_c: float, boundary: str, velocity
         res = rock_pass(ns, ops, ops, k_c=k_c, cp=cp, velocity=velocity, substeps=th["substeps_per_sample"],
                         t0=t0, report_slips=report)
     integration = time.time() - t1
+    from coupling.network import mpi_rank
+    if mpi_rank() != 0:                        # under mpirun: the solves were shared, rank 0 writes
+        return res
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:

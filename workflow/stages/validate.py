@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from coupling import pipeline
-from coupling.scene import SceneError, dem_part, load_scene, write_json
+from coupling.scene import SceneError, dem_part, load_cluster, load_scene, write_json
 
 KC_SCENE = "kc_calibration"      # the scene whose k_c the thermal passes use by default
 
@@ -32,6 +32,12 @@ def _sources(scene: dict, scene_file: Path, res: str) -> tuple[list[str], str | 
     return others, kc                                   # kc None: k_c given, no file needed
 
 
+def _launch(scene: dict) -> str:
+    """The launcher prefix of a thermal stage's (or rock pass's) command: [cluster] thermal_ranks."""
+    n = scene.get("_cluster", {}).get("thermal_ranks", 1)
+    return f"$(PY) -m coupling.launch -n {n} -- " if n > 1 else ""
+
+
 def _rule(target: str, prereqs: list[str], recipe: list[str]) -> str:
     return f"{target}: {' '.join(prereqs)}\n" + "".join(f"\t{line}\n" for line in recipe)
 
@@ -46,7 +52,8 @@ def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | No
     log = f"{r}/logs/{st.name}.txt"
     if st.name == "thermal_rock":
         return _thermal_rock_rules(scene, r, src, kc, prereqs)
-    cmd = f"$(PY) -m {st.cli} --scene {sc} {st.args.format(**fmt)} 2>&1 | tee {log}"
+    launch = _launch(scene) if st.name == "thermal" else ""
+    cmd = f"{launch}$(PY) -m {st.cli} --scene {sc} {st.args.format(**fmt)} 2>&1 | tee {log}"
     return _rule(f"{r}/{st.output}", prereqs, ["@mkdir -p " + f"{r}/logs", cmd])
 
 
@@ -63,7 +70,7 @@ def _thermal_rock_rules(scene: dict, r: str, src: str, kc: str | None, prereqs: 
         files.append(f"{r}/{rel}")
         rules.append(_rule(files[-1], prereqs, [
             f"@mkdir -p {r}/logs $(@D)",
-            f"$(PY) -m workflow.stages.thermal_rock pass --scene {sc} --store {src}/store.h5{kc_arg} "
+            f"{_launch(scene)}$(PY) -m workflow.stages.thermal_rock pass --scene {sc} --store {src}/store.h5{kc_arg} "
             f"--boundary {boundary} --velocity {velocity!r} --out $@ 2>&1 | tee {log}_{boundary}_{velocity!r}.txt"]))
     verify = f"{r}/rock/verify.json"
     rules.append(_rule(verify, [sc, "fem/verify.py", "fem/coupled.py", "fem/mesh.py"], [
@@ -111,7 +118,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         scene = load_scene(args.scene_file)
-        rules = make_rules(scene, args.scene_file, args.outdir)
+        rules = make_rules({**scene, "_cluster": load_cluster(args.scene_file)}, args.scene_file, args.outdir)
     except SceneError as exc:
         print(f"scene error: {exc}", file=sys.stderr)
         return 2
