@@ -12,7 +12,7 @@ export GOUGE_LAUNCHER := $(LAUNCHER)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview test-cluster reference-tables check-reference save-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview test-cluster bench-scale reference-tables check-reference save-reference verify-rock dry-profiles \
         numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -43,6 +43,7 @@ help:
 	@echo "make bench-dem             shear-stage speed: pipeline vs bare LIGGGHTS, 1 and 2 ranks"
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
+	@echo "make bench-scale           weak scaling: L = 100, 200, 400 um on 1 and 2 ranks, DEM and thermal pass, and a 1 mm projection"
 	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
 
 setup: .venv/.setup-done build/gouge-liggghts build/libgouge_sparse.so
@@ -155,6 +156,12 @@ bench-dem: setup
 bench-thermal: setup
 	$(MAKE) scene SCENE=thermal_H45
 	$(PY) -m workflow.bench_thermal --scene results/thermal_H45/scene.json --store results/dry_H45/store.h5 --kc results/kc_calibration/kc_calibration.json --out results/bench_thermal
+
+# weak scaling: dry_H45's packing tiled to L = 100, 200, 400 um, shear and second pass on 1 and 2 ranks
+bench-scale: setup
+	$(MAKE) scene SCENE=kc_calibration
+	$(MAKE) results/thermal_H45/scene.json SCENE=thermal_H45
+	$(PY) -m workflow.bench_scale --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --thermal-scene results/thermal_H45/scene.json --kc $(KC) --out results/bench_scale
 
 bench-rock: setup
 	$(MAKE) scene SCENE=kc_calibration

@@ -167,7 +167,19 @@ def run(args) -> int:
     cmd = [os.environ.get("MAKE", "make"), "--no-print-directory", "-j", str(jobs), "campaign-graph",
            f"CORES={cores}"] + (["-k"] if args.keep_going else [])
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    rc = subprocess.call(cmd, env=env)
+    # stopped (end of a session, Ctrl-C): Make is stopped with its stages (LIGGGHTS resumes
+    # from its restart files next time) and the summary still says what was done
+    import signal
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True)
+
+    def stop(signum, _frame):
+        os.killpg(proc.pid, signal.SIGTERM)
+    old = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)}
+    try:
+        rc = proc.wait()
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
     summary = gather(res, args.scenes, args.studies, since=t0)
     summary.update(total_wall_clock_s=round(time.time() - t0, 2), cores=cores, jobs=jobs,
                    complete=rc == 0 and not summary["missing"], make_exit=rc,
