@@ -238,9 +238,9 @@ CORES     ?=
 SCHEDULER ?= local
 EXTREME_SCENES   := demo extreme_sigma1GPa extreme_seed2 extreme_seed3 extreme_phi100
 # longest and most needed first: Make starts the chains in this order
-CAMPAIGN_SCENES  := dry_H45 dry_H90 kc_calibration thermal_H45 thermal_rock dry_H22 dry_H9 numerics_H45_fine \
+CAMPAIGN_SCENES  ?= dry_H45 dry_H90 kc_calibration thermal_H45 thermal_rock dry_H22 dry_H9 numerics_H45_fine \
                     $(EXTREME_SCENES) $(MELT_SCENES)
-CAMPAIGN_STUDIES := numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme melt
+CAMPAIGN_STUDIES ?= numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme melt
 STUDY             = results/campaign/studies
 campaign: setup
 	+$(PY) -m workflow.campaign run --cores "$(CORES)" --scheduler $(SCHEDULER) --scenes $(CAMPAIGN_SCENES) --studies $(CAMPAIGN_STUDIES)

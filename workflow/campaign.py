@@ -165,7 +165,8 @@ def run(args) -> int:
           f"make -j {jobs} (widest scene {max(ranks.values())} LIGGGHTS rank(s))", file=sys.stderr, flush=True)
     t0 = time.time()
     cmd = [os.environ.get("MAKE", "make"), "--no-print-directory", "-j", str(jobs), "campaign-graph",
-           f"CORES={cores}"] + (["-k"] if args.keep_going else [])
+           f"CORES={cores}", "CAMPAIGN_SCENES=" + " ".join(args.scenes),
+           "CAMPAIGN_STUDIES=" + " ".join(args.studies)] + (["-k"] if args.keep_going else [])
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     # stopped (end of a session, Ctrl-C): Make is stopped with its stages (LIGGGHTS resumes
     # from its restart files next time) and the summary still says what was done

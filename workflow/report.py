@@ -338,7 +338,9 @@ def targets(res: Path) -> list[list]:
     kc = S["kc_calibration"]
     kce = kc.get("k_eff_gouge_W_per_mK")
     row("4", "gouge conductivity with the calibrated k_c: 0.7 x 2.9 = 2.03 W/m/K", kc, _fmt(kce, "{:.4g}"),
-        "not run yet" if kce is None else f"{100 * (kce / 2.03 - 1):+.2f} % (k_c = {kc.get('k_c_W_per_K'):.4g} W/K per contact of the slab)")
+        "not run yet" if kce is None else f"{100 * (kce / 2.03 - 1):+.2f} %: met by construction (k_c = 0.7 x 2.9 / "
+        f"k_eff(k_c = 1) = {kc.get('k_c_W_per_K'):.4g} W/K per contact of the slab); the check is the flux balance "
+        f"of the calibration, {kc.get('flux_balance_rel', float('nan')):.1e}")
     ratio = kc.get("conductivity_ratio_sheared")
     row("4", "the sheared gouge conducts less than the compacted one (ratio < 1)", kc, _fmt(ratio, "{:.3f}"),
         "not run yet" if ratio is None else ("below 1, as expected: shearing broke contacts" if ratio < 1 else "NOT below 1"))
