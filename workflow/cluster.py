@@ -264,14 +264,18 @@ def copy_checkout(dest: Path) -> None:
 
 
 def check(out: Path) -> int:
+    """Two copies of this checkout (the same code, fresh results): one runs the scenes here
+    with make, the other through sbatch; their summaries must agree key by key."""
     t0 = time.time()
+    here = ROOT / "build" / "cluster_check_local"
+    copy_checkout(here)
     local = {}
     for s in CHECK_SCENES:
-        r = _make(["scene", f"SCENE={s}"])
+        r = _make(["scene", f"SCENE={s}"], root=here)
         if r.returncode != 0:
             print(f"[test-cluster] the local run of {s} failed:\n{r.stdout[-1500:]}{r.stderr[-1500:]}", file=sys.stderr)
             return 1
-        local[s] = read_json(ROOT / "results" / s / "summary.json")
+        local[s] = read_json(here / "results" / s / "summary.json")
     t_local = time.time() - t0
     copy = ROOT / "build" / "cluster_check"
     copy_checkout(copy)
