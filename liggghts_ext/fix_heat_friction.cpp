@@ -61,7 +61,10 @@
    dissipation (the "heat all" total), [7] = the part of [6] at contacts with an atom of type
    melt_type (keyword 'melt_type <type>': the melt's contacts, counted with its viscous
    dissipation; 0 without the keyword), [8] = mean power the wall group's contacts give the
-   grains, [9], [10] = mean x and y force on the wall group (keyword 'wall'; 0 without it).
+   grains, [9], [10] = mean x and y force on the wall group (keyword 'wall'; 0 without it),
+   [11] = heat conducted into atoms outside the group (the walls, held at T0; keyword
+   'conduct': per-atom conductedHeat, J, cumulative, the heat each atom received by
+   conduction; its temperature T0 + (frictionHeat + conductedHeat) / (m c_p)).
 
    The rolling torque of a contact is what remains of its torque on atom i once the
    torque of the tangential force is taken out: M_r = T_i + (r_i - delta/2) en x F_t. */
@@ -99,7 +102,9 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       capacity_(0), wallbit_(0), wall_every_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
-      melt_type_(0), w_melt_local_(0.0) {
+      melt_type_(0), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
+      kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), tmax_(0), comm_mode_(0),
+      to_walls_local_(0.0) {
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
   for (int k = 0; k < 3; k++) wall_mean_[k] = 0.0;
   int iarg = 3;
@@ -124,10 +129,21 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       wall_every_ = atoi(arg[iarg + 3]);
       if (wall_every_ < 1) error->all(FLERR, "fix heat/friction: 'wall <group> every <N>': N >= 1");
       iarg += 4;
+    } else if (strcmp(arg[iarg], "conduct") == 0 && iarg + 4 < narg) {
+      conduct_ = true;
+      k_c_ = atof(arg[iarg + 1]);
+      cp_ = atof(arg[iarg + 2]);
+      t0_ = atof(arg[iarg + 3]);
+      tscale_ = atof(arg[iarg + 4]);
+      if (!(k_c_ >= 0.0) || !(cp_ > 0.0) || !(t0_ > 0.0) || !(tscale_ > 0.0))
+        error->all(FLERR, "fix heat/friction: 'conduct <k_c W/K> <c_p J/kg/K> <T0 K> <time_scale>': "
+                          "k_c >= 0, c_p > 0, T0 > 0, time_scale > 0");
+      iarg += 5;
     } else {
-      char msg[256];
+      char msg[320];
       snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
-               "'tol <value>', 'melt_type <type>', 'wall <group> every <N>' (the friction coefficients "
+               "'tol <value>', 'melt_type <type>', 'wall <group> every <N>', "
+               "'conduct <k_c> <c_p> <T0> <time_scale>' (the friction coefficients "
                "are the pair style's tables)", arg[iarg]);
       error->all(FLERR, msg);
     }
@@ -142,14 +158,14 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   if (force->pair_match("gran", 0) == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
   scalar_flag = 1;
   vector_flag = 1;
-  size_vector = 10;
+  size_vector = 11;
   comm_forward = 3;
   nevery = 1;
   global_freq = 1;
   extscalar = 1;
   extvector = -1;
   memory->create(extlist, size_vector, "heat/friction:extlist");
-  for (int k = 0; k < size_vector; k++) extlist[k] = k < 7 ? 1 : 0;
+  for (int k = 0; k < size_vector; k++) extlist[k] = (k < 7 || k == 10) ? 1 : 0;
 }
 
 FixHeatFriction::~FixHeatFriction() {
@@ -160,6 +176,8 @@ FixHeatFriction::~FixHeatFriction() {
   memory->destroy(acc_);
   memory->destroy(pairs_);
   memory->destroy(loads_);
+  memory->destroy(temp_);
+  memory->destroy(links_);
   memory->destroy(extlist);
 }
 
@@ -195,6 +213,15 @@ void FixHeatFriction::post_create() {
                              "yes", "no", "no", "0."};
     fix_q_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
   }
+  if (conduct_) {
+    fix_c_ = static_cast<FixPropertyAtom *>(
+        modify->find_fix_property("conductedHeat", "property/atom", "scalar", 0, 0, style, false));
+    if (fix_c_ == NULL) {
+      const char *fixarg[9] = {"conductedHeat", "all", "property/atom", "conductedHeat", "scalar",
+                               "yes", "no", "no", "0."};
+      fix_c_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
+    }
+  }
 }
 
 int FixHeatFriction::setmask() { return PRE_FORCE | END_OF_STEP; }
@@ -219,6 +246,14 @@ void FixHeatFriction::init() {
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
   melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
+  if (conduct_ && (melt_ != NULL || melt_type_ > 0))
+    error->all(FLERR, "fix heat/friction: 'conduct' is not written for melt runs yet (the melt spheres' "
+                      "masses are scaled: their heat capacity is not rmass c_p)");
+  if (conduct_) {
+    fix_c_ = static_cast<FixPropertyAtom *>(
+        modify->find_fix_property("conductedHeat", "property/atom", "scalar", 0, 0, style));
+    if (!atom->rmass_flag) error->all(FLERR, "fix heat/friction: 'conduct' needs per-atom masses (rmass)");
+  }
   records_ = melt_ != NULL && melt_type_ > 0;
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
@@ -276,6 +311,25 @@ void FixHeatFriction::pre_force(int) {
   }
   n_sliding_step_ = 0.0;
   ncontacts_ = 0;
+  if (conduct_) {
+    if (atom->nmax > tmax_) {
+      tmax_ = atom->nmax;
+      memory->destroy(temp_);
+      memory->destroy(links_);
+      memory->create(temp_, tmax_, "heat/friction:temp");
+      memory->create(links_, tmax_, "heat/friction:links");
+    }
+    kdt_ = k_c_ * dt_ * tscale_;
+    c_ = fix_c_->vector_atom;
+    const double *rmass = atom->rmass;
+    for (int i = 0; i < nlocal_; i++) {
+      temp_[i] = (mask_[i] & groupbit_) ? t0_ + (q_[i] + c_[i]) / (rmass[i] * cp_) : t0_;
+      links_[i] = 0;
+    }
+    comm_mode_ = 1;                      // the ghosts' temperatures, from their owners
+    comm->forward_comm_fix(this);
+    comm_mode_ = 0;
+  }
 }
 
 // After the second half kick: the work the contacts did during the kick, exactly.  With
@@ -346,6 +400,26 @@ void FixHeatFriction::end_of_step() {
       }
     }
   }
+  if (conduct_) {
+    // the discrete maximum principle of this step's explicit update: every atom's new
+    // temperature a convex combination of the old ones (sum of k_c dt s over its contacts <= m c_p)
+    const double *rmass = atom->rmass;
+    double worst = 0.0;
+    for (int i = 0; i < nlocal_; i++)
+      if ((mask_[i] & groupbit_) && links_[i] > 0) {
+        const double r = links_[i] * kdt_ / (rmass[i] * cp_);
+        if (r > worst) worst = r;
+      }
+    double all = 0.0;                    // one reduction per step, conduction runs only
+    MPI_Allreduce(&worst, &all, 1, MPI_DOUBLE, MPI_MAX, world);
+    if (all > 1.0) {
+      char msg[320];
+      snprintf(msg, sizeof msg, "fix heat/friction: conduct: step %ld: an atom's contacts move %.3g times its "
+               "heat capacity per step (k_c dt time_scale x contacts / (m c_p) must be <= 1, the explicit "
+               "update's maximum principle): lower the time step or time_scale", (long)update->ntimestep, all);
+      error->all(FLERR, msg);
+    }
+  }
   w_contact_local_ -= (work + kwork) * dt;
   w_damp_local_ -= (damp + kdamp) * dt;
   w_all_local_ += (stored - work + kstored - kwork) * dt;
@@ -368,6 +442,10 @@ void FixHeatFriction::end_of_step() {
 
 int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
   int m = 0;
+  if (comm_mode_ == 1) {
+    for (int k = 0; k < n; k++) buf[m++] = temp_[list[k]];
+    return 1;
+  }
   for (int k = 0; k < n; k++) {
     const double *d = dv_ + 3 * list[k];
     for (int c = 0; c < 3; c++) buf[m++] = d[c];
@@ -377,6 +455,10 @@ int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
 
 void FixHeatFriction::unpack_comm(int n, int first, double *buf) {
   int m = 0;
+  if (comm_mode_ == 1) {
+    for (int i = first; i < first + n; i++) temp_[i] = buf[m++];
+    return;
+  }
   for (int i = first; i < first + n; i++) {
     double *d = dv_ + 3 * i;
     for (int c = 0; c < 3; c++) d[c] = buf[m++];
@@ -390,6 +472,11 @@ double FixHeatFriction::compute_scalar() {
 }
 
 double FixHeatFriction::compute_vector(int n) {
+  if (n == 10) {
+    double all = 0.0;
+    MPI_Allreduce(&to_walls_local_, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+    return all;
+  }
   if (n >= 7) return wall_mean_[n - 7];   // reduced when its window closed
   const double values[7] = {w_slide_local_, w_contact_local_, n_sliding_local_, w_roll_local_,
                             w_damp_local_, w_all_local_, w_melt_local_};

@@ -126,6 +126,38 @@ class FixHeatFriction : public Fix {
   double w_all_local_;             // every dissipation of the contacts (J)
   int melt_type_;                  // atom type of the melt spheres (0: none)
   double w_melt_local_;            // the part of w_all at contacts with a melt sphere (J)
+  // Conduction (keyword 'conduct <k_c> <c_p> <T0> <time_scale>', SPEC Eq. 2 inside the run):
+  // each contact and step moves k_c (T_j - T_i) dt s into atom i (s = time_scale: a run at
+  // V_DEM standing for V conducts over s = V_DEM / V times the step).  T = T0 + (heat created
+  // + heat conducted) / (m c_p) for the fix group's atoms; an atom outside it (a wall sphere)
+  // stays at T0 and the heat it takes is counted in to_walls.  Explicit: each rank adds its
+  // own atoms' sides, the ghosts' temperatures come from their owners (one forward
+  // communication per step); end_of_step refuses a step whose update of an atom would not
+  // be a convex combination of temperatures (sum over its contacts of k_c dt s > m c_p: the
+  // discrete maximum principle).
+  bool conduct_;
+  double k_c_, cp_, t0_, tscale_, kdt_;
+  class FixPropertyAtom *fix_c_;   // per-atom heat received by conduction (J), "conductedHeat"
+  double *c_;
+  double *temp_;                   // T of local and ghost atoms this step
+  int *links_;                     // contacts of each local atom this step
+  int tmax_;
+  int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature
+  double to_walls_local_;          // heat conducted into atoms outside the group (J)
+  inline __attribute__((always_inline)) void conduct(int i, int j) {
+    const double qc = kdt_ * (temp_[j] - temp_[i]);     // into i
+    const bool gi = mask_[i] & groupbit_, gj = mask_[j] & groupbit_;
+    if (gi) {
+      c_[i] += qc;
+      links_[i]++;
+      if (!gj) to_walls_local_ -= qc;
+    }
+    if (j < nlocal_ && gj) {
+      c_[j] -= qc;
+      links_[j]++;
+      if (!gi) to_walls_local_ += qc;
+    }
+  }
   bool melt_contact(int i, int j) const {
     return melt_type_ && (type_[i] == melt_type_ || type_[j] == melt_type_);
   }
@@ -252,6 +284,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
     }
   }
   if (all_ || sliding || roll_half > 0.0) give(i, j, all_ ? 0.5 * dissipated : slide_half + roll_half);
+  if (conduct_) conduct(i, j);
 }
 
 }  // namespace LAMMPS_NS
