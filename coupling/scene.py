@@ -171,6 +171,17 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "maps_at_um": Param(F, 0.0, 0.0, 1e5, "slip of the displacement and melt maps (the sample nearest to it); "
                             "0 = the last sample"),
     },
+    # heat conducted inside the DEM run (issue 13; fix heat/friction 'conduct'): through every
+    # contact each step, k_c (T_j - T_i), the wall spheres held at the initial temperature.
+    # A scene without this section has none of it (its dem.json and scene.json unchanged).
+    "inrun": {
+        "conduction": Param(B, False, doc="conduct heat through the contacts during the DEM run (SPEC 4 Eq. 2)"),
+        "velocity_m_per_s": Param(F, 0.0, 0.0, 1e4, "the physical velocity the run stands for: conduction time "
+                                  "= DEM time x loading.velocity / this (heat per unit slip unchanged); 0 = the "
+                                  "DEM velocity"),
+        "k_c_W_per_K": Param(F, 0.0, 0.0, 1.0, "contact conductance per contact of the slab (the kc_calibration "
+                             "scene's k_c_W_per_K; > 0 when conduction is on)"),
+    },
     # how the stages run, not what they compute: the ranks of the thermal stage, what a SLURM
     # batch job of each stage asks for (make campaign SCHEDULER=slurm; the ranks of the DEM
     # stages are [dem] ranks, which do change the trajectory).  Not part of scene.json: a
@@ -188,6 +199,9 @@ SCHEMA: dict[str, dict[str, Param]] = {
 }
 #: sections that stay out of scene.json (they change how a stage is run, not what it computes)
 RUN_ONLY_SECTIONS = ("cluster",)
+#: sections a scene has only when its file gives them (so that the scenes written before them
+#: keep their scene.json and dem.json, and their runs stay up to date)
+OPTIONAL_SECTIONS = ("inrun",)
 
 
 def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
@@ -268,6 +282,14 @@ def validate(raw: dict, path: str) -> dict:
 
 def _cross_checks(s: dict, path: str) -> None:
     g, lo, dem, an = s["geometry"], s["loading"], s["dem"], s["analysis"]
+    ir = s["inrun"]
+    if ir["conduction"]:
+        if ir["k_c_W_per_K"] <= 0.0:
+            _fail(path, "inrun.k_c_W_per_K", ir["k_c_W_per_K"], "must be > 0 when inrun.conduction = true "
+                  "(the kc_calibration scene's k_c_W_per_K, 1.56e-6 W/K for dry_H45)")
+        if s["melt"]["fraction"] > 0:
+            _fail(path, "inrun.conduction", True, "not yet with molten grains (melt.fraction > 0): the melt "
+                  "spheres' masses are scaled, their heat capacity is not m c_p")
     waves = g["length_um"] / g["wall_wavelength_um"]
     if abs(waves - round(waves)) > 1e-9:
         _fail(path, "geometry.wall_wavelength_um", g["wall_wavelength_um"],
@@ -366,6 +388,9 @@ def load_scene(path) -> dict:
     scene = validate(raw, str(path))
     for section in RUN_ONLY_SECTIONS:
         scene.pop(section)
+    for section in OPTIONAL_SECTIONS:
+        if section not in raw:
+            scene.pop(section)
     scene["name"] = path.stem
     return scene
 
@@ -382,8 +407,9 @@ def load_cluster(path) -> dict:
 
 
 def dem_part(scene: dict) -> dict:
-    """The part of a validated scene the DEM stages read (``DEM_SECTIONS``)."""
-    return {"name": scene["name"], **{k: scene[k] for k in DEM_SECTIONS}}
+    """The part of a validated scene the DEM stages read (``DEM_SECTIONS``, and [inrun] when
+    the scene has it)."""
+    return {"name": scene["name"], **{k: scene[k] for k in DEM_SECTIONS + OPTIONAL_SECTIONS if k in scene}}
 
 
 def write_json(path, data) -> None:

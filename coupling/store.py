@@ -244,6 +244,12 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         s.create_dataset("step", data=np.array(steps, dtype=np.int64))
         ds = {c: s.create_dataset(c, shape=(len(steps), n), dtype="f8", chunks=(1, n),
                                   compression="gzip", compression_opts=1) for c in GRAIN_COLUMNS}
+        # the heat each atom received by conduction in the run ([inrun] conduction: dumps with
+        # f_conductedHeat); absent otherwise
+        conducted = None
+        if gfiles and "f_conductedHeat" in read_text_dump(gfiles[0][1])[1]:
+            conducted = s.create_dataset("conducted_J", shape=(len(steps), n), dtype="f8", chunks=(1, n),
+                                         compression="gzip", compression_opts=1)
         # normal elastic energy of the contacts of the atoms (melt spheres included), for the audit
         e_contacts = s.create_dataset("contact_elastic_J", shape=(len(steps),), dtype="f8")
         c = f.create_group("contacts")
@@ -273,6 +279,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             else:
                 for col in GRAIN_COLUMNS:
                     ds[col][k] = g[:, gcols.index(DUMP_NAME.get(col, col))]
+                if conducted is not None:
+                    conducted[k] = g[:, gcols.index("f_conductedHeat")]
             _, _, cc = read_text_dump(cpath)
             cc = cc.reshape(-1, len(CONTACT_COLUMNS))
             fn_atoms = np.hypot(cc[:, 3], cc[:, 4])

@@ -62,9 +62,10 @@
    melt_type (keyword 'melt_type <type>': the melt's contacts, counted with its viscous
    dissipation; 0 without the keyword), [8] = mean power the wall group's contacts give the
    grains, [9], [10] = mean x and y force on the wall group (keyword 'wall'; 0 without it),
-   [11] = heat conducted into atoms outside the group (the walls, held at T0; keyword
-   'conduct': per-atom conductedHeat, J, cumulative, the heat each atom received by
-   conduction; its temperature T0 + (frictionHeat + conductedHeat) / (m c_p)).
+   [11] = heat conducted into atoms outside the conduction group (the walls, held at T0;
+   keyword 'conduct <group> <k_c> <c_p> <T0> <time_scale>': per-atom conductedHeat, J,
+   cumulative, the heat each atom of the group received by conduction; its temperature
+   T0 + (frictionHeat + conductedHeat) / (m c_p)).
 
    The rolling torque of a contact is what remains of its torque on atom i once the
    torque of the tangential force is taken out: M_r = T_i + (r_i - delta/2) en x F_t. */
@@ -104,7 +105,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
       melt_type_(0), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
       kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), tmax_(0), comm_mode_(0),
-      to_walls_local_(0.0) {
+      to_walls_local_(0.0), cbit_(0) {
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
   for (int k = 0; k < 3; k++) wall_mean_[k] = 0.0;
   int iarg = 3;
@@ -129,21 +130,24 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       wall_every_ = atoi(arg[iarg + 3]);
       if (wall_every_ < 1) error->all(FLERR, "fix heat/friction: 'wall <group> every <N>': N >= 1");
       iarg += 4;
-    } else if (strcmp(arg[iarg], "conduct") == 0 && iarg + 4 < narg) {
+    } else if (strcmp(arg[iarg], "conduct") == 0 && iarg + 5 < narg) {
       conduct_ = true;
-      k_c_ = atof(arg[iarg + 1]);
-      cp_ = atof(arg[iarg + 2]);
-      t0_ = atof(arg[iarg + 3]);
-      tscale_ = atof(arg[iarg + 4]);
+      const int g = group->find(arg[iarg + 1]);
+      if (g < 0) error->all(FLERR, "fix heat/friction: 'conduct <group> ...': no such group");
+      cbit_ = group->bitmask[g];
+      k_c_ = atof(arg[iarg + 2]);
+      cp_ = atof(arg[iarg + 3]);
+      t0_ = atof(arg[iarg + 4]);
+      tscale_ = atof(arg[iarg + 5]);
       if (!(k_c_ >= 0.0) || !(cp_ > 0.0) || !(t0_ > 0.0) || !(tscale_ > 0.0))
-        error->all(FLERR, "fix heat/friction: 'conduct <k_c W/K> <c_p J/kg/K> <T0 K> <time_scale>': "
+        error->all(FLERR, "fix heat/friction: 'conduct <group> <k_c W/K> <c_p J/kg/K> <T0 K> <time_scale>': "
                           "k_c >= 0, c_p > 0, T0 > 0, time_scale > 0");
-      iarg += 5;
+      iarg += 6;
     } else {
       char msg[320];
       snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
                "'tol <value>', 'melt_type <type>', 'wall <group> every <N>', "
-               "'conduct <k_c> <c_p> <T0> <time_scale>' (the friction coefficients "
+               "'conduct <group> <k_c> <c_p> <T0> <time_scale>' (the friction coefficients "
                "are the pair style's tables)", arg[iarg]);
       error->all(FLERR, msg);
     }
@@ -246,7 +250,7 @@ void FixHeatFriction::init() {
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
   melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
-  if (conduct_ && (melt_ != NULL || melt_type_ > 0))
+  if (conduct_ && melt_ != NULL)
     error->all(FLERR, "fix heat/friction: 'conduct' is not written for melt runs yet (the melt spheres' "
                       "masses are scaled: their heat capacity is not rmass c_p)");
   if (conduct_) {
@@ -323,7 +327,7 @@ void FixHeatFriction::pre_force(int) {
     c_ = fix_c_->vector_atom;
     const double *rmass = atom->rmass;
     for (int i = 0; i < nlocal_; i++) {
-      temp_[i] = (mask_[i] & groupbit_) ? t0_ + (q_[i] + c_[i]) / (rmass[i] * cp_) : t0_;
+      temp_[i] = (mask_[i] & cbit_) ? t0_ + (q_[i] + c_[i]) / (rmass[i] * cp_) : t0_;
       links_[i] = 0;
     }
     comm_mode_ = 1;                      // the ghosts' temperatures, from their owners
@@ -406,7 +410,7 @@ void FixHeatFriction::end_of_step() {
     const double *rmass = atom->rmass;
     double worst = 0.0;
     for (int i = 0; i < nlocal_; i++)
-      if ((mask_[i] & groupbit_) && links_[i] > 0) {
+      if ((mask_[i] & cbit_) && links_[i] > 0) {
         const double r = links_[i] * kdt_ / (rmass[i] * cp_);
         if (r > worst) worst = r;
       }

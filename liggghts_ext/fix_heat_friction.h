@@ -126,10 +126,10 @@ class FixHeatFriction : public Fix {
   double w_all_local_;             // every dissipation of the contacts (J)
   int melt_type_;                  // atom type of the melt spheres (0: none)
   double w_melt_local_;            // the part of w_all at contacts with a melt sphere (J)
-  // Conduction (keyword 'conduct <k_c> <c_p> <T0> <time_scale>', SPEC Eq. 2 inside the run):
+  // Conduction (keyword 'conduct <group> <k_c> <c_p> <T0> <time_scale>', SPEC Eq. 2 inside the run):
   // each contact and step moves k_c (T_j - T_i) dt s into atom i (s = time_scale: a run at
   // V_DEM standing for V conducts over s = V_DEM / V times the step).  T = T0 + (heat created
-  // + heat conducted) / (m c_p) for the fix group's atoms; an atom outside it (a wall sphere)
+  // + heat conducted) / (m c_p) for the atoms of <group>; an atom outside it (a wall sphere)
   // stays at T0 and the heat it takes is counted in to_walls.  Explicit: each rank adds its
   // own atoms' sides, the ghosts' temperatures come from their owners (one forward
   // communication per step); end_of_step refuses a step whose update of an atom would not
@@ -144,9 +144,10 @@ class FixHeatFriction : public Fix {
   int tmax_;
   int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature
   double to_walls_local_;          // heat conducted into atoms outside the group (J)
+  int cbit_;                       // the conduction group's bit
   inline __attribute__((always_inline)) void conduct(int i, int j) {
     const double qc = kdt_ * (temp_[j] - temp_[i]);     // into i
-    const bool gi = mask_[i] & groupbit_, gj = mask_[j] & groupbit_;
+    const bool gi = mask_[i] & cbit_, gj = mask_[j] & cbit_;
     if (gi) {
       c_[i] += qc;
       links_[i]++;

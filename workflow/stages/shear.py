@@ -81,6 +81,13 @@ def run(args):
                           melt=bool(clusters))
     v.update(fy_atom=-s.normal_force / n_top, V=s.velocity, nsteps=s.nsteps, nthermo=s.nthermo,
              nsample=s.nsample, nrestart=s.nrestart, melttype=atomtypes.MELT, melt=int(bool(clusters)))
+    ir = scene.get("inrun")
+    if ir and ir["conduction"]:
+        # heat conducted in the run (fix heat/friction 'conduct'): the run at V_DEM stands for
+        # ir.velocity by scaling the conduction time, the heat per unit slip unchanged
+        v.update(kc=ir["k_c_W_per_K"], cpv=material.specific_heat(scene["material"]),
+                 t0v=scene["material"]["initial_temperature_K"],
+                 tscale=s.velocity / (ir["velocity_m_per_s"] or s.velocity))
     previous = interrupted_run(out, v) if args.resume else None
     with stage.atomic_dir(out, resume_from=previous[0] if previous else None) as work:
         (work / "restart").mkdir(exist_ok=True)

@@ -1,0 +1,58 @@
+"""Heat conducted inside the DEM run ([inrun] conduction: fix heat/friction 'conduct'), on the
+tiny scene at a physical velocity of 1 m/s, against the second pass over the same run: the
+run itself does not depend on how often it is sampled, the pass converges to it at first
+order in the sampling interval, and conduction creates no heat."""
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_stage
+from coupling import material, thermal
+from coupling.scene import read_json
+from coupling.store import Store
+
+pytestmark = pytest.mark.slow
+KC, V = 1.5e-6, 1.0
+
+
+def _run(tmp, packing, every):
+    text = (ROOT / "tests/scenes/tiny_inrun.toml").read_text().replace("sample_every_um = 1.0",
+                                                                         f"sample_every_um = {every}")
+    toml = tmp / f"tiny_inrun_{every}.toml"
+    toml.write_text(text)
+    out = tmp / f"every_{every}"
+    run_stage("validate", toml, "--outdir", out)
+    if packing is None:
+        packing = out / "packing.h5"
+        run_stage("pack", "--scene", out / "dem.json", "--out", packing)
+    run_stage("shear", "--scene", out / "dem.json", "--packing", packing, "--out", out / "shear")
+    run_stage("store", "--scene", out / "dem.json", "--shear", out / "shear", "--out", out / "store.h5")
+    return out, packing
+
+
+def _compare(out):
+    cp = material.specific_heat(read_json(out / "scene.json")["material"])
+    with Store(out / "store.h5") as st:
+        g = st.grains
+        heat, cond = st.f["samples/heat_J"][()], st.f["samples/conducted_J"][()]
+        T_in = 300.0 + (heat[-1][g] + cond[-1][g]) / (st.mass[g] * cp)
+        ns = thermal.load_samples(st)
+        walls_cond = cond[:, ~g]
+    r = thermal.second_pass(ns, k_c=KC, cp=cp, velocity=V, substeps=64)
+    err = np.abs(T_in - r["T"]) / (r["T"].max() - 300.0)
+    return T_in, err, cond[:, g], walls_cond
+
+
+def test_inrun_temperatures_and_the_second_pass_converging_to_them(tmp_path):
+    coarse, packing = _run(tmp_path, None, 1.0)
+    fine, _ = _run(tmp_path, packing, 0.2)
+    T1, e1, cond1, walls1 = _compare(coarse)
+    T2, e2, _, _ = _compare(fine)
+    assert np.array_equal(T1, T2)                     # the run is the run, however it is sampled
+    assert T1.min() >= 300.0 - 1e-9 and T1.max() > 320.0
+    # the pass's error: first order in the sampling interval (seen: 2.05 % -> 0.65 % mean for 1 -> 0.2 um)
+    assert e2.mean() < e1.mean() / 2.5 and e2.mean() < 0.01
+    # conduction moves heat: what the grains gave by conduction went to the walls' spheres,
+    # which are held at T0 (their own conducted heat stays 0); it never grows in all
+    assert np.all(walls1 == 0.0)
+    total = cond1.sum(axis=1)
+    assert total[-1] < 0 and np.all(np.diff(total) <= 1e-22)
