@@ -105,7 +105,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
       melt_type_(0), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
       kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), tmax_(0), comm_mode_(0),
-      to_walls_local_(0.0), cbit_(0) {
+      to_walls_local_(0.0), cbit_(0), melting_(false), t_melt_(0.0), latent_(0.0), fix_f_(NULL) {
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
   for (int k = 0; k < 3; k++) wall_mean_[k] = 0.0;
   int iarg = 3;
@@ -143,16 +143,25 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
         error->all(FLERR, "fix heat/friction: 'conduct <group> <k_c W/K> <c_p J/kg/K> <T0 K> <time_scale>': "
                           "k_c >= 0, c_p > 0, T0 > 0, time_scale > 0");
       iarg += 6;
+    } else if (strcmp(arg[iarg], "melt_at") == 0 && iarg + 2 < narg) {
+      melting_ = true;
+      t_melt_ = atof(arg[iarg + 1]);
+      latent_ = atof(arg[iarg + 2]);
+      if (!(t_melt_ > 0.0) || !(latent_ >= 0.0))
+        error->all(FLERR, "fix heat/friction: 'melt_at <T_m K> <L J/kg>': T_m > 0, L >= 0");
+      iarg += 3;
     } else {
-      char msg[320];
+      static char msg[320];   // static: LIGGGHTS prints it again at exit
       snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
                "'tol <value>', 'melt_type <type>', 'wall <group> every <N>', "
-               "'conduct <group> <k_c> <c_p> <T0> <time_scale>' (the friction coefficients "
+               "'conduct <group> <k_c> <c_p> <T0> <time_scale>', 'melt_at <T_m> <L>' (the friction coefficients "
                "are the pair style's tables)", arg[iarg]);
       error->all(FLERR, msg);
     }
   }
   if (!(tol_ >= 0.0 && tol_ < 1.0)) error->all(FLERR, "fix heat/friction: 'tol' must be in [0, 1)");
+  if (melting_ && !conduct_) error->all(FLERR, "fix heat/friction: 'melt_at' needs 'conduct' (its group, c_p, T0)");
+  if (melting_ && !(t_melt_ > t0_)) error->all(FLERR, "fix heat/friction: 'melt_at': T_m must exceed the conduction's T0");
   slide_lo_ = (1.0 - tol_) * (1.0 - tol_);
   slide_hi_ = (1.0 + tol_) * (1.0 + tol_);
   roll_lo_ = (1.0 - 1e-6) * (1.0 - 1e-6);
@@ -226,6 +235,15 @@ void FixHeatFriction::post_create() {
       fix_c_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
     }
   }
+  if (melting_) {
+    fix_f_ = static_cast<FixPropertyAtom *>(
+        modify->find_fix_property("meltFraction", "property/atom", "scalar", 0, 0, style, false));
+    if (fix_f_ == NULL) {
+      const char *fixarg[9] = {"meltFraction", "all", "property/atom", "meltFraction", "scalar",
+                               "yes", "no", "no", "0."};
+      fix_f_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
+    }
+  }
 }
 
 int FixHeatFriction::setmask() { return PRE_FORCE | END_OF_STEP; }
@@ -240,7 +258,7 @@ void FixHeatFriction::init() {
   PairGran *pair = static_cast<PairGran *>(force->pair_match("gran", 0));
   if (pair == NULL) error->all(FLERR, "fix heat/friction needs pair_style gran");
   if (!gouge::has_heat_variant(pair->hashcode())) {
-    char msg[512];
+    static char msg[512];   // static: LIGGGHTS prints it again at exit
     snprintf(msg, sizeof msg,
              "fix heat/friction: pair_style gran's contact model (hash %lld) is not one the "
              "project compiles with the heat hook; allowed: %s",
@@ -258,6 +276,9 @@ void FixHeatFriction::init() {
         modify->find_fix_property("conductedHeat", "property/atom", "scalar", 0, 0, style));
     if (!atom->rmass_flag) error->all(FLERR, "fix heat/friction: 'conduct' needs per-atom masses (rmass)");
   }
+  if (melting_)
+    fix_f_ = static_cast<FixPropertyAtom *>(
+        modify->find_fix_property("meltFraction", "property/atom", "scalar", 0, 0, style));
   records_ = melt_ != NULL && melt_type_ > 0;
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
@@ -327,7 +348,7 @@ void FixHeatFriction::pre_force(int) {
     c_ = fix_c_->vector_atom;
     const double *rmass = atom->rmass;
     for (int i = 0; i < nlocal_; i++) {
-      temp_[i] = (mask_[i] & cbit_) ? t0_ + (q_[i] + c_[i]) / (rmass[i] * cp_) : t0_;
+      temp_[i] = (mask_[i] & cbit_) ? temperature(q_[i] + c_[i], rmass[i]) : t0_;
       links_[i] = 0;
     }
     comm_mode_ = 1;                      // the ghosts' temperatures, from their owners
@@ -404,6 +425,18 @@ void FixHeatFriction::end_of_step() {
       }
     }
   }
+  if (melting_) {
+    // the share of its latent heat each atom has taken, after this step's heat and conduction
+    const double *rmass = atom->rmass;
+    double *f = fix_f_->vector_atom;
+    for (int i = 0; i < nlocal_; i++)
+      if (mask_[i] & cbit_) {
+        const double m = rmass[i];
+        const double h1 = m * cp_ * (t_melt_ - t0_);
+        const double x = latent_ > 0.0 ? (q_[i] + c_[i] - h1) / (m * latent_) : (q_[i] + c_[i] >= h1 ? 1.0 : 0.0);
+        f[i] = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
+      }
+  }
   if (conduct_) {
     // the discrete maximum principle of this step's explicit update: every atom's new
     // temperature a convex combination of the old ones (sum of k_c dt s over its contacts <= m c_p)
@@ -417,7 +450,7 @@ void FixHeatFriction::end_of_step() {
     double all = 0.0;                    // one reduction per step, conduction runs only
     MPI_Allreduce(&worst, &all, 1, MPI_DOUBLE, MPI_MAX, world);
     if (all > 1.0) {
-      char msg[320];
+      static char msg[320];             // LIGGGHTS keeps the pointer to print it again at exit
       snprintf(msg, sizeof msg, "fix heat/friction: conduct: step %ld: an atom's contacts move %.3g times its "
                "heat capacity per step (k_c dt time_scale x contacts / (m c_p) must be <= 1, the explicit "
                "update's maximum principle): lower the time step or time_scale", (long)update->ntimestep, all);

@@ -145,6 +145,21 @@ class FixHeatFriction : public Fix {
   int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature
   double to_walls_local_;          // heat conducted into atoms outside the group (J)
   int cbit_;                       // the conduction group's bit
+  // Melting by the enthalpy method (keyword 'melt_at <T_m K> <L J/kg>', with 'conduct'): an
+  // atom of the conduction group whose heat H (created + conducted) reaches m c_p (T_m - T0)
+  // holds at T_m while it takes m L more, then heats again (the liquid's c_p taken as the
+  // solid's); per-atom meltFraction = the share of m L taken, 0 .. 1.
+  bool melting_;
+  double t_melt_, latent_;
+  class FixPropertyAtom *fix_f_;   // "meltFraction"
+  inline __attribute__((always_inline)) double temperature(double h, double m) const {
+    const double c = m * cp_;
+    if (!melting_) return t0_ + h / c;
+    const double h1 = c * (t_melt_ - t0_);
+    if (h <= h1) return t0_ + h / c;
+    const double h2 = h1 + m * latent_;
+    return h <= h2 ? t_melt_ : t_melt_ + (h - h2) / c;
+  }
   inline __attribute__((always_inline)) void conduct(int i, int j) {
     const double qc = kdt_ * (temp_[j] - temp_[i]);     // into i
     const bool gi = mask_[i] & cbit_, gj = mask_[j] & cbit_;

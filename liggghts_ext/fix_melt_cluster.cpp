@@ -103,7 +103,7 @@ int FixMeltCluster::setmask() { return PRE_FORCE | POST_FORCE; }
 
 void FixMeltCluster::read_topology(const char *path) {
   std::ifstream in(path);
-  char msg[512];
+  static char msg[512];   // static: LIGGGHTS prints it again at exit
   if (!in) {
     snprintf(msg, sizeof msg, "fix melt/cluster: cannot open topology file '%s'", path);
     error->all(FLERR, msg);
@@ -243,7 +243,7 @@ void FixMeltCluster::find_members() {
   int any[3];
   MPI_Allreduce(lost, any, 3, MPI_INT, MPI_MAX, world);
   if (any[0]) {
-    char msg[512];
+    static char msg[512];   // static: LIGGGHTS prints it again at exit
     snprintf(msg, sizeof msg, "fix melt/cluster: atom %d of the cluster of grain %d is not within "
              "the ghost cut-off of its anchor %d at step " BIGINT_FORMAT " (lost atom, cluster torn apart, "
              "or a ghost cut-off below the cluster's size: raise it with 'communicate ... cutoff')",

@@ -99,4 +99,4 @@ def test_a_step_past_the_maximum_principle_is_refused(tmp_path):
     scale = 2.0 * C2 / (KC * DT)
     r = run(tmp_path, scale=scale, nsteps=5, check=False)
     assert r.returncode != 0
-    assert "maximum principle" in (tmp_path / "log").read_text()
+    assert "maximum principle" in (tmp_path / "log").read_text(errors="replace")

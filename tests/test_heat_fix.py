@@ -296,3 +296,31 @@ def test_heat_fix_refuses_a_pair_style_it_is_not_compiled_into(tmp_path):
     assert r.returncode != 0
     log = read_log(tmp_path / "log")
     assert "not one the project compiles" in log and "model hertz, tangential history" in log
+
+
+def test_a_grain_heated_at_a_known_rate_melts_when_the_enthalpy_method_says(tmp_path):
+    """melt_at T_m L (enthalpy method): each grain of the sliding pair takes mu Fn v dt / 2 a
+    step from the onset of sliding; it reaches T_m after m c_p (T_m - T0) of it, then its melt
+    fraction grows by that heat / (m L) a step until 1: the steps are known exactly."""
+    fn, kt, delta = hertz()
+    mu, w, nsteps = 0.8, 1e6, 4000
+    v = w * (R - delta / 2)
+    onset = math.floor(mu * fn / (kt * v * DT)) + 1
+    h = 0.5 * mu * fn * v * DT                    # heat per grain and step once sliding
+    m = 3600 * math.pi * R ** 2                   # LIGGGHTS' 2D disc of unit depth
+    cp, t0 = 1e-3, 300.0                          # (a small c_p: T_m - T0 of 0.7 K keeps its digits)
+    tm = t0 + 1000 * h / (m * cp)                 # reached after 1000 sliding steps
+    latent = 1500 * h / m                         # taken over 1500 more
+    (tmp_path / "two.data").write_text(DATA.format(gap=GAP))
+    out = tmp_path / "melt.txt"
+    subprocess.run([str(EXE), "-in", str(ROOT / "tests" / "decks" / "two_grains_melting.in"), "-log",
+                    str(tmp_path / "log"), "-screen", "none", "-var", "datafile", str(tmp_path / "two.data"),
+                    "-var", "mu", str(mu), "-var", "mu_r", "0", "-var", "w", str(w), "-var", "nsteps", str(nsteps),
+                    "-var", "outfile", str(out), "-var", "cp", repr(cp), "-var", "t0", repr(t0),
+                    "-var", "tm", repr(tm), "-var", "latent", repr(latent)], check=True, cwd=tmp_path)
+    s = np.loadtxt(out)
+    step, f1, f2 = s[:, 0], s[:, 2], s[:, 3]
+    expected = np.clip((step - onset + 1 - 1000) / 1500.0, 0.0, 1.0)
+    assert np.abs(f1 - expected).max() < 1e-9 and np.abs(f2 - expected).max() < 1e-9
+    assert step[f1 > 0][0] == onset + 1000         # the first step past T_m
+    assert step[f1 >= 1.0 - 1e-9][0] == onset - 1 + 2500      # molten: 1500 steps of latent heat later
