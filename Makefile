@@ -12,7 +12,7 @@ export GOUGE_LAUNCHER := $(LAUNCHER)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview test-cluster bench-scale inrun-check reference-tables check-reference save-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry campaign campaign-graph report paraview test-cluster bench-scale inrun-check bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
         numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -44,6 +44,7 @@ help:
 	@echo "make bench-thermal         second thermal pass over dry_H45 vs plain sparse solves"
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
 	@echo "make inrun-check           heat conducted inside the DEM run against the second pass (dry_H45, 100 um, 10/1/0.1 m/s)"
+	@echo "make bench-inrun           cost of the in-run conduction against the heat fix alone (dry_H45 packing)"
 	@echo "make bench-scale           weak scaling: L = 100, 200, 400 um on 1 and 2 ranks, DEM and thermal pass, and a 1 mm projection"
 	@echo "make bench-rock            coupled grains + rock step vs the bare rock solve, 1 and 2 ranks"
 
@@ -164,6 +165,11 @@ INRUN_SCENES := inrun_H45_V10 inrun_H45_V1 inrun_H45_V01
 inrun-check: setup
 	$(MAKE) $(foreach s,$(INRUN_SCENES),results/$(s)/store.h5) SCENE=$(firstword $(INRUN_SCENES)) SCENES="$(INRUN_SCENES)"
 	$(PY) -m workflow.inrun_check --stores $(foreach s,$(INRUN_SCENES),results/$(s)/store.h5) --out results/inrun_check
+
+# the in-run conduction's cost against fix heat/friction alone, same packing and steps
+bench-inrun: setup
+	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
+	$(PY) -m workflow.bench_inrun --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_inrun
 
 # weak scaling: dry_H45's packing tiled to L = 100, 200, 400 um, shear and second pass on 1 and 2 ranks
 bench-scale: setup
