@@ -164,7 +164,8 @@ bench-thermal: setup
 INRUN_SCENES := inrun_H45_V10 inrun_H45_V1 inrun_H45_V01
 inrun-check: setup
 	$(MAKE) $(foreach s,$(INRUN_SCENES),results/$(s)/store.h5) SCENE=$(firstword $(INRUN_SCENES)) SCENES="$(INRUN_SCENES)"
-	$(PY) -m workflow.inrun_check --stores $(foreach s,$(INRUN_SCENES),results/$(s)/store.h5) --out results/inrun_check
+	$(INRUN_CMD)
+INRUN_CMD = $(PY) -m workflow.inrun_check --stores $(foreach s,$(INRUN_SCENES),results/$(s)/store.h5) --out results/inrun_check
 
 # the in-run conduction's cost against fix heat/friction alone, same packing and steps
 bench-inrun: setup
@@ -252,9 +253,9 @@ CORES     ?=
 SCHEDULER ?= local
 EXTREME_SCENES   := demo extreme_sigma1GPa extreme_seed2 extreme_seed3 extreme_phi100
 # longest and most needed first: Make starts the chains in this order
-CAMPAIGN_SCENES  ?= dry_H45 dry_H90 kc_calibration thermal_H45 thermal_rock dry_H22 dry_H9 numerics_H45_fine \
+CAMPAIGN_SCENES  ?= dry_H45 dry_H90 kc_calibration thermal_H45 thermal_rock dry_H22 dry_H9 numerics_H45_fine $(INRUN_SCENES) \
                     $(EXTREME_SCENES) $(MELT_SCENES)
-CAMPAIGN_STUDIES ?= numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme melt
+CAMPAIGN_STUDIES ?= numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme inrun_check melt
 STUDY             = results/campaign/studies
 campaign: setup
 	+$(PY) -m workflow.campaign run --cores "$(CORES)" --scheduler $(SCHEDULER) --scenes $(CAMPAIGN_SCENES) --studies $(CAMPAIGN_STUDIES)
@@ -279,5 +280,7 @@ $(STUDY)/numerics_melt.json: results/extreme_phi100/summary.json
 	+$(PY) -m workflow.campaign study --name numerics_melt --out $@ -- $(NUMERICS_MELT_CMD)
 $(STUDY)/extreme.json: results/thermal_H45/summary.json $(foreach s,$(EXTREME_SCENES),results/$(s)/summary.json)
 	+$(PY) -m workflow.campaign study --name extreme --out $@ -- $(EXTREME_CMD)
+$(STUDY)/inrun_check.json: $(foreach s,$(INRUN_SCENES),results/$(s)/summary.json)
+	+$(PY) -m workflow.campaign study --name inrun_check --out $@ -- $(INRUN_CMD)
 $(STUDY)/melt.json: $(foreach s,$(MELT_SCENES),results/$(s)/summary.json)
 	+$(PY) -m workflow.campaign study --name melt --out $@ -- $(MELT_CMD)

@@ -502,6 +502,21 @@ def build(res: Path, out: Path, *, animate: bool = True, export: bool = True) ->
         for m in maps:
             page.fig(m, f"{m.stem}: adiabatic temperature, one colour scale over the melt campaign", name=m.name)
 
+    # -- heat conducted inside the run (issue 13) ---------------------------------------------------
+    ic = res / "inrun_check" / "summary.json"
+    if ic.exists():
+        page.h(2, "Heat conducted inside the DEM run against the second pass")
+        d = read_json(ic)
+        page.table(["V (m/s)", "T_max in the run (K)", "pass over 0.25 um: T_max (K)", "grain difference mean / max (% of rise)",
+                    "pass over 1 um: T_max (K)", "mean / max (%)"],
+                   [[f"{r['V_m_per_s']:g}", f"{r['T_max_inrun_K']:.1f}", f"{r['pass_0.25um']['T_max_K']:.1f}",
+                     f"{100 * r['pass_0.25um']['mean_rel']:.2f} / {100 * r['pass_0.25um']['max_rel']:.1f}",
+                     f"{r['pass_1um']['T_max_K']:.1f}",
+                     f"{100 * r['pass_1um']['mean_rel']:.2f} / {100 * r['pass_1um']['max_rel']:.1f}"] for r in d["runs"]])
+        page.fig(res / "inrun_check" / "figures" / "inrun_vs_second_pass.png",
+                 "each grain's temperature in the run against the second pass over the same run (dry_H45, 100 um)",
+                 name="inrun_vs_second_pass.png")
+
     # -- audits, numerics, extreme ------------------------------------------------------------------
     page.h(2, "Energy audits of every DEM run")
     rows = []
