@@ -260,6 +260,12 @@ class CholeskySolver:
         solution on every rank, so the caller's loop stays the serial one."""
         comm = PETSc.COMM_WORLD
         size, rank = comm.getSize(), comm.getRank()
+        # MUMPS's ordering: AMD (ICNTL(7) = 0) analyses a sample's pattern of dry_H45 x 4 in
+        # 94 ms against 260 ms for its default choice, the numeric factorisations as fast
+        # (67 ms); a user's -mat_mumps_icntl_7 wins
+        opts = PETSc.Options()
+        if not opts.hasName("mat_mumps_icntl_7"):
+            opts["mat_mumps_icntl_7"] = 0
         bounds = np.linspace(0, self.n, size + 1).round().astype(int)
         self._lo, self._hi = int(bounds[rank]), int(bounds[rank + 1])
         lo, hi = self._lo, self._hi
