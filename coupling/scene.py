@@ -179,8 +179,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "velocity_m_per_s": Param(F, 0.0, 0.0, 1e4, "the physical velocity the run stands for: conduction time "
                                   "= DEM time x loading.velocity / this (heat per unit slip unchanged); 0 = the "
                                   "DEM velocity"),
-        "k_c_W_per_K": Param(F, 0.0, 0.0, 1.0, "contact conductance per contact of the slab (the kc_calibration "
-                             "scene's k_c_W_per_K; > 0 when conduction is on)"),
+        "k_c_W_per_K": Param(F, 0.0, 0.0, 1.0, "contact conductance per contact of the slab; 0 = the kc_calibration "
+                             "scene's calibrated value (the shear stage then waits for it)"),
     },
     # how the stages run, not what they compute: the ranks of the thermal stage, what a SLURM
     # batch job of each stage asks for (make campaign SCHEDULER=slurm; the ranks of the DEM
@@ -284,9 +284,6 @@ def _cross_checks(s: dict, path: str) -> None:
     g, lo, dem, an = s["geometry"], s["loading"], s["dem"], s["analysis"]
     ir = s["inrun"]
     if ir["conduction"]:
-        if ir["k_c_W_per_K"] <= 0.0:
-            _fail(path, "inrun.k_c_W_per_K", ir["k_c_W_per_K"], "must be > 0 when inrun.conduction = true "
-                  "(the kc_calibration scene's k_c_W_per_K, 1.56e-6 W/K for dry_H45)")
         if s["melt"]["fraction"] > 0:
             _fail(path, "inrun.conduction", True, "not yet with molten grains (melt.fraction > 0): the melt "
                   "spheres' masses are scaled, their heat capacity is not m c_p")

@@ -141,3 +141,27 @@ def test_a_dem_step_the_grains_cannot_resolve_is_refused_naming_the_bound(tmp_pa
         msg = str(err.value)
         assert "bad.toml" in msg and "dem.timestep_s" in msg and f"{dt:g}" in msg and bound in msg, msg
     load_scene(write(tmp_path, base.format(s=1000.0, dt=5e-11), "ok.toml"))   # sigma_n = 1 GPa at the default step
+
+
+def test_inrun_conduction_with_the_calibrated_kc_waits_for_it(tmp_path):
+    """[inrun] k_c_W_per_K = 0: the shear rule reads the kc_calibration scene's file (a
+    prerequisite and --kc), and includes that scene's rules; a given k_c needs neither; a
+    scene without [inrun] keeps a scene.json and dem.json without it."""
+    from coupling.scene import dem_part
+    base = (ROOT / "tests/scenes/tiny.toml").read_text()
+    calibrated = tmp_path / "scenes" / "inrun0.toml"
+    calibrated.parent.mkdir()
+    calibrated.write_text(base + "\n[inrun]\nconduction = true\nvelocity_m_per_s = 1.0\n")
+    for name in ("kc_calibration", "dry_H45"):
+        (tmp_path / "scenes" / f"{name}.toml").write_text((ROOT / f"workflow/scenes/{name}.toml").read_text())
+    mk = _rules(calibrated, tmp_path / "results" / "inrun0")
+    shear = next(line for line in mk.splitlines() if line.startswith(f"{tmp_path}/results/inrun0/shear/manifest.json:"))
+    kc = f"{tmp_path}/results/kc_calibration/kc_calibration.json"
+    assert kc in shear
+    assert f"--kc {kc}" in mk and f"-include {tmp_path}/results/kc_calibration/scene.mk" in mk
+    given = tmp_path / "scenes" / "inrun1.toml"
+    given.write_text(base + "\n[inrun]\nconduction = true\nk_c_W_per_K = 1.5e-6\n")
+    assert "--kc" not in _rules(given, tmp_path / "results" / "inrun1")
+    plain = load_scene(ROOT / "tests/scenes/tiny.toml")
+    assert "inrun" not in plain and "inrun" not in dem_part(plain)
+    assert dem_part(load_scene(given))["inrun"]["k_c_W_per_K"] == 1.5e-6

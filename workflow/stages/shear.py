@@ -85,7 +85,13 @@ def run(args):
     if ir and ir["conduction"]:
         # heat conducted in the run (fix heat/friction 'conduct'): the run at V_DEM stands for
         # ir.velocity by scaling the conduction time, the heat per unit slip unchanged
-        v.update(kc=ir["k_c_W_per_K"], cpv=material.specific_heat(scene["material"]),
+        k_c = ir["k_c_W_per_K"]
+        if k_c == 0.0:                       # the calibrated value (validate gave the file)
+            if not args.kc:
+                raise stage.StageError("inrun.k_c_W_per_K = 0 asks for the calibrated k_c, but no --kc "
+                                       "kc_calibration.json was given")
+            k_c = float(read_json(args.kc)["k_c_W_per_K"])
+        v.update(kc=k_c, cpv=material.specific_heat(scene["material"]),
                  t0v=scene["material"]["initial_temperature_K"],
                  tscale=s.velocity / (ir["velocity_m_per_s"] or s.velocity))
     previous = interrupted_run(out, v) if args.resume else None
@@ -134,6 +140,7 @@ def add_args(p):
     p.add_argument("--no-resume", dest="resume", action="store_false",
                    help="start afresh even if an interrupted run of the same parameters has restart files")
     p.add_argument("--out", required=True, help="folder of the raw LIGGGHTS output")
+    p.add_argument("--kc", help="kc_calibration.json: k_c of the conduction in the run ([inrun] k_c_W_per_K = 0)")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,11 @@ KC_SCENE = "kc_calibration"      # the scene whose k_c the thermal passes use by
 def _sources(scene: dict, scene_file: Path, res: str) -> tuple[list[str], str | None]:
     """(scenes whose rules this scene's rules need, the k_c file of its thermal passes or None)."""
     stages = scene["scene"]["stages"]
+    ir = scene.get("inrun")
+    if ir and ir["conduction"] and ir["k_c_W_per_K"] == 0.0 and "shear" in stages:
+        # conduction in the run with the calibrated k_c: the shear stage reads the kc scene's file
+        load_scene(scene_file.parent / f"{KC_SCENE}.toml")
+        return [KC_SCENE], f"{res}/{KC_SCENE}/kc_calibration.json"
     if not any(st in pipeline.NETWORK for st in stages):
         return [], None
     others = [scene["network"]["source_scene"]]
@@ -53,7 +58,11 @@ def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | No
     if st.name == "thermal_rock":
         return _thermal_rock_rules(scene, r, src, kc, prereqs)
     launch = _launch(scene) if st.name == "thermal" else ""
-    cmd = f"{launch}$(PY) -m {st.cli} --scene {sc} {st.args.format(**fmt)} 2>&1 | tee {log}"
+    extra = ""
+    if st.name == "shear" and kc is not None and "{kc}" not in st.args:
+        prereqs.append(kc)                               # [inrun] conduction with the calibrated k_c
+        extra = f" --kc {kc}"
+    cmd = f"{launch}$(PY) -m {st.cli} --scene {sc} {st.args.format(**fmt)}{extra} 2>&1 | tee {log}"
     return _rule(f"{r}/{st.output}", prereqs, ["@mkdir -p " + f"{r}/logs", cmd])
 
 
