@@ -36,7 +36,7 @@ help:
 	@echo "make numerics-dem          the DEM time step alone: 100 um runs of dry_H45 at 0.25 .. 1 x its bound, and past it"
 	@echo "make numerics-melt         the melt clusters alone: resolution and bond stiffness at phi_m = 100 and 30 %"
 	@echo "make extreme               the stiff and extreme cases of the thermal pass and the refusals, results/extreme/"
-	@echo "make campaign [CORES=2]     every reference scene and study in one Make graph (resumes), results/campaign/"
+	@echo "make campaign [CORES=2]    every reference scene and study in one Make graph (resumes), results/campaign/"
 	@echo "make report                results/report/index.html (self-contained) and report.md from what results/ holds"
 	@echo "make paraview SCENE=<name> results/<name>/paraview/grains.pvd: the grains as a ParaView time series"
 	@echo "make test-cluster          a one-node SLURM here: the demo scenes through sbatch equal the local runs"
