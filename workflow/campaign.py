@@ -14,7 +14,6 @@ wall-clock of every stage into results/campaign/summary.json, printed as a table
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys

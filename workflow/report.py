@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import base64
 import html
-import json
 import shutil
 import subprocess
 import sys
