@@ -47,9 +47,9 @@ def _max_overlap(folders) -> int:
 
 @pytest.mark.slow
 def test_a_study_takes_its_extra_runs_from_makes_job_server(tmp_path):
-    """Under make -j 2 with one other job busy, a sweep allowed 4 runs at once runs them one
-    at a time (its implicit slot only); under make -j 3 alone, three at once; without -j, its
-    own limit (4)."""
+    """Under make -j 2 with one other job busy all along (30 s, the sweep needs about 20), a
+    sweep allowed 4 runs at once runs them one at a time (its implicit slot only); under
+    make -j 3 alone, three at once; without -j, its own limit (4)."""
     (tmp_path / "sweep.py").write_text(textwrap.dedent(SWEEP))
     mk = f"""\
     .PHONY: all sweep busy alone
@@ -57,7 +57,7 @@ def test_a_study_takes_its_extra_runs_from_makes_job_server(tmp_path):
     sweep:
     \t+{PY} sweep.py runs 4
     busy:
-    \tsleep 15
+    \tsleep 30
     alone:
     \t+{PY} sweep.py alone 4
     """
