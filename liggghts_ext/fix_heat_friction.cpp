@@ -218,32 +218,22 @@ void FixHeatFriction::record(int i, int j, const double *Fi, const double *en, d
   l[7] = fn - fel;
 }
 
+// The fix's per-atom scalar property <name> (cumulative, kept in restart files, not
+// communicated): found, or made (zero) if the deck has not defined it.
+FixPropertyAtom *FixHeatFriction::property(const char *name, bool create) {
+  FixPropertyAtom *f = static_cast<FixPropertyAtom *>(
+      modify->find_fix_property(name, "property/atom", "scalar", 0, 0, style, !create));
+  if (f == NULL && create) {
+    const char *fixarg[9] = {name, "all", "property/atom", name, "scalar", "yes", "no", "no", "0."};
+    f = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
+  }
+  return f;
+}
+
 void FixHeatFriction::post_create() {
-  fix_q_ = static_cast<FixPropertyAtom *>(
-      modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style, false));
-  if (fix_q_ == NULL) {
-    const char *fixarg[9] = {"frictionHeat", "all", "property/atom", "frictionHeat", "scalar",
-                             "yes", "no", "no", "0."};
-    fix_q_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
-  }
-  if (conduct_) {
-    fix_c_ = static_cast<FixPropertyAtom *>(
-        modify->find_fix_property("conductedHeat", "property/atom", "scalar", 0, 0, style, false));
-    if (fix_c_ == NULL) {
-      const char *fixarg[9] = {"conductedHeat", "all", "property/atom", "conductedHeat", "scalar",
-                               "yes", "no", "no", "0."};
-      fix_c_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
-    }
-  }
-  if (melting_) {
-    fix_f_ = static_cast<FixPropertyAtom *>(
-        modify->find_fix_property("meltFraction", "property/atom", "scalar", 0, 0, style, false));
-    if (fix_f_ == NULL) {
-      const char *fixarg[9] = {"meltFraction", "all", "property/atom", "meltFraction", "scalar",
-                               "yes", "no", "no", "0."};
-      fix_f_ = modify->add_fix_property_atom(9, const_cast<char **>(fixarg), style);
-    }
-  }
+  fix_q_ = property("frictionHeat", true);
+  if (conduct_) fix_c_ = property("conductedHeat", true);
+  if (melting_) fix_f_ = property("meltFraction", true);
 }
 
 int FixHeatFriction::setmask() { return PRE_FORCE | END_OF_STEP; }
@@ -265,20 +255,16 @@ void FixHeatFriction::init() {
              (long long)pair->hashcode(), gouge::heat_variants_description());
     error->all(FLERR, msg);
   }
-  fix_q_ = static_cast<FixPropertyAtom *>(
-      modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style));
+  fix_q_ = property("frictionHeat", false);
   melt_ = static_cast<FixMeltCluster *>(modify->find_fix_style_strict("melt/cluster", 0));
   if (conduct_ && melt_ != NULL)
     error->all(FLERR, "fix heat/friction: 'conduct' is not written for melt runs yet (the melt spheres' "
                       "masses are scaled: their heat capacity is not rmass c_p)");
   if (conduct_) {
-    fix_c_ = static_cast<FixPropertyAtom *>(
-        modify->find_fix_property("conductedHeat", "property/atom", "scalar", 0, 0, style));
+    fix_c_ = property("conductedHeat", false);
     if (!atom->rmass_flag) error->all(FLERR, "fix heat/friction: 'conduct' needs per-atom masses (rmass)");
   }
-  if (melting_)
-    fix_f_ = static_cast<FixPropertyAtom *>(
-        modify->find_fix_property("meltFraction", "property/atom", "scalar", 0, 0, style));
+  if (melting_) fix_f_ = property("meltFraction", false);
   records_ = melt_ != NULL && melt_type_ > 0;
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;

@@ -145,6 +145,7 @@ class FixHeatFriction : public Fix {
   int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature
   double to_walls_local_;          // heat conducted into atoms outside the group (J)
   int cbit_;                       // the conduction group's bit
+  class FixPropertyAtom *property(const char *name, bool create);
   // Melting by the enthalpy method (keyword 'melt_at <T_m K> <L J/kg>', with 'conduct'): an
   // atom of the conduction group whose heat H (created + conducted) reaches m c_p (T_m - T0)
   // holds at T_m while it takes m L more, then heats again (the liquid's c_p taken as the

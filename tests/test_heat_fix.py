@@ -33,17 +33,19 @@ Atoms
 """
 
 
-def run_pair(tmp_path, mu, mu_r, w, nsteps, heat="coulomb"):
+def run_pair(tmp_path, mu, mu_r, w, nsteps, heat="coulomb", deck=DECK, **extra):
+    """The pair deck's series (and its atoms dump, when the deck writes one)."""
     (tmp_path / "two.data").write_text(DATA.format(gap=GAP))
     out = tmp_path / "out.txt"
-    subprocess.run([str(EXE), "-in", str(DECK), "-log", str(tmp_path / "log"), "-screen", "none",
-                    "-var", "datafile", str(tmp_path / "two.data"), "-var", "mu", str(mu), "-var", "mu_r",
-                    str(mu_r), "-var", "w", str(w), "-var", "nsteps", str(nsteps), "-var", "outfile", str(out),
-                    "-var", "heatmode", heat],
-                   check=True, cwd=tmp_path)
+    variables = {"datafile": tmp_path / "two.data", "mu": mu, "mu_r": mu_r, "w": w, "nsteps": nsteps,
+                 "outfile": out, "heatmode": heat, **extra}
+    cmd = [str(EXE), "-in", str(deck), "-log", str(tmp_path / "log"), "-screen", "none"]
+    for k, v in variables.items():
+        cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
+    subprocess.run(cmd, check=True, cwd=tmp_path)
     series = np.loadtxt(out)
-    atoms = np.loadtxt(str(out) + ".atoms", skiprows=9)
-    return series, atoms
+    atoms_file = Path(str(out) + ".atoms")
+    return series, np.loadtxt(atoms_file, skiprows=9) if atoms_file.exists() else None
 
 
 def hertz():
@@ -311,14 +313,8 @@ def test_a_grain_heated_at_a_known_rate_melts_when_the_enthalpy_method_says(tmp_
     cp, t0 = 1e-3, 300.0                          # (a small c_p: T_m - T0 of 0.7 K keeps its digits)
     tm = t0 + 1000 * h / (m * cp)                 # reached after 1000 sliding steps
     latent = 1500 * h / m                         # taken over 1500 more
-    (tmp_path / "two.data").write_text(DATA.format(gap=GAP))
-    out = tmp_path / "melt.txt"
-    subprocess.run([str(EXE), "-in", str(ROOT / "tests" / "decks" / "two_grains_melting.in"), "-log",
-                    str(tmp_path / "log"), "-screen", "none", "-var", "datafile", str(tmp_path / "two.data"),
-                    "-var", "mu", str(mu), "-var", "mu_r", "0", "-var", "w", str(w), "-var", "nsteps", str(nsteps),
-                    "-var", "outfile", str(out), "-var", "cp", repr(cp), "-var", "t0", repr(t0),
-                    "-var", "tm", repr(tm), "-var", "latent", repr(latent)], check=True, cwd=tmp_path)
-    s = np.loadtxt(out)
+    s, _ = run_pair(tmp_path, mu, 0.0, w, nsteps, deck=ROOT / "tests" / "decks" / "two_grains_melting.in",
+                    cp=cp, t0=t0, tm=tm, latent=latent)
     step, f1, f2 = s[:, 0], s[:, 2], s[:, 3]
     expected = np.clip((step - onset + 1 - 1000) / 1500.0, 0.0, 1.0)
     assert np.abs(f1 - expected).max() < 1e-9 and np.abs(f2 - expected).max() < 1e-9

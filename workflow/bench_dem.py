@@ -44,6 +44,26 @@ def loop_time(log: Path) -> float:
     return sum(float(t) for t in times)
 
 
+def start_data(scene: dict, packing: Path, out: Path):
+    """The packing as a LIGGGHTS data file in ``out`` and the shear deck's variables of the
+    scene (no run length, no output folder): (dem.setup, atom count, variables)."""
+    s = dem.setup(scene)
+    out.mkdir(parents=True, exist_ok=True)
+    with h5py.File(packing) as f:
+        atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
+        attrs = dict(f.attrs)
+    data = (out / "start.data").resolve()
+    geo.write_liggghts_data(data, x=atoms["x"], y=atoms["y"], radius=atoms["radius"], kind=atoms["type"],
+                            mass=atoms["mass"], length=s.length, y_low=attrs["y_low_m"],
+                            y_high=attrs["y_wall_top_m"] + 0.5 * attrs["thickness_m"] + 10 * s.d50, depth=s.slab)
+    top = atoms["type"] == geo.WALL_TOP
+    m = scene["material"]
+    base = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
+                             wall_atom_mass=float(atoms["mass"][top].mean()))
+    base.update(datafile=data, fy_atom=-s.normal_force / top.sum(), V=s.velocity)
+    return s, int(atoms["id"].size), base
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--scene", required=True, type=Path)
@@ -56,22 +76,9 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, default=3, help="runs of each program (the best counts; 3: on shared machines the same run varies by 25 %%)")
     args = p.parse_args(argv)
     scene = json.loads(args.scene.read_text())
-    s = dem.setup(scene)
-    args.out.mkdir(parents=True, exist_ok=True)
-    with h5py.File(args.packing) as f:
-        atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
-        attrs = dict(f.attrs)
-    data = args.out / "start.data"
-    geo.write_liggghts_data(data, x=atoms["x"], y=atoms["y"], radius=atoms["radius"], kind=atoms["type"],
-                            mass=atoms["mass"], length=s.length, y_low=attrs["y_low_m"],
-                            y_high=attrs["y_wall_top_m"] + 0.5 * attrs["thickness_m"] + 10 * s.d50, depth=s.slab)
-    top = atoms["type"] == geo.WALL_TOP
-    m = scene["material"]
-    base = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
-                             wall_atom_mass=float(atoms["mass"][top].mean()))
+    s, n, base = start_data(scene, args.packing, args.out)
     nsteps = args.samples * s.nsample
-    base.update(datafile=data, fy_atom=-s.normal_force / top.sum(), V=s.velocity, nsteps=nsteps)
-    n = atoms["id"].size
+    base["nsteps"] = nsteps
     rows = []
     kinds = {"liggghts": ("shear_bare.in", False), "bare": ("shear_bare.in", True),
              "instrumented": ("shear.in", True)}

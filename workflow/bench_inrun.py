@@ -17,11 +17,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import h5py
-
-from coupling import dem, geometry as geo, liggghts, material
+from coupling import liggghts, material
 from coupling.scene import write_json
-from workflow.bench_dem import loop_time
+from workflow.bench_dem import loop_time, start_data
 
 
 def main(argv=None) -> int:
@@ -36,25 +34,12 @@ def main(argv=None) -> int:
     p.add_argument("--instructions", type=int, default=200, help="steps under callgrind (0: off)")
     a = p.parse_args(argv)
     scene = json.loads(a.scene.read_text())
-    s = dem.setup(scene)
-    a.out.mkdir(parents=True, exist_ok=True)
-    with h5py.File(a.packing) as f:
-        atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
-        attrs = dict(f.attrs)
-    data = (a.out / "start.data").resolve()
-    geo.write_liggghts_data(data, x=atoms["x"], y=atoms["y"], radius=atoms["radius"], kind=atoms["type"],
-                            mass=atoms["mass"], length=s.length, y_low=attrs["y_low_m"],
-                            y_high=attrs["y_wall_top_m"] + 0.5 * attrs["thickness_m"] + 10 * s.d50, depth=s.slab)
-    top = atoms["type"] == geo.WALL_TOP
+    s, n, base = start_data(scene, a.packing, a.out)
     m = scene["material"]
-    base = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
-                             wall_atom_mass=float(atoms["mass"][top].mean()))
-    base.update(datafile=data, fy_atom=-s.normal_force / top.sum(), V=s.velocity, nthermo=s.nthermo,
-                nsample=s.nsample, nrestart=10 ** 9)
+    base.update(nthermo=s.nthermo, nsample=s.nsample, nrestart=10 ** 9)
     conduct = {"kc": a.k_c, "cpv": material.specific_heat(m), "t0v": m["initial_temperature_K"],
                "tscale": s.velocity / a.velocity}
     kinds = {"fix": {}, "fix+conduction": conduct}
-    n = atoms["id"].size
     best, rounds = {}, []
     for rep in range(a.repeat):
         walls = {}

@@ -47,16 +47,22 @@ def sample_slip(st: Store) -> np.ndarray:
     return np.interp(st.steps, np.concatenate([[0], w["step"]]), np.concatenate([[0.0], w["slip_m"]]))
 
 
-def sample_mesh(st: Store, k: int, kind: np.ndarray, t_ad: np.ndarray | None):
+def row_of(st: Store) -> np.ndarray:
+    """Row of each node id in the store's /atoms order (ids index the array)."""
+    index = np.full(int(st.ids.max()) + 1, -1, dtype=np.int64)
+    index[st.ids] = np.arange(st.ids.size)
+    return index
+
+
+def sample_mesh(st: Store, k: int, kind: np.ndarray, t_ad: np.ndarray | None, rows: np.ndarray | None = None):
     import meshio
+    rows = row_of(st) if rows is None else rows
     smp = st.sample(k, "x", "y", "vx", "vy", "omegaz", "heat_J")
     n = smp["x"].size
     pts = np.c_[smp["x"], smp["y"], np.zeros(n)]
-    pos = {int(a): i for i, a in enumerate(st.ids)}
     c = st.contacts(k)
     keep = c["periodic"] == 0
-    a = np.array([pos[int(v)] for v in c["id1"][keep]], dtype=np.int64)
-    b = np.array([pos[int(v)] for v in c["id2"][keep]], dtype=np.int64)
+    a, b = rows[c["id1"][keep]], rows[c["id2"][keep]]
     T = np.full(n, np.nan)
     if t_ad is not None:
         T[st.grains] = t_ad[k]
@@ -99,13 +105,14 @@ def export(store: Path, out: Path, analysis: Path | None = None, thermal: Path |
     t0 = time.time()
     with Store(store) as st:
         kind = _kinds(st)
+        rows = row_of(st)
         slip = sample_slip(st)
         ks = list(range(0, slip.size, every))
         if ks[-1] != slip.size - 1:
             ks.append(slip.size - 1)
         for n_done, k in enumerate(ks, 1):
             name = f"grains_{k:05d}.vtu"
-            meshio.write(folder / name, sample_mesh(st, k, kind, t_ad), file_format="vtu", binary=True)
+            meshio.write(folder / name, sample_mesh(st, k, kind, t_ad, rows), file_format="vtu", binary=True)
             entries.append((slip[k] / UM, name))
             if n_done % 50 == 0 or n_done == len(ks):
                 rate = n_done / max(time.time() - t0, 1e-9)
