@@ -136,12 +136,32 @@ def clump_packing(atoms: dict, *, spheres: int, spread: float, sphere_ratio: flo
     return out, bodies
 
 
-def infile_text(bodies: list, molecule_order: list) -> str:
-    """fix rigid's infile: one line per body, its index (1-based, in the order fix rigid numbers
-    the molecules: ``molecule_order``, the molecule ids of the bodies sorted as it sorts them),
-    mass, centre, and the inertia in the plane (izz; ixx = iyy = izz / 2, a plate's: never used
-    with torque * off off on)."""
-    by = {b["grain"]: b for b in bodies}
-    rows = [f"{k} {by[m]['mass']!r} {by[m]['x']!r} {by[m]['y']!r} 0 {0.5 * by[m]['izz']!r} {0.5 * by[m]['izz']!r} "
-            f"{by[m]['izz']!r} 0 0 0" for k, m in enumerate(molecule_order, start=1)]
+def infile_text(bodies: list) -> str:
+    """fix rigid's infile: a count, then one line per body: its molecule id (fix rigid
+    molecule reads the first column as the molecule id: the grain's id here), mass, centre,
+    and the inertia in the plane (izz; ixx = iyy = izz / 2, a plate's: never used with
+    torque * off off on), no products of inertia."""
+    rows = [f"{b['grain']} {b['mass']!r} {b['x']!r} {b['y']!r} 0 {0.5 * b['izz']!r} {0.5 * b['izz']!r} "
+            f"{b['izz']!r} 0 0 0" for b in bodies]
     return f"{len(rows)}\n" + "\n".join(rows) + "\n"
+
+
+def centroid_weights(offsets) -> np.ndarray:
+    """Weights w (sum 1) with sum w_i d_i = 0 for the sphere offsets d_i about the clump's
+    centroid, of least norm: the centroid is then sum w_i x_i for the spheres' centres x_i
+    in any rigid motion of the clump (an affine combination), and its velocity sum w_i v_i."""
+    d = np.asarray(offsets, float).reshape(-1, 2)
+    a = np.vstack([np.ones(len(d)), d.T])
+    return np.linalg.pinv(a) @ np.array([1.0, 0.0, 0.0])
+
+
+def kinetic_energy_factor(n_bodies: int) -> float:
+    """The bodies' kinetic energy 1/2 sum (M V^2 + I w^2) (J) per unit of fix rigid's scalar
+    (a temperature: sum (M V^2 + I w^2) mvv2e / (ndof k_B)), in the plane (force * on on off
+    torque * off off on: ndof = 3 per body), LIGGGHTS' si units (k_B = 1.3806504e-23 J/K,
+    mvv2e = 1)."""
+    return 0.5 * 3 * n_bodies * LIGGGHTS_BOLTZ_SI
+
+
+#: Boltzmann's constant of LIGGGHTS' si units (src/update.cpp), to invert fix rigid's scalar
+LIGGGHTS_BOLTZ_SI = 1.3806504e-23

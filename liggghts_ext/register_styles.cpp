@@ -12,6 +12,7 @@
 #include "lammps.h"
 #include "fix_heat_friction.h"
 #include "fix_melt_cluster.h"
+#include "fix_clump_resume.h"
 #include "pair_gran_heat.h"
 #include "register_styles.h"
 
@@ -25,5 +26,6 @@ Fix *create_fix(LAMMPS *lmp, int narg, char **arg) { return new T(lmp, narg, arg
 void gouge::register_styles(LAMMPS *lmp) {
   (*lmp->modify->fix_map)["heat/friction"] = &create_fix<FixHeatFriction>;
   (*lmp->modify->fix_map)["melt/cluster"] = &create_fix<FixMeltCluster>;
+  (*lmp->modify->fix_map)["clump/resume"] = &create_fix<FixClumpResume>;
   gouge::register_pair_variants();   // public factory: no private access needed
 }

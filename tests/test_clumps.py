@@ -55,14 +55,17 @@ def test_a_clump_has_the_discs_area_and_mass_and_a_smaller_polar_moment_than_apa
 
 # --- clumps as LIGGGHTS rigid bodies (fix rigid, infile) with the heat fix ------------------
 
-def run_clumps(tmp_path, bodies, nsteps, every, dt=5e-11):
-    """bodies: list of (Clump, centre, velocity, spin); returns (heat series, dumps by step)."""
+def run_clumps(tmp_path, bodies, nsteps, every, dt=5e-11, nrestart=0, resume=None, keep=True):
+    """bodies: list of (Clump, centre, velocity, spin); returns (heat series, dumps by step).
+    ``resume``: a restart file of an earlier run of the same bodies to continue from (with
+    fix clump/resume unless not ``keep``)."""
     import os
     import subprocess
     from conftest import ROOT
     from coupling import geometry as geo
     from coupling.liggghts import clean_env
     exe = os.environ.get("GOUGE_LIGGGHTS", str(ROOT / "build" / "gouge-liggghts"))
+    tmp_path.mkdir(parents=True, exist_ok=True)
     x, y, rad, mass, mol, vx, vy, wz = ([] for _ in range(8))
     rows = []
     for k, (c, centre, v, w) in enumerate(bodies, start=1):
@@ -71,24 +74,108 @@ def run_clumps(tmp_path, bodies, nsteps, every, dt=5e-11):
             x.append(centre[0] + o[0]); y.append(centre[1] + o[1]); rad.append(c.radius)
             mass.append(c.mass / n); mol.append(k)
             vx.append(v[0] - w * o[1]); vy.append(v[1] + w * o[0]); wz.append(w)
-        # 2D: only izz acts (ixx, iyy: a plate's, never used with torque * off off on)
-        rows.append(f"{k} {c.mass!r} {centre[0]!r} {centre[1]!r} 0 {0.5 * c.inertia!r} {0.5 * c.inertia!r} "
-                    f"{c.inertia!r} 0 0 0")
+        rows.append({"grain": k, "mass": c.mass, "x": centre[0], "y": centre[1], "izz": c.inertia})
     n = len(x)
     geo.write_liggghts_data(tmp_path / "c.data", x=np.array(x), y=np.array(y), radius=np.array(rad),
                             kind=np.ones(n, int), mass=np.array(mass), length=40e-6, y_low=0.0, y_high=40e-6,
                             depth=5e-6, vx=np.array(vx), vy=np.array(vy), omegaz=np.array(wz), n_types=1,
                             atom_style="hybrid granular molecular", molecule=np.array(mol))
-    (tmp_path / "bodies.txt").write_text(f"{len(rows)}\n" + "\n".join(rows) + "\n")
+    (tmp_path / "bodies.txt").write_text(clumps.infile_text(rows))
     out = tmp_path / "out.txt"
-    cmd = [exe, "-in", str(ROOT / "tests/decks/clumps_rigid.in"), "-log", str(tmp_path / "log"), "-screen", "none",
-           "-var", "datafile", str(tmp_path / "c.data"), "-var", "infile", str(tmp_path / "bodies.txt"),
-           "-var", "nsteps", str(nsteps), "-var", "every", str(every), "-var", "outfile", str(out), "-var", "dt", repr(dt)]
+    var = {"datafile": tmp_path / "c.data", "infile": tmp_path / "bodies.txt", "nsteps": nsteps, "every": every,
+           "outfile": out, "dt": repr(dt), "nrestart": nrestart}
+    if resume is not None:
+        var.update(resume=1, restartfile=resume, infile=f"{resume}.rigid", keep=int(keep))
+    cmd = [exe, "-in", str(ROOT / "tests/decks/clumps_rigid.in"), "-log", str(tmp_path / "log"), "-screen", "none"]
+    for k, val in var.items():
+        cmd += ["-var", k, str(val)]
     r = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=clean_env())
     assert r.returncode == 0, (tmp_path / "log").read_text()[-2000:]
     cols = ("id", "mol", "x", "y", "vx", "vy", "omegaz", "mass", "radius")
     dump = lambda s: dict(zip(cols, np.loadtxt(f"{out}.{s}.dump", skiprows=9, ndmin=2).T))
     return np.loadtxt(out, ndmin=2), dump
+
+
+def random_bodies(seed, centres, speeds, spins):
+    rng = np.random.default_rng(seed)
+    mass = 2700 * math.pi * 2.5e-6 ** 2 * 5e-6
+    out = []
+    for k, (c, v, w) in enumerate(zip(centres, speeds, spins)):
+        cl = clumps.make_clump(rng, 2.5e-6, mass, spheres=3 + k % 2, spread=0.5, sphere_ratio=0.6)
+        out.append((cl, c, v, w))
+    return out
+
+
+def centred(a, cl, k):
+    """Body k's centre and velocity (the union's centroid: the spheres' centroid weights),
+    its spin, and its spheres' positions, from a dump."""
+    s = a["mol"] == k
+    wts = clumps.centroid_weights(cl.offsets)
+    xy, v = np.c_[a["x"][s], a["y"][s]], np.c_[a["vx"][s], a["vy"][s]]
+    return wts @ xy, wts @ v, a["omegaz"][s], xy
+
+
+@pytest.mark.slow
+def test_irregular_clumps_in_free_motion_keep_their_shape_momentum_and_angular_momentum(tmp_path):
+    bodies = random_bodies(7, [(10e-6, 12e-6), (28e-6, 26e-6)], [(3.0, -1.0), (-2.0, 0.5)], [4e5, -7e5])
+    heat, dump = run_clumps(tmp_path, bodies, nsteps=20000, every=10000)
+    cl = [b[0] for b in bodies]
+
+    def totals(d):
+        p, L, ke, spins = np.zeros(2), 0.0, 0.0, []
+        for k, c in enumerate(cl, start=1):
+            x, v, w, _ = centred(d, c, k)
+            assert np.ptp(w) == 0.0                       # every sphere spins with its body
+            p += c.mass * v
+            L += c.mass * (x[0] * v[1] - x[1] * v[0]) + c.inertia * w[0]
+            ke += 0.5 * c.mass * v @ v + 0.5 * c.inertia * w[0] ** 2
+            spins.append(w[0])
+        return p, L, ke, spins
+    p0, L0, ke0, w0 = totals(dump(0))
+    p1, L1, ke1, w1 = totals(dump(20000))
+    assert np.abs(p1 - p0).max() <= 1e-12 * np.abs(p0).max()
+    assert abs(L1 - L0) <= 1e-10 * abs(L0)
+    assert np.allclose(w1, w0, rtol=1e-12)                # free bodies: each spin kept
+    # fix rigid's scalar, turned into joules, is the bodies' kinetic energy with the union's inertia
+    assert heat[0, 2] * clumps.kinetic_energy_factor(2) == pytest.approx(ke0, rel=1e-12)
+    assert heat[-1, 2] * clumps.kinetic_energy_factor(2) == pytest.approx(ke1, rel=1e-12)
+    assert heat[-1, 1] == 0.0                             # no contact, no heat
+    # the shape: each sphere at its offset from the centroid, turned by the body's rotation
+    d1 = dump(20000)
+    for k, c in enumerate(cl, start=1):
+        x, _, w, xy = centred(d1, c, k)
+        turn = w[0] * 20000 * 5e-11
+        rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+        assert np.abs(xy - x - c.offsets @ rot.T).max() <= 1e-9 * c.radius
+
+
+@pytest.mark.slow
+def test_a_resumed_clump_run_moves_on_as_the_uninterrupted_one(tmp_path):
+    # two irregular clumps that collide after the restart, a third spinning alone
+    bodies = random_bodies(3, [(14e-6, 20.3e-6), (21e-6, 20e-6), (30e-6, 8e-6)],
+                           [(1.5, 0.0), (-1.5, 0.2), (0.0, 1.0)], [3e5, -2e5, 6e5])
+    cl = [b[0] for b in bodies]
+    _, whole = run_clumps(tmp_path / "whole", bodies, nsteps=40000, every=10000, nrestart=10000)
+    restart = tmp_path / "whole" / "out.txt.10000.restart"
+    heat, resumed = run_clumps(tmp_path / "resumed", bodies, nsteps=30000, every=10000, resume=restart)
+    for k, c in enumerate(cl, start=1):
+        x0, v0, w0, _ = centred(whole(10000), c, k)
+        x1, v1, w1, _ = centred(resumed(10000), c, k)
+        assert np.allclose(x1, x0, rtol=0, atol=1e-15)
+        assert np.allclose(v1, v0, rtol=1e-12, atol=1e-12)
+        assert np.allclose(w1, w0, rtol=1e-12)
+    # they touched: the heat; and the end agrees (the restart rebuilds the neighbour lists)
+    assert heat[-1, 1] > 0
+    for k, c in enumerate(cl, start=1):
+        x0, v0, w0, _ = centred(whole(40000), c, k)
+        x1, v1, w1, _ = centred(resumed(40000), c, k)
+        assert np.abs(x1 - x0).max() <= 1e-9 * c.radius
+        assert np.allclose(w1, w0, rtol=1e-7)
+    # without fix clump/resume, fix rigid would find other motions (the spheres' inertia)
+    _, bare = run_clumps(tmp_path / "bare", bodies, nsteps=30000, every=10000, resume=restart, keep=False)
+    off = max(abs(centred(bare(10000), c, k)[2][0] / centred(whole(10000), c, k)[2][0] - 1)
+              for k, c in enumerate(cl, start=1))
+    assert off > 0.05
 
 
 def body_state(a, clumps_):
@@ -172,6 +259,20 @@ def test_a_packing_of_clumps_keeps_each_grains_mass_and_centre():
         assert np.hypot(m["centroid"][0] - atoms["x"][i], m["centroid"][1] - atoms["y"][i]) < 1e-12 * atoms["radius"][i]
         assert m["area"] == pytest.approx(math.pi * atoms["radius"][i] ** 2, rel=1e-12)
         assert b["izz"] == pytest.approx(atoms["mass"][i] / m["area"] * m["polar_moment"], rel=1e-9)
-    text = clumps.infile_text(bodies, sorted(b["grain"] for b in bodies))
-    lines = text.splitlines()
-    assert lines[0] == str(n) and len(lines) == n + 1 and lines[1].split()[0] == "1"
+    lines = clumps.infile_text(bodies).splitlines()
+    # fix rigid molecule reads each line's first column as the molecule id: the grain's
+    assert lines[0] == str(n) and len(lines) == n + 1
+    assert [int(ln.split()[0]) for ln in lines[1:]] == [b["grain"] for b in bodies]
+    assert float(lines[1].split()[7]) == bodies[0]["izz"]
+
+
+def test_centroid_weights_give_the_centroid_of_a_moved_clump():
+    rng = np.random.default_rng(8)
+    for n in (2, 3, 4, 5):
+        c = clumps.make_clump(rng, 1.0, 1.0, spheres=n, spread=0.5, sphere_ratio=0.6)
+        w = clumps.centroid_weights(c.offsets)
+        assert w.sum() == pytest.approx(1.0, abs=1e-14)
+        t = 1.234
+        rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+        moved = c.offsets @ rot.T + np.array([3.0, -2.0])
+        assert np.allclose(w @ moved, [3.0, -2.0], atol=1e-13)
