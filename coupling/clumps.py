@@ -103,24 +103,46 @@ def make_clump(rng: np.random.Generator, grain_radius: float, mass: float, *, sp
     return Clump(offsets=offsets, radius=r, mass=mass, inertia=mass / m["area"] * m["polar_moment"])
 
 
-def clump_packing(atoms: dict, *, spheres: int, spread: float, sphere_ratio: float, seed: int):
-    """A packing's grains (type GRAIN) each replaced by its clump, centred on the grain's centre
-    (the walls' atoms kept): returns (atoms, bodies).  ``atoms``: id, type, x, y, radius, mass
-    (the packing's); the new atoms keep the other ids, the spheres get ids after the largest,
-    each a clump's mass / its number of spheres, with the grain's id as molecule id
-    (``molecule``: every other atom its own id).  ``bodies``: per clump its grain id, mass,
-    centre, inertia (izz), for fix rigid's infile (``infile_text``)."""
-    from .atomtypes import GRAIN
+def unit_clumps(n: int, *, spheres: int, spread: float, sphere_ratio: float, seed: int) -> list:
+    """n clumps of a grain of radius 1 and mass 1 (``make_clump``, one random generator of
+    ``seed`` in order): a clump of radius R and mass m is one of these scaled
+    (``scaled``), as the shape does not depend on the size."""
     rng = np.random.default_rng(seed)
+    return [make_clump(rng, 1.0, 1.0, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio) for _ in range(n)]
+
+
+def scaled(unit: Clump, radius: float, mass: float) -> Clump:
+    """``unit`` (radius 1, mass 1) for a grain of this radius and mass."""
+    return Clump(offsets=unit.offsets * radius, radius=unit.radius * radius, mass=mass,
+                 inertia=unit.inertia * mass * radius ** 2)
+
+
+def bounding_radius(c: Clump) -> float:
+    """The radius of the smallest circle about the centroid that holds the clump."""
+    return float(np.max(np.hypot(*c.offsets.T)) + c.radius)
+
+
+def clump_packing(atoms: dict, *, units: list, length: float | None = None):
+    """A layout's or packing's grains (type GRAIN, in their order) each replaced by its clump
+    (``units[k]`` for the k-th grain, scaled to the grain), centred on the grain's centre;
+    the walls' atoms kept.  ``atoms``: id, type, x, y, radius, mass.  Returns (atoms,
+    bodies): the new atoms keep the walls' ids, the spheres get ids after the largest, each
+    a clump's mass / its number of spheres, with the grain's id as ``molecule`` (every other
+    atom its own id) and its centroid ``weight`` (``centroid_weights``; walls 1);
+    ``bodies``: per clump its grain id, radius, mass, centre, inertia (izz), for fix rigid's
+    infile (``infile_text``) and the store.  Sphere centres are not wrapped into the box."""
+    from .atomtypes import GRAIN
     grain = np.asarray(atoms["type"]) == GRAIN
+    if grain.sum() != len(units):
+        raise ValueError(f"clump_packing: {grain.sum()} grains but {len(units)} clumps")
     keep = {k: np.asarray(v)[~grain] for k, v in atoms.items()}
     keep["molecule"] = keep["id"].copy()
+    keep["weight"] = np.ones(keep["id"].size)
     next_id = int(np.max(atoms["id"])) + 1
     add = {k: [] for k in keep}
     bodies = []
-    for i in np.nonzero(grain)[0]:
-        c = make_clump(rng, float(atoms["radius"][i]), float(atoms["mass"][i]), spheres=spheres, spread=spread,
-                       sphere_ratio=sphere_ratio)
+    for u, i in zip(units, np.nonzero(grain)[0]):
+        c = scaled(u, float(atoms["radius"][i]), float(atoms["mass"][i]))
         n = len(c.offsets)
         add["id"].append(np.arange(next_id, next_id + n))
         add["type"].append(np.full(n, GRAIN))
@@ -129,11 +151,104 @@ def clump_packing(atoms: dict, *, spheres: int, spread: float, sphere_ratio: flo
         add["radius"].append(np.full(n, c.radius))
         add["mass"].append(np.full(n, c.mass / n))
         add["molecule"].append(np.full(n, int(atoms["id"][i])))
-        bodies.append({"grain": int(atoms["id"][i]), "mass": c.mass, "x": float(atoms["x"][i]),
-                       "y": float(atoms["y"][i]), "izz": c.inertia})
+        add["weight"].append(centroid_weights(c.offsets))
+        bodies.append({"grain": int(atoms["id"][i]), "radius": float(atoms["radius"][i]), "mass": c.mass,
+                       "x": float(atoms["x"][i]), "y": float(atoms["y"][i]), "izz": c.inertia})
         next_id += n
     out = {k: np.concatenate([keep[k]] + [np.asarray(a, dtype=keep[k].dtype) for a in add[k]]) for k in keep}
     return out, bodies
+
+
+def body_centres(x, y, molecule, weight, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each body's centroid (sum of its spheres' centres by their centroid weights), its
+    spheres taken across the periodic x boundary by the minimum image from its first sphere:
+    (molecule ids sorted, x, y); x not wrapped into the box."""
+    mol = np.asarray(molecule, dtype=np.int64)
+    ids, first, inv = np.unique(mol, return_index=True, return_inverse=True)
+    dx = np.asarray(x, float) - np.asarray(x, float)[first][inv]
+    dx -= length * np.rint(dx / length)
+    cx = np.bincount(inv, weights=weight * dx) + np.asarray(x, float)[first]
+    cy = np.bincount(inv, weights=weight * np.asarray(y, float))
+    return ids, cx, cy
+
+
+class ClumpMap:
+    """One node per clumped grain for the store (SPEC's grain network: a clump's spheres are
+    one grain), from the run's clumps.json (sphere_id, grain_id, weight, grain_radius_m,
+    grain_mass_kg of ``clump_packing``).
+
+    A clump's node: the grain's id, radius (of the disc of the clump's area) and mass; its
+    position and velocity the centroid's (the spheres' by their centroid weights: exact for
+    a rigid motion), its unwrapped position followed from sample to sample by the minimum
+    image (fix rigid keeps a body's spheres in the central box, their image flags follow the
+    body), spin the spheres' (one per body), force and heat their sums.  Walls: their own
+    rows.  Contacts: every sphere contact kept, with its grains' ids (two spheres of two
+    clumps touching at two places are two contacts: their conductances add)."""
+
+    def __init__(self, table: dict, ids: np.ndarray, kinds: np.ndarray, length: float):
+        sphere = np.asarray(table["sphere_id"], dtype=np.int64)
+        grain = np.asarray(table["grain_id"], dtype=np.int64)
+        row = np.searchsorted(ids, sphere)
+        if np.any(row >= ids.size) or not np.array_equal(ids[np.minimum(row, ids.size - 1)], sphere):
+            raise ValueError("clumps.json: spheres that the dumps do not hold")
+        owner = ids.copy()
+        owner[row] = grain
+        self.node_ids = np.unique(owner)
+        self.n = self.node_ids.size
+        self.node = np.searchsorted(self.node_ids, owner)
+        self.length = length
+        self.weight = np.ones(ids.size)
+        self.weight[row] = np.asarray(table["weight"], dtype=float)
+        self.is_sphere = np.zeros(ids.size, dtype=bool)
+        self.is_sphere[row] = True
+        self.type = np.zeros(self.n, dtype=np.int32)
+        self.type[self.node] = kinds
+        gi = np.searchsorted(self.node_ids, np.asarray(table["body_grain_id"], dtype=np.int64))
+        self.radius = np.zeros(self.n)
+        self.mass = np.zeros(self.n)
+        self.first = np.full(self.n, -1, dtype=np.int64)
+        self.first[self.node[::-1]] = np.arange(ids.size)[::-1]
+        self._solo = np.ones(self.n, dtype=bool)
+        self._solo[gi] = False
+        self.radius[gi] = np.asarray(table["grain_radius_m"], dtype=float)
+        self.mass[gi] = np.asarray(table["grain_mass_kg"], dtype=float)
+        self._prev = None
+
+    def constants(self, radius: np.ndarray, mass: np.ndarray) -> None:
+        """The walls' radius and mass from the first dump's rows."""
+        self.radius[self._solo] = radius[self.first[self._solo]]
+        self.mass[self._solo] = mass[self.first[self._solo]]
+
+    def fields(self, g: np.ndarray, col: dict) -> dict:
+        node, w, n = self.node, self.weight, self.n
+        total = lambda a: np.bincount(node, weights=a, minlength=n)
+        x = g[:, col["x"]]
+        dx = x - x[self.first][node]
+        dx -= self.length * np.rint(dx / self.length)
+        out = {"x": total(w * dx) + x[self.first], "y": total(w * g[:, col["y"]]),
+               "vx": total(w * g[:, col["vx"]]), "vy": total(w * g[:, col["vy"]]),
+               "omegaz": g[self.first, col["omegaz"]], "fx": total(g[:, col["fx"]]), "fy": total(g[:, col["fy"]]),
+               "heat_J": total(g[:, col["f_frictionHeat"]])}
+        out["x"] -= self.length * np.floor(out["x"] / self.length)
+        if self._prev is None:              # the first sample: the spheres' own unwrapping
+            xu = g[:, col["xu"]]
+            du = xu - xu[self.first][node]
+            out["xu"] = total(w * du) + xu[self.first]
+        else:
+            step = out["x"] - self._prev[0]
+            out["xu"] = self._prev[1] + step - self.length * np.rint(step / self.length)
+        out["yu"] = out["y"].copy()
+        solo = self._solo
+        for c in ("x", "y", "xu", "yu", "vx", "vy", "omegaz", "fx", "fy"):
+            out[c][solo] = g[self.first[solo], col[c]]
+        self._prev = (out["x"].copy(), out["xu"].copy())
+        return out
+
+    def contacts(self, index_of: np.ndarray, cc: np.ndarray) -> np.ndarray:
+        out = cc.copy()
+        out[:, 0] = self.node_ids[self.node[index_of[cc[:, 0].astype(np.int64)]]]
+        out[:, 1] = self.node_ids[self.node[index_of[cc[:, 1].astype(np.int64)]]]
+        return out[out[:, 0] != out[:, 1]]
 
 
 def infile_text(bodies: list) -> str:
@@ -144,6 +259,12 @@ def infile_text(bodies: list) -> str:
     rows = [f"{b['grain']} {b['mass']!r} {b['x']!r} {b['y']!r} 0 {0.5 * b['izz']!r} {0.5 * b['izz']!r} "
             f"{b['izz']!r} 0 0 0" for b in bodies]
     return f"{len(rows)}\n" + "\n".join(rows) + "\n"
+
+
+def deck_vars(rigid_file) -> dict:
+    """The deck variables of clumped grains (common.in): fix rigid molecule integrates the
+    grains, its infile ``rigid_file`` (mass, centroid, inertia of each body)."""
+    return {"clumps": 1, "rigidfile": rigid_file}
 
 
 def centroid_weights(offsets) -> np.ndarray:

@@ -111,18 +111,22 @@ def random_discs(diam: np.ndarray, length: float, height: float, y0: float,
 
 def initial_layout(*, n_grains: int, length: float, d50: float, ratio: float,
                    wall_diameter: float, wall_spacing: float, amplitude: float,
-                   wavelength: float, seed: int, loose_fraction: float = 0.45) -> Layout:
+                   wavelength: float, seed: int, loose_fraction: float = 0.45,
+                   place_scale: np.ndarray | None = None) -> Layout:
     """Grains placed at random without overlap (area fraction ``loose_fraction``) between
     two rough walls; compaction under the normal stress does the rest.  A random start,
-    not a lattice, so that compaction gives an amorphous packing."""
+    not a lattice, so that compaction gives an amorphous packing.  ``place_scale``: per
+    grain, the diameter kept clear around it over its own (clumped grains: their bounding
+    circle), for the placement and the height only."""
     if n_grains < 1:
         raise ValueError(f"n_grains must be >= 1, got {n_grains}")
     rng = np.random.default_rng(seed)
     diam = grain_diameters(n_grains, d50, ratio, rng)
     rw = wall_diameter / 2.0
-    height = np.sum(np.pi * diam ** 2 / 4.0) / (loose_fraction * length)
+    place = diam if place_scale is None else diam * np.asarray(place_scale, float)
+    height = np.sum(np.pi * place ** 2 / 4.0) / (loose_fraction * length)
     y0 = amplitude + rw + 0.05 * d50
-    x, y = random_discs(diam, length, height, y0, rng)
+    x, y = random_discs(place, length, height, y0, rng)
     y_top = y0 + height + 0.05 * d50 + amplitude + rw
     xb, yb = wall_row(length, wall_diameter, wall_spacing, amplitude, wavelength, 0.0)
     xt, yt = wall_row(length, wall_diameter, wall_spacing, amplitude, wavelength, y_top, np.pi)

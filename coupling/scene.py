@@ -186,6 +186,18 @@ SCHEMA: dict[str, dict[str, Param]] = {
                       "depth_factor, h_interface_d50, h_far_um, chain_growth; depth from the run's physical "
                       "duration)", choices=("fixed", "chain")),
     },
+    # the grains' shape (issue 14): round grains with rolling resistance (the proxy), or clumps
+    "grains": {
+        "model": Param(S, "round", doc="'round' (discs, the rolling resistance material.rolling_friction standing "
+                       "for angularity) or 'clumps' (each grain a rigid clump of overlapping spheres on a random "
+                       "convex polygon, the disc's area and mass, no rolling resistance: LIGGGHTS' fix rigid)",
+                       choices=("round", "clumps")),
+        "clump_spheres": Param(I, 3, 2, 8, "spheres per clump (the polygon's vertices)"),
+        "clump_spread": Param(F, 0.5, 0.05, 0.95, "radius of the polygon's circle / the grain's radius (before "
+                              "the clump is scaled to the disc's area)"),
+        "clump_sphere_ratio": Param(F, 0.6, 0.1, 1.0, "radius of the spheres / the grain's radius (likewise)"),
+        "clump_seed": Param(I, 1, 0, 2**31 - 1, "random seed of the clumps' shapes"),
+    },
     # melting on the fly (SPEC 7), with [inrun] conduction
     "flash": {
         "melting": Param(B, False, doc="melting on the fly (SPEC 7): a grain whose temperature reaches its melting "
@@ -232,7 +244,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
 RUN_ONLY_SECTIONS = ("cluster",)
 #: sections a scene has only when its file gives them (so that the scenes written before them
 #: keep their scene.json and dem.json, and their runs stay up to date)
-OPTIONAL_SECTIONS = ("inrun", "flash")
+OPTIONAL_SECTIONS = ("inrun", "flash", "grains")
 
 
 def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
@@ -322,6 +334,16 @@ def _cross_checks(s: dict, path: str) -> None:
     if ir["conduction"] and (s["melt"]["fraction"] > 0 or fl["melting"]) and s["melt"]["density_scale"] != 1.0:
         _fail(path, "melt.density_scale", s["melt"]["density_scale"], "must be 1 with in-run conduction and melt "
               "(inrun.conduction): the melt spheres' masses are their heat capacity m c_p")
+    gr = s["grains"]
+    if gr["model"] == "clumps":
+        if s["material"]["rolling_friction"] != 0.0:
+            _fail(path, "material.rolling_friction", s["material"]["rolling_friction"],
+                  "must be 0 with grains.model = 'clumps' (a clump resists rolling by its shape)")
+        if s["melt"]["fraction"] > 0 or fl["melting"] or ir["conduction"]:
+            key = "melt.fraction" if s["melt"]["fraction"] > 0 else ("flash.melting" if fl["melting"] else "inrun.conduction")
+            _fail(path, key, True if key != "melt.fraction" else s["melt"]["fraction"],
+                  "not with grains.model = 'clumps' yet (placed melt, melting on the fly and conduction in the run "
+                  "are round grains' only; clumps take the second thermal pass)")
     if fl["minerals"]:
         from .minerals import load_table
         try:

@@ -173,7 +173,14 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
     radius_of = dict(zip(atom_ids.tolist(), first[:, ci["radius"]].tolist())) if flash else None
     if flash and np.any(atom_kinds == MELT):
         raise ValueError(f"{gfiles[0][1]}: melting on the fly must start from solid grains (melt spheres at the first sample)")
-    if table.exists():
+    clumpmap = None
+    if (shear_dir / "clumps.json").exists():
+        # clumped grains (issue 14): one node per grain, its spheres put together
+        from .clumps import ClumpMap
+        clumpmap = ClumpMap(json.loads((shear_dir / "clumps.json").read_text()), atom_ids, atom_kinds, length)
+        clumpmap.constants(first[:, ci["radius"]], first[:, ci["mass"]])
+        ids, kinds, n = clumpmap.node_ids, clumpmap.type, clumpmap.n
+    elif table.exists():
         tab = json.loads(table.read_text())
         clusters = Clusters(tab, atom_ids, atom_kinds, first[:, ci["radius"]],
                             first[:, ci["mass"]], length)
@@ -219,11 +226,14 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         a = f.create_group("atoms")
         a.create_dataset("id", data=ids)
         a.create_dataset("type", data=kinds)
-        a.create_dataset("radius", data=clusters.radius if clusters else first[:, ci["radius"]])
-        a.create_dataset("mass", data=clusters.mass if clusters else first[:, ci["mass"]])
+        a.create_dataset("radius", data=clusters.radius if clusters else clumpmap.radius if clumpmap
+                         else first[:, ci["radius"]])
+        a.create_dataset("mass", data=clusters.mass if clusters else clumpmap.mass if clumpmap else first[:, ci["mass"]])
         a.create_dataset("molten", data=clusters.molten if clusters else np.zeros(n, dtype=bool))
         # the mass the dynamics used: /atoms/mass times melt.density_scale for molten grains
-        a.create_dataset("dynamic_mass", data=clusters.dynamic_mass if clusters else first[:, ci["mass"]])
+        a.create_dataset("dynamic_mass", data=clusters.dynamic_mass if clusters else clumpmap.mass if clumpmap
+                         else first[:, ci["mass"]])
+        f.attrs["clump_spheres"] = int(clumpmap.is_sphere.sum()) if clumpmap else 0
         if clusters:
             # the melt spheres themselves, for what a grain's centre cannot say (where a
             # deformed cluster's area lies: the solid-fraction profile)
@@ -322,6 +332,10 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                 raise ValueError(f"{gpath}: atom count or ids changed (expected {n_atoms} atoms)")
             if flash:
                 pass
+            elif clumpmap:
+                node_fields = clumpmap.fields(g, {c: i for i, c in enumerate(gcols)})
+                for col in GRAIN_COLUMNS:
+                    ds[col][k] = node_fields[col]
             elif clusters:
                 for c_ in ("x", "y"):
                     sph[c_][k] = g[rows, gcols.index(c_)]
@@ -343,6 +357,8 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                 cc = flash_map.contacts(index_of, cc)
             elif clusters:
                 cc = clusters.contacts(index_of, cc)
+            elif clumpmap:
+                cc = clumpmap.contacts(index_of, cc)
             i1 = cc[:, 0].astype(np.int64)
             i2 = cc[:, 1].astype(np.int64)
             fn_vec = cc[:, 3:5]

@@ -11,7 +11,7 @@ os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
 
 #: fixtures that run LIGGGHTS: a test that uses one is slow (make test-fast leaves it out)
-SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run", "tiny_melt", "tiny_flash", "tiny_flash_minerals"}
+SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run", "tiny_melt", "tiny_flash", "tiny_flash_minerals", "tiny_clumps"}
 
 
 def pytest_configure(config):
@@ -71,3 +71,9 @@ def tiny_flash(tmp_path_factory):
 def tiny_flash_minerals(tmp_path_factory):
     """The tiny flash scene with two minerals of tests/scenes/test_minerals.toml."""
     return run_mechanics(tmp_path_factory, "tiny_flash_minerals")
+
+
+@pytest.fixture(scope="session")
+def tiny_clumps(tmp_path_factory):
+    """The tiny scene with clumped grains (issue 14), through every mechanics stage."""
+    return run_mechanics(tmp_path_factory, "tiny_clumps")

@@ -245,7 +245,8 @@ def test_a_packing_of_clumps_keeps_each_grains_mass_and_centre():
     atoms = {"id": np.arange(1, n + 3), "type": np.r_[np.full(n, atomtypes.GRAIN), atomtypes.WALL_BOTTOM, atomtypes.WALL_TOP],
              "x": rng.uniform(0, 1e-4, n + 2), "y": rng.uniform(0, 4e-5, n + 2),
              "radius": np.r_[rng.uniform(1e-6, 3e-6, n), 1e-6, 1e-6], "mass": rng.uniform(1e-14, 5e-14, n + 2)}
-    out, bodies = clumps.clump_packing(atoms, spheres=3, spread=0.5, sphere_ratio=0.6, seed=5)
+    units = clumps.unit_clumps(n, spheres=3, spread=0.5, sphere_ratio=0.6, seed=5)
+    out, bodies = clumps.clump_packing(atoms, units=units)
     assert len(bodies) == n
     walls = out["type"] != atomtypes.GRAIN
     assert np.array_equal(out["id"][walls], atoms["id"][n:]) and np.array_equal(out["molecule"][walls], atoms["id"][n:])
@@ -259,6 +260,11 @@ def test_a_packing_of_clumps_keeps_each_grains_mass_and_centre():
         assert np.hypot(m["centroid"][0] - atoms["x"][i], m["centroid"][1] - atoms["y"][i]) < 1e-12 * atoms["radius"][i]
         assert m["area"] == pytest.approx(math.pi * atoms["radius"][i] ** 2, rel=1e-12)
         assert b["izz"] == pytest.approx(atoms["mass"][i] / m["area"] * m["polar_moment"], rel=1e-9)
+        # the centroid weights give the centre back; the bounding circle holds every sphere
+        assert np.allclose(out["weight"][s] @ np.c_[out["x"][s], out["y"][s]], [atoms["x"][i], atoms["y"][i]],
+                           rtol=0, atol=1e-12 * atoms["radius"][i])
+        reach = np.hypot(out["x"][s] - atoms["x"][i], out["y"][s] - atoms["y"][i]) + out["radius"][s]
+        assert reach.max() == pytest.approx(clumps.bounding_radius(units[i]) * atoms["radius"][i], rel=1e-12)
     lines = clumps.infile_text(bodies).splitlines()
     # fix rigid molecule reads each line's first column as the molecule id: the grain's
     assert lines[0] == str(n) and len(lines) == n + 1
@@ -276,3 +282,45 @@ def test_centroid_weights_give_the_centroid_of_a_moved_clump():
         rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
         moved = c.offsets @ rot.T + np.array([3.0, -2.0])
         assert np.allclose(w @ moved, [3.0, -2.0], atol=1e-13)
+
+
+@pytest.mark.slow
+def test_a_clump_sliding_on_a_wall_heats_at_mu_f_v(tmp_path):
+    """A dumbbell clump pressed onto a flat wall by F, its velocity held at v, not rotating:
+    both contacts slide, and the heat (fix heat/friction, Coulomb) grows at mu F v."""
+    import os
+    import subprocess
+    from conftest import ROOT
+    from coupling import geometry as geo
+    from coupling.liggghts import clean_env
+    exe = os.environ.get("GOUGE_LIGGGHTS", str(ROOT / "build" / "gouge-liggghts"))
+    # the wall: a sphere of 4 mm, whose top the clump passes in the middle of the measured
+    # window (a slope theta would take mu theta of the load off the contacts: 1e-4 at its ends)
+    r, big, v, mu = 1e-6, 4e-3, 2.0, 0.4
+    mass = 2700 * math.pi * r ** 2 * 2e-6
+    load = -2.0e-3                                   # N per sphere (addforce: on each atom)
+    y_wall = -big                                    # the wall's top at y = 0
+    gap = 0.999 * r                                  # the spheres start slightly into it
+    top = 1e-2 + v * 30000 * 5e-11                    # passed at step 30000
+    x = np.array([1e-2 - 1e-6, 1e-2 + 1e-6, top])
+    y = np.array([gap, gap, y_wall])
+    geo.write_liggghts_data(tmp_path / "s.data", x=x, y=y, radius=np.array([r, r, big]), kind=np.ones(3, int),
+                            mass=np.array([mass / 2, mass / 2, 1.0]), length=2e-2, y_low=-1e-2, y_high=1e-2,
+                            depth=2e-6, vx=np.array([v, v, 0.0]), vy=np.zeros(3), omegaz=np.zeros(3), n_types=1,
+                            atom_style="hybrid granular molecular", molecule=np.array([1, 1, 3]))
+    (tmp_path / "body.txt").write_text(clumps.infile_text(
+        [{"grain": 1, "mass": mass, "x": 1e-2, "y": gap, "izz": mass * r ** 2}]))
+    cmd = [exe, "-in", str(ROOT / "tests/decks/clump_slide.in"), "-log", str(tmp_path / "log"), "-screen", "none",
+           "-var", "datafile", str(tmp_path / "s.data"), "-var", "infile", str(tmp_path / "body.txt"),
+           "-var", "nsteps", "40000", "-var", "every", "1000", "-var", "outfile", str(tmp_path / "q.txt"),
+           "-var", "load", repr(load)]
+    p = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=clean_env())
+    assert p.returncode == 0, (tmp_path / "log").read_text()[-2000:]
+    q = np.loadtxt(tmp_path / "q.txt", ndmin=2)
+    late = q[:, 0] >= 20000                          # the normal bounce damped by then
+    f_n = 2 * abs(load)
+    assert np.allclose(-q[late, 2], f_n, rtol=1e-6)   # the wall carries the load
+    rate = np.diff(q[late, 1]) / (np.diff(q[late, 0]) * 5e-11)
+    assert np.allclose(rate, mu * f_n * v, rtol=2e-4)
+    mean = (q[late, 1][-1] - q[late, 1][0]) / ((q[late, 0][-1] - q[late, 0][0]) * 5e-11)
+    assert mean == pytest.approx(mu * f_n * v, rel=1e-5)

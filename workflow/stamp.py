@@ -11,7 +11,9 @@ on a test scene's packing):
 - ``melt``: tests/scenes/tiny_melt.toml (placed melt clusters), 400 steps;
 - ``inrun``: tests/scenes/tiny_inrun.toml (conduction in the run), 400 steps;
 - ``flash``: tests/scenes/tiny_flash_minerals.toml (the rock chain, minerals, melting on the
-  fly through the first conversions), 6000 steps.
+  fly through the first conversions), 6000 steps;
+- ``clumps``: tests/scenes/tiny_clumps.toml (clumped grains under fix rigid), 400 steps,
+  stopped and resumed as ``dry``.
 
 liggghts_ext/stamps/<feature>.sha is the committed reference (the hash of the sources' own
 binary): the first stamp on a machine that matches it is given the oldest time, so results
@@ -45,7 +47,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the behaviour of the committed sources (the hashes their binary gave), for the first stamp
 REFERENCE = ROOT / "liggghts_ext" / "stamps"
 FEATURES = {"dry": ("tiny", 400), "melt": ("tiny_melt", 400), "inrun": ("tiny_inrun", 400),
-            "flash": ("tiny_flash_minerals", 6000)}
+            "flash": ("tiny_flash_minerals", 6000), "clumps": ("tiny_clumps", 400)}
 
 
 def _stage(module: str, *args, env=None) -> None:
@@ -70,14 +72,15 @@ def behaviour(feature: str, binary: Path, work: Path) -> str:
     (out / "dem.json").write_text(json.dumps(dem))
     _stage("pack", "--scene", out / "dem.json", "--out", out / "packing.h5")
     env = dict(os.environ, GOUGE_LIGGGHTS=str(Path(binary).resolve()))
-    if feature == "dry":
+    resumed = feature in ("dry", "clumps")
+    if resumed:
         # the resume path too (common.in's restart branch): a restart half way, the run
         # stopped after it and resumed
         dem["dem"]["restart_every_um"] = 0.5 * slip_um
         (out / "dem.json").write_text(json.dumps(dem))
     _stage("shear", "--scene", out / "dem.json", "--packing", out / "packing.h5", "--out", out / "shear",
            "--no-resume", env=env)
-    if feature == "dry":
+    if resumed:
         shutil.move(out / "shear", out / "shear.failed")
         restarts = sorted((out / "shear.failed" / "restart").glob("shear.*.restart"),
                           key=lambda p: int(p.name.split(".")[1]))

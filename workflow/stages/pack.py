@@ -9,7 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import dem, geometry as geo, liggghts, material, stage
+from coupling import clumps, dem, geometry as geo, liggghts, material, stage
 
 
 def atom_masses(lay: geo.Layout, density: float, slab: float, wall_mass_ratio: float) -> np.ndarray:
@@ -37,23 +37,43 @@ def run(args):
     s = dem.setup(scene)
     g, d = scene["geometry"], scene["dem"]
     um = dem.UM
+    gr = scene.get("grains", {})
+    units = None
+    if gr.get("model") == "clumps":
+        # clumped grains (issue 14): each grain's clump from the start, placed clear of the others
+        units = clumps.unit_clumps(s.n_grains, spheres=gr["clump_spheres"], spread=gr["clump_spread"],
+                                   sphere_ratio=gr["clump_sphere_ratio"], seed=gr["clump_seed"])
     lay = geo.initial_layout(
         n_grains=s.n_grains, length=s.length, d50=s.d50, ratio=g["dmax_over_dmin"],
         wall_diameter=g["wall_grain_diameter_um"] * um, wall_spacing=g["wall_spacing_um"] * um,
-        amplitude=g["wall_amplitude_um"] * um, wavelength=g["wall_wavelength_um"] * um, seed=g["seed"])
+        amplitude=g["wall_amplitude_um"] * um, wavelength=g["wall_wavelength_um"] * um, seed=g["seed"],
+        place_scale=None if units is None else np.array([clumps.bounding_radius(u) for u in units]))
     mass = atom_masses(lay, s.density, s.slab, d["wall_mass_ratio"])
     out = Path(args.out)
     logs = out.parent / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     with stage.atomic_dir(out.parent / "pack_work") as work:
-        geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
-                                mass=mass, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
-                                depth=s.slab, title=f"{scene['name']} initial")
+        body = None
+        if units is None:
+            geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
+                                    mass=mass, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
+                                    depth=s.slab, title=f"{scene['name']} initial")
+        else:
+            grain_atoms = {"id": np.arange(1, lay.x.size + 1), "type": lay.kind, "x": lay.x, "y": lay.y,
+                           "radius": lay.radius, "mass": mass}
+            body, bodies = clumps.clump_packing(grain_atoms, units=units)
+            geo.write_liggghts_data(work / "init.data", ids=body["id"], x=body["x"], y=body["y"], radius=body["radius"],
+                                    kind=body["type"], mass=body["mass"], length=s.length, y_low=lay.y_low,
+                                    y_high=lay.y_high, depth=s.slab, title=f"{scene['name']} initial, clumps",
+                                    atom_style=dem.MELT_ATOM_STYLE, molecule=body["molecule"])
+            (work / "bodies.txt").write_text(clumps.infile_text(bodies))
         n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
         m_mean = float(np.mean(mass[lay.kind == geo.GRAIN]))
         vtol = d["pack_strain_rate_tol_per_s"] * g["thickness_um"] * um
         v = dem.material_vars(scene, friction=0.0, rolling=0.0,
-                              wall_atom_mass=float(np.mean(mass[lay.kind == geo.WALL_TOP])))
+                              wall_atom_mass=float(np.mean(mass[lay.kind == geo.WALL_TOP])), melt=units is not None)
+        if units is not None:
+            v.update(clumps.deck_vars(work / "bodies.txt"))
         # the grains' viscous damping controls the compaction: the wall is not damped
         v.update(gamma_wall=0.0, datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
                  gamma=m_mean / d["pack_damping_time_s"], chunk=d["pack_chunk_steps"],
@@ -75,18 +95,39 @@ def run(args):
         col = {c: a[:, i] for i, c in enumerate(cols)}
         kind = col["type"].astype(int)
         held = col["mass"]
+        if body is not None:
+            mass = body["mass"][np.argsort(body["id"])]
         if not np.allclose(held, mass, rtol=1e-12, atol=0):
             bad = int(np.argmax(np.abs(held / mass - 1)))
             raise stage.StageError(
                 f"LIGGGHTS holds other masses than the slab convention ({material.MASS_CONVENTION}): atom "
                 f"{bad + 1} has {held[bad]:.6g} kg, expected {mass[bad]:.6g} kg (data file {work / 'init.data'})")
         rw = g["wall_grain_diameter_um"] * um / 2
-        h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
-        if (kind == geo.GRAIN).sum() != s.n_grains:
-            raise stage.StageError(f"grains lost in compaction: {(kind == geo.GRAIN).sum()} of {s.n_grains}")
+        if body is None:
+            h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
+            n_kept = int((kind == geo.GRAIN).sum())
+        else:
+            # clumps: the grains' area is their discs' (a clump has its disc's area)
+            h, _, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
+            phi = float(np.sum(np.pi * np.array([b["radius"] for b in bodies]) ** 2) / (s.length * h))
+            # every sphere kept (LIGGGHTS stops on a lost atom): every grain
+            n_kept = len(bodies) if np.array_equal(np.sort(body["id"]), col["id"].astype(int)) else -1
+        if n_kept != s.n_grains:
+            raise stage.StageError(f"grains lost in compaction: {n_kept} of {s.n_grains}")
         with stage.atomic_file(out) as tmp, h5py.File(tmp, "w") as f:
             for name in ("id", "type", "x", "y", "radius", "mass"):
                 f.create_dataset(name, data=col[name].astype(int) if name in ("id", "type") else col[name])
+            if body is not None:
+                # the clumps: each sphere's grain (molecule) and centroid weight, each grain's
+                # disc radius, mass and inertia (the union's, uniform density)
+                order = np.argsort(body["id"])
+                f.create_dataset("molecule", data=body["molecule"][order])
+                f.create_dataset("weight", data=body["weight"][order])
+                cg = f.create_group("clumps")
+                for key in ("grain", "radius", "mass", "izz"):
+                    cg.create_dataset(key, data=np.array([b[key] for b in bodies]))
+                cg.attrs.update({k: gr[k] for k in ("clump_spheres", "clump_spread", "clump_sphere_ratio",
+                                                    "clump_seed")})
             f.attrs.update(length_m=s.length, y_low_m=lay.y_low, slab_thickness_m=s.slab,
                            n_grains=s.n_grains, solid_fraction=phi, thickness_m=h,
                            y_wall_bottom_m=y_bot, y_wall_top_m=y_top, steps=step,

@@ -11,13 +11,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from coupling import atomtypes, dem, geometry as geo, liggghts, material, melt, minerals as mn, stage
+from coupling import atomtypes, clumps, dem, geometry as geo, liggghts, material, melt, minerals as mn, stage
 from coupling.scene import read_json, write_json
 from coupling.store import WALL_COLUMNS
 
 
 RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder holds
-PATH_VARS = ("datafile", "outdir", "topology")
+PATH_VARS = ("datafile", "outdir", "topology", "rigidfile")
 
 
 def interrupted_run(out: Path, variables: dict):
@@ -52,7 +52,7 @@ def truncate_after(folder: Path, step: int) -> np.ndarray:
         lines = (folder / "flash.txt").read_text().splitlines(keepends=True)
         (folder / "flash.txt").write_text("".join(ln for ln in lines if ln.startswith("#") or not ln.strip()
                                                   or int(ln.split()[0]) <= step))
-    for pattern in ("grains.*.dump", "contacts.*.dump", "restart/shear.*.restart"):
+    for pattern in ("grains.*.dump", "contacts.*.dump", "restart/shear.*.restart", "restart/shear.*.restart.rigid"):
         for p in folder.glob(pattern):
             if int(p.name.split(".")[1]) > step:
                 p.unlink()
@@ -69,6 +69,14 @@ def run(args):
     with h5py.File(args.packing) as f:
         atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass")}
         attrs = dict(f.attrs)
+        clumped = "clumps" in f
+        if clumped:
+            atoms.update(molecule=f["molecule"][()], weight=f["weight"][()])
+            bodies = {k: f["clumps"][k][()] for k in ("grain", "radius", "mass", "izz")}
+    model = scene.get("grains", {}).get("model", "round")
+    if clumped != (model == "clumps"):
+        raise stage.StageError(f"{args.packing}: a packing of {'clumped' if clumped else 'round'} grains, but the "
+                               f"scene's grains.model is '{model}'")
     clusters = []
     if scene["melt"]["fraction"] > 0:
         y_centre = 0.5 * (attrs["y_wall_bottom_m"] + attrs["y_wall_top_m"])
@@ -115,6 +123,9 @@ def run(args):
         v.update(heatopts=(v.get("heatopts", "") + f" minerals {MINERALS_FILE}").strip())
     if flash:
         v.update(flash_vars(scene, s.slab, v.get("heatopts", "")))
+    if clumped:
+        v.update(clumps.deck_vars("bodies.txt"), atomstyle=dem.MELT_ATOM_STYLE, wallkeep=1,
+                 kefactor=repr(clumps.kinetic_energy_factor(bodies["grain"].size)))
     previous = interrupted_run(out, v) if args.resume else None
     with stage.atomic_dir(out, resume_from=previous[0] if previous else None) as work:
         (work / "restart").mkdir(exist_ok=True)
@@ -134,6 +145,8 @@ def run(args):
                 melt.write_topology(work / "topology.txt", clusters)
                 if clusters:
                     write_json(work / "clusters.json", melt.cluster_table(clusters, scene["melt"]["density_scale"]))
+        if clumped:
+            _write_clumps(work, atoms, bodies, s.length)
         if previous:
             row = truncate_after(work, previous[2])
             col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
@@ -142,6 +155,8 @@ def run(args):
                      wc0=col["W_slide_J"], wr0=col["W_roll_J"], wk0=col["W_contacts_J"],
                      wd0=col["W_damp_J"], wa0=col["W_dissipated_J"], wm0=col["W_melt_contacts_J"],
                      qv0=col["Q_dashpot_J"])
+            if clumped:     # the bodies as the restart left them (fix rigid wrote them beside it)
+                v.update(rigidfile=work / "restart" / (previous[1].name + ".rigid"))
             print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
                   file=sys.stderr, flush=True)
         else:
@@ -151,7 +166,8 @@ def run(args):
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
                                 title=f"{scene['name']} compacted",
                                 **({"atom_style": dem.MELT_ATOM_STYLE, "molecule": melt.molecule_ids(atoms, clusters)}
-                                   if clusters or flash else {}))
+                                   if clusters or flash else
+                                   {"atom_style": dem.MELT_ATOM_STYLE, "molecule": atoms["molecule"]} if clumped else {}))
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
                             total_steps=s.nsteps, label="shear", project=True, cwd=work,
                             resume=previous is not None)
@@ -164,6 +180,33 @@ def run(args):
     rate = (atoms["id"].size * s.nsteps) / wall
     return {"dem_steps": s.nsteps, "dem_timestep_s": s.dt, "rayleigh_time_s": dem.rayleigh_time(scene),
             "particle_steps_per_s": round(rate)}
+
+
+def _write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:
+    """The clumps of a clumped packing: fix rigid's infile (bodies.txt: each body's mass,
+    centroid and inertia; the centroid from its spheres' centres across the periodic
+    boundary) and clumps.json for the store (each sphere's grain and centroid weight, each
+    grain's disc radius and mass).  The spheres' centres are written unwrapped about their
+    body (read_data wraps them and sets their image flags), so that fix rigid finds each
+    body whole."""
+    grain = atoms["type"] == atomtypes.GRAIN
+    ids, cx, cy = clumps.body_centres(atoms["x"][grain], atoms["y"][grain], atoms["molecule"][grain],
+                                      atoms["weight"][grain], length)
+    if not np.array_equal(ids, np.sort(bodies["grain"])):
+        raise stage.StageError("the packing's clumps and its spheres' molecule ids disagree")
+    order = np.argsort(bodies["grain"])
+    rows = [{"grain": int(g), "mass": float(m), "x": float(x), "y": float(y), "izz": float(i)}
+            for g, m, x, y, i in zip(ids, bodies["mass"][order], cx, cy, bodies["izz"][order])]
+    (work / "bodies.txt").write_text(clumps.infile_text(rows))
+    # the spheres unwrapped about their body's centroid
+    k = np.searchsorted(ids, atoms["molecule"][grain])
+    dx = atoms["x"][grain] - cx[k]
+    atoms["x"] = atoms["x"].astype(float).copy()
+    atoms["x"][grain] = cx[k] + dx - length * np.rint(dx / length)
+    write_json(work / "clumps.json", {
+        "sphere_id": atoms["id"][grain].tolist(), "grain_id": atoms["molecule"][grain].tolist(),
+        "weight": atoms["weight"][grain].tolist(), "body_grain_id": ids.tolist(),
+        "grain_radius_m": bodies["radius"][order].tolist(), "grain_mass_kg": bodies["mass"][order].tolist()})
 
 
 #: the wall rock's chain (inrun.rock = "chain"), written in the run's folder

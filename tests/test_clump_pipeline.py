@@ -1,0 +1,143 @@
+"""Clumped grains through the pipeline (issue 14): tests/scenes/tiny_clumps.toml packed,
+sheared (LIGGGHTS' fix rigid), stored with one node per grain, analysed."""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from coupling import atomtypes, clumps
+from coupling.store import Store
+
+
+def test_the_store_has_one_node_per_clumped_grain_with_its_disc_mass_and_radius(tiny_clumps):
+    with h5py.File(tiny_clumps / "packing.h5") as f:
+        grain, radius, mass = (f["clumps"][k][()] for k in ("grain", "radius", "mass"))
+        n_walls = int(np.sum(f["type"][()] != atomtypes.GRAIN))
+        spheres = f["molecule"][()][f["type"][()] == atomtypes.GRAIN]
+    assert np.all(np.bincount(spheres)[grain] == 3)              # tiny_clumps: 3 spheres each
+    with Store(tiny_clumps / "store.h5") as st:
+        assert st.ids.size == grain.size + n_walls
+        g = st.grains
+        order = np.argsort(grain)
+        assert np.array_equal(st.ids[g], grain[order])
+        assert np.array_equal(st.radius[g], radius[order]) and np.array_equal(st.mass[g], mass[order])
+        assert st.attrs["clump_spheres"] == 3 * grain.size
+        # every contact between two grains (or a grain and a wall), none inside a clump
+        for k in range(st.steps.size):
+            c = st.contacts(k)
+            assert np.all(c["id1"] != c["id2"]) and np.all(np.isin(c["id1"], st.ids)) and np.all(np.isin(c["id2"], st.ids))
+
+
+def test_the_stored_centres_are_fix_rigids_bodies(tiny_clumps):
+    """The centroid from the spheres' dumped centres (their centroid weights) against the
+    centre fix rigid integrates, which it wrote with its restart (the .rigid file)."""
+    rigid = sorted((tiny_clumps / "shear" / "restart").glob("shear.*.restart.rigid"))
+    assert rigid
+    step = int(rigid[0].name.split(".")[1])
+    rows = np.loadtxt(rigid[0], skiprows=3)
+    with Store(tiny_clumps / "store.h5") as st:
+        k = int(np.nonzero(st.steps == step)[0][0])
+        s = st.sample(k, "x", "y")
+        length = st.attrs["length_m"]
+        node = np.searchsorted(st.ids, rows[:, 0].astype(np.int64))
+        dx = s["x"][node] - rows[:, 2]
+        dx -= length * np.rint(dx / length)
+        # the dumps' 10 digits of a position (1e-5 m): 1e-15 m
+        assert np.abs(dx).max() < 1e-13 and np.abs(s["y"][node] - rows[:, 3]).max() < 1e-13
+        assert np.allclose(rows[:, 1], st.mass[node], rtol=1e-14)
+
+
+def test_the_clumps_unwrapped_positions_follow_them_across_the_boundary(tiny_clumps):
+    with Store(tiny_clumps / "store.h5") as st:
+        x, xu = st.field("x"), st.field("xu")
+        length = st.attrs["length_m"]
+        g = st.grains
+        turns = (xu[:, g] - x[:, g]) / length
+        assert np.allclose(turns, np.rint(turns), atol=1e-9)
+        assert np.abs(np.diff(xu[:, g], axis=0)).max() < 0.25 * length
+        # grains near the upper wall went across the periodic boundary (10 um of slip in L = 10 um)
+        assert np.any(np.rint(turns[-1]) != 0)
+
+
+def test_a_clumped_run_closes_its_energy_audit_and_has_no_rolling_heat(tiny_clumps):
+    a = json.loads((tiny_clumps / "analyse.json").read_text())
+    assert abs(a["energy_audit_rel_error"]) < 1e-3
+    assert abs(a["energy_audit_whole_run"]["rel_error"]) < 1e-3
+    assert a["W_c_rolling_J_per_m"] == 0.0 and a["W_c_sliding_J_per_m"] > 0
+
+
+def test_a_clumped_scene_refuses_rolling_resistance_and_the_round_packing(tiny_clumps, tmp_path):
+    from conftest import ROOT, run_stage
+    from coupling.scene import SceneError, load_scene
+    text = (ROOT / "tests/scenes/tiny_clumps.toml").read_text().replace("rolling_friction = 0.0", "rolling_friction = 0.2")
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(SceneError, match="material.rolling_friction.*clumps"):
+        load_scene(tmp_path / "bad.toml")
+    # the clumped scene on a round packing: refused before LIGGGHTS runs, naming both
+    from conftest import run_mechanics  # noqa: F401  (the fixture's helpers)
+    round_dem = json.loads((tiny_clumps / "dem.json").read_text())
+    round_dem.pop("grains")
+    (tmp_path / "round.json").write_text(json.dumps(round_dem))
+    p = run_stage("shear", "--scene", tmp_path / "round.json", "--packing", tiny_clumps / "packing.h5",
+                  "--out", tmp_path / "shear", check=False)
+    assert p.returncode != 0 and "clumped" in p.stderr and "round" in p.stderr
+    assert not (tmp_path / "shear").exists()
+
+
+def test_a_resumed_clumped_shear_stage_ends_as_the_uninterrupted_one(tiny_clumps, tmp_path):
+    """The shear stage stopped after its restart and run again resumes (fix clump/resume,
+    the .rigid file): its wall series at the end equal the whole run's (seen: to 1e-6, the
+    restart rebuilds the neighbour lists)."""
+    import shutil
+    from conftest import run_stage
+    dem = json.loads((tiny_clumps / "dem.json").read_text())
+    dem["loading"]["slip_um"] = 3.0
+    dem["dem"]["sample_every_um"] = 1.0
+    dem["dem"]["restart_every_um"] = 1.0
+    sc = tmp_path / "dem.json"
+    sc.write_text(json.dumps(dem))
+    run_stage("shear", "--scene", sc, "--packing", tiny_clumps / "packing.h5", "--out", tmp_path / "whole")
+    run_stage("shear", "--scene", sc, "--packing", tiny_clumps / "packing.h5", "--out", tmp_path / "shear")
+    shutil.move(tmp_path / "shear", tmp_path / "shear.failed")
+    restarts = sorted((tmp_path / "shear.failed" / "restart").glob("shear.*.restart"), key=lambda p: int(p.name.split(".")[1]))
+    for r in restarts[1:]:
+        r.unlink()
+    (tmp_path / "shear.failed" / "manifest.json").unlink()
+    p = run_stage("shear", "--scene", sc, "--packing", tiny_clumps / "packing.h5", "--out", tmp_path / "shear")
+    assert "resuming" in p.stderr
+    w0 = np.loadtxt(tmp_path / "whole" / "wall.txt")
+    w1 = np.loadtxt(tmp_path / "shear" / "wall.txt")
+    assert w0.shape == w1.shape
+    # the spheres' velocities and spins as the resumed run starts (its dump at the restart
+    # step, after fix rigid's set-up) are the uninterrupted run's, to the dumps' 10 digits
+    # (without fix clump/resume: 12 %, 25 % and 48 % off, seen)
+    from coupling.dem import read_text_dump
+    first = int(restarts[0].name.split(".")[1])
+    _, cols, a = read_text_dump(tmp_path / "whole" / f"grains.{first}.dump")
+    _, _, b = read_text_dump(tmp_path / "shear" / f"grains.{first}.dump")
+    for name in ("vx", "vy", "omegaz"):
+        k = cols.index(name)
+        assert np.abs(b[:, k] - a[:, k]).max() <= 1e-8 * np.abs(a[:, k]).max()
+    i = int(np.nonzero(w0[:, 0] == first)[0][0])
+    assert w1[i + 1, 6] == pytest.approx(w0[i + 1, 6], rel=1e-6)
+    assert np.allclose(w1[-1, [8, 10, 14, 15]], w0[-1, [8, 10, 14, 15]], rtol=1e-6)
+
+
+def test_clumps_on_two_ranks_are_the_serial_run(tiny_clumps, tmp_path):
+    """fix rigid's bodies across the split of 2 MPI ranks: the first 1.5 um as in serial
+    (totals to 1e-9: sums in another order)."""
+    from conftest import run_stage
+    from coupling.liggghts import read_log
+    walls = []
+    for ranks in (1, 2):
+        dem = json.loads((tiny_clumps / "dem.json").read_text())
+        dem["dem"]["ranks"] = ranks
+        dem["loading"]["slip_um"] = 1.5
+        dem["dem"]["sample_every_um"] = 1.5
+        sc = tmp_path / f"dem{ranks}.json"
+        sc.write_text(json.dumps(dem))
+        run_stage("shear", "--scene", sc, "--packing", tiny_clumps / "packing.h5", "--out", tmp_path / f"shear{ranks}")
+        assert f"on {ranks} procs" in read_log(tmp_path / "logs" / "shear.log")
+        walls.append(np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt"))
+    assert np.allclose(walls[0][:, [6, 8, 10, 14, 15]], walls[1][:, [6, 8, 10, 14, 15]], rtol=1e-9, atol=0)
