@@ -13,7 +13,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry flash flash-minerals campaign campaign-graph report paraview test-cluster bench-scale inrun-check bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics numerics-dem numerics-melt extreme bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -29,6 +29,9 @@ help:
 	@echo "make verify-rock           the rock operators of thermal_rock against the erf half-space (rates in h, dt)"
 	@echo "make dry-profiles          velocity profiles and accommodation zones of the four dry scenes"
 	@echo "make calibrate-angularity  rolling-resistance sweep on the dry_H45 packing"
+	@echo "make calibrate-clumps      the clumps' shape for mu_steady 0.46 on dryc_H45 (a packing per value)"
+	@echo "make dry-clumps            the four dry scenes with clumped grains (dryc_H9 .. dryc_H90); make -j 2 runs two at once"
+	@echo "make proxy-comparison      round grains + rolling resistance against clumps, output by output -> results/proxy_comparison"
 	@echo "make calibrate-melt        bond damping of the melt clusters for 10 Pa s (SPEC 6)"
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
@@ -134,6 +137,21 @@ calibrate-angularity: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
 	$(PY) -m workflow.calibrate_angularity --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/angularity_calibration
 
+# clumped grains (issue 14): the clumps' shape for mu_steady 0.46 on dryc_H45 (a packing per value)
+calibrate-clumps: setup
+	$(MAKE) results/dryc_H45/dem.json SCENE=dryc_H45
+	$(PY) -m workflow.calibrate_clumps --scene results/dryc_H45/dem.json --out results/clump_calibration $(if $(VALUES),--values $(VALUES))
+
+# the clumped reference scenes (issue 14) and the comparison with the round grains' proxy
+CLUMP_SCENES := dryc_H9 dryc_H22 dryc_H45 dryc_H90
+dry-clumps: setup
+	$(MAKE) $(addprefix dry-scene-,dryc_H90 dryc_H45 dryc_H22 dryc_H9)
+PROXY_ROUND  := results/dry_H45 results/dry_H90 results/kc_calibration results/thermal_H45
+PROXY_CLUMPS := results/dryc_H45 results/dryc_H90 results/thermalc_H45
+proxy-comparison: setup
+	$(MAKE) $(addsuffix /summary.json,$(PROXY_ROUND) $(PROXY_CLUMPS)) SCENE=dry_H45 SCENES="dry_H45 dry_H90 kc_calibration thermal_H45 dryc_H45 dryc_H90 thermalc_H45"
+	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison
+
 # SPEC 6 melt campaign: phi_m = 0..100 % of the central 8 um of dry_H45, 300 um each
 # (make -j 2 melt runs two scenes side by side; each resumes from its restart files)
 MELT_SCENES := melt_phi00 melt_phi05 melt_phi10 melt_phi20 melt_phi30 melt_phi40 melt_phi50 \
@@ -164,7 +182,9 @@ bench-melt: setup
 
 bench-dem: setup
 	$(MAKE) results/dry_H45/packing.h5 SCENE=dry_H45
-	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem --samples $(or $(BENCH_SAMPLES),1) --instructions $(or $(BENCH_INSTRUCTIONS),200)
+	$(MAKE) results/dryc_H45/packing.h5 SCENE=dryc_H45
+	$(PY) -m workflow.bench_dem --scene results/dry_H45/scene.json --packing results/dry_H45/packing.h5 --out results/bench_dem --samples $(or $(BENCH_SAMPLES),1) --instructions $(or $(BENCH_INSTRUCTIONS),200) \
+	  --clumps-scene results/dryc_H45/dem.json --clumps-packing results/dryc_H45/packing.h5
 
 bench-thermal: setup
 	$(MAKE) scene SCENE=thermal_H45

@@ -141,3 +141,67 @@ def test_clumps_on_two_ranks_are_the_serial_run(tiny_clumps, tmp_path):
         assert f"on {ranks} procs" in read_log(tmp_path / "logs" / "shear.log")
         walls.append(np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt"))
     assert np.allclose(walls[0][:, [6, 8, 10, 14, 15]], walls[1][:, [6, 8, 10, 14, 15]], rtol=1e-9, atol=0)
+
+
+def test_the_network_stages_take_a_clumped_store(tiny_clumps, tmp_path):
+    """kc_calibration and the second thermal pass on the clumped store (one node per grain,
+    the conductances of two clumps' several contacts added): the flux balance and the
+    energy balance close, the maximum principle holds, as on round grains."""
+    from conftest import ROOT, run_stage
+    run_stage("validate", ROOT / "tests/scenes/tiny_network_clumps.toml", "--outdir", tmp_path)
+    sc = tmp_path / "scene.json"
+    run_stage("kc_calibration", "--scene", sc, "--store", tiny_clumps / "store.h5", "--out", tmp_path / "kc_calibration.json")
+    run_stage("thermal", "--scene", sc, "--store", tiny_clumps / "store.h5", "--kc", tmp_path / "kc_calibration.json",
+              "--out", tmp_path / "thermal.h5")
+    kc = json.loads((tmp_path / "kc_calibration.json").read_text())
+    assert abs(kc["flux_balance_rel"]) < 1e-10 and kc["k_c_W_per_K"] > 0
+    th = json.loads((tmp_path / "thermal.json").read_text())
+    assert all(abs(e) < 1e-12 for e in th["thermal_energy_rel_error"])
+    assert 300.0 < th["T_max_K"][0] < th["T_max_K"][1] < th["T_adiabatic_max_K"]
+    with h5py.File(tmp_path / "thermal.h5") as f:
+        assert f["V_10"]["T_final_K"][()].min() >= 300.0 - 1e-9
+
+
+def test_coordination_counts_distinct_grain_pairs(tmp_path):
+    """On the square lattice store of test_network_stages: sample 0 links every grain to its
+    right and upper neighbours, sample 1 drops the vertical links of every other column."""
+    from test_network_stages import NX, NY, _lattice_store
+    from workflow.proxy_comparison import coordination
+    _lattice_store(tmp_path / "lattice.h5")
+    z0, z1 = coordination(tmp_path / "lattice.h5", plateau_from_um=0.75)
+    assert z0 == pytest.approx(2 * (NX * NY + NX * (NY - 1)) / (NX * NY), rel=1e-14)
+    assert z1 == pytest.approx(2 * (NX * NY + NX // 2 * (NY - 1)) / (NX * NY), rel=1e-14)
+
+
+def test_the_proxy_comparison_reads_both_models(tiny, tiny_clumps, tmp_path, monkeypatch):
+    from conftest import ROOT, run_stage
+    from workflow import proxy_comparison
+    runs = {}
+    for name, store_dir in (("tiny_network", tiny), ("tiny_network_clumps", tiny_clumps)):
+        out = tmp_path / name
+        run_stage("validate", ROOT / f"tests/scenes/{name}.toml", "--outdir", out)
+        run_stage("kc_calibration", "--scene", out / "scene.json", "--store", store_dir / "store.h5",
+                  "--out", out / "kc_calibration.json")
+        run_stage("thermal", "--scene", out / "scene.json", "--store", store_dir / "store.h5",
+                  "--kc", out / "kc_calibration.json", "--out", out / "thermal.h5")
+        run_stage("summary", "--scene", out / "scene.json", "--out", out / "summary.json")
+        runs[name] = out
+    # the tiny runs stand for H45 and H90 alike; the thermal passes ran at 0.3 and 10 m/s
+    monkeypatch.setattr(proxy_comparison, "VELOCITIES", (0.3, 10.0))
+    proxy_comparison.main(["--round", str(tiny), str(tiny), str(runs["tiny_network"]), str(runs["tiny_network"]),
+                           "--clumps", str(tiny_clumps), str(tiny_clumps), str(runs["tiny_network_clumps"]),
+                           "--out", str(tmp_path / "cmp")])
+    s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    r, c = s["round"], s["clumps"]
+    assert r["mu_steady"] == json.loads((tiny / "summary.json").read_text())["mu_steady"]
+    assert c["heat_share_rolling"] == 0.0 and r["heat_share_rolling"] > 0
+    assert 0 < r["coordination_sheared"] < 6 and 0 < c["coordination_sheared"] < 6
+    assert c["k_c_W_per_K"] == json.loads((runs["tiny_network_clumps"] / "kc_calibration.json").read_text())["k_c_W_per_K"]
+    assert "| mu_steady |" in (tmp_path / "cmp" / "table.md").read_text()
+
+
+def test_a_calibration_interpolates_only_a_bracketed_monotonic_sweep():
+    from workflow.calibrate_angularity import at_target
+    assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.44, 0.50]), 0.46, "x") == pytest.approx(0.4)
+    assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.44, 0.45]), 0.46, "x") is None   # not reached
+    assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.48, 0.47]), 0.46, "x") is None   # not monotonic

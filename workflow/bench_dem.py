@@ -17,7 +17,13 @@ for N steps under valgrind's callgrind, counting the instructions executed insid
 LAMMPS_NS::Verlet::run (the steps, not the set-up or the reading of the data): a count
 that does not depend on what else the machine runs, where the timings of shared machines
 vary by 25 %.  ``instruction_ratio_1rank`` = liggghts' count / instrumented's (an estimate
-of ratio_1rank at equal instructions per cycle: it misses cache effects)."""
+of ratio_1rank at equal instructions per cycle: it misses cache effects).
+
+``--clumps-scene/--clumps-packing`` (on in `make bench-dem` when dryc_H45 is packed, issue
+14): the instrumented shear deck on the clumped packing of dryc_H45 (fix rigid), the same
+steps, interleaved with the rounds above on 1 rank: its particle-steps (spheres) and
+grain-steps per second, and ``clumps_to_round_grain_steps`` = clumped / round grain-steps
+per second."""
 from __future__ import annotations
 
 import argparse
@@ -64,6 +70,33 @@ def start_data(scene: dict, packing: Path, out: Path):
     return s, int(atoms["id"].size), base
 
 
+def clump_start(scene: dict, packing: Path, out: Path):
+    """The clumped packing as the shear stage starts it (data file, fix rigid's infile) in
+    ``out``: (dem.setup, atom count, grain count, variables)."""
+    from coupling import atomtypes, clumps
+    from workflow.stages.shear import _write_clumps
+    s = dem.setup(scene)
+    out.mkdir(parents=True, exist_ok=True)
+    with h5py.File(packing) as f:
+        atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass", "molecule", "weight")}
+        bodies = {k: f["clumps"][k][()] for k in ("grain", "radius", "mass", "izz")}
+        attrs = dict(f.attrs)
+    _write_clumps(out, atoms, bodies, s.length)
+    data = (out / "start.data").resolve()
+    geo.write_liggghts_data(data, ids=atoms["id"], x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
+                            kind=atoms["type"], mass=atoms["mass"], length=s.length, y_low=attrs["y_low_m"],
+                            y_high=attrs["y_wall_top_m"] + 0.5 * attrs["thickness_m"] + 10 * s.d50, depth=s.slab,
+                            atom_style=dem.MELT_ATOM_STYLE, molecule=atoms["molecule"])
+    top = atoms["type"] == geo.WALL_TOP
+    m = scene["material"]
+    base = dem.material_vars(scene, friction=m["friction"], rolling=m["rolling_friction"],
+                             wall_atom_mass=float(atoms["mass"][top].mean()), melt=True)
+    base.update(datafile=data, fy_atom=-s.normal_force / top.sum(), V=s.velocity,
+                **clumps.deck_vars((out / "bodies.txt").resolve()),
+                kefactor=repr(clumps.kinetic_energy_factor(bodies["grain"].size)), wallkeep=1)
+    return s, int(atoms["id"].size), int(bodies["grain"].size), base
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--scene", required=True, type=Path)
@@ -74,6 +107,8 @@ def main(argv=None) -> int:
     p.add_argument("--instructions", type=int, default=0, metavar="N",
                    help="also count the instructions of N steps of each program under callgrind (0: off)")
     p.add_argument("--repeat", type=int, default=3, help="runs of each program (the best counts; 3: on shared machines the same run varies by 25 %%)")
+    p.add_argument("--clumps-scene", type=Path, help="dem.json of dryc_H45: also the clumped run on 1 rank")
+    p.add_argument("--clumps-packing", type=Path)
     args = p.parse_args(argv)
     scene = json.loads(args.scene.read_text())
     s, n, base = start_data(scene, args.packing, args.out)
@@ -82,6 +117,13 @@ def main(argv=None) -> int:
     rows = []
     kinds = {"liggghts": ("shear_bare.in", False), "bare": ("shear_bare.in", True),
              "instrumented": ("shear.in", True)}
+    clump = None
+    if args.clumps_scene:
+        cs, cn, cgrains, cbase = clump_start(json.loads(args.clumps_scene.read_text()), args.clumps_packing,
+                                             args.out / "clumps_np1")
+        cbase["nsteps"] = nsteps
+        clump = {"best": None, "atoms": cn, "grains": cgrains}
+    n_grains = int(s.n_grains)
     for ranks in [int(r) for r in args.ranks.split(",")]:
         best = {}
         paired = []                                  # instrumented / liggghts within each round
@@ -101,6 +143,16 @@ def main(argv=None) -> int:
                 print(f"np={ranks} {kind:12s} run {rep + 1}: {n} particles x {nsteps} steps in {wall:7.2f} s "
                       f"= {n * nsteps / wall:.3e} particle-steps/s", flush=True)
             paired.append(walls["liggghts"] / walls["instrumented"])
+            if clump is not None and ranks == 1:
+                out = args.out / "clumps_np1"
+                (out / "restart").mkdir(parents=True, exist_ok=True)
+                v = dict(cbase, nthermo=cs.nthermo, nsample=cs.nsample, nrestart=nsteps, outdir=out)
+                liggghts.run("shear.in", v, out / "log.lammps", ranks=1, total_steps=nsteps, label="bench clumps np1",
+                             project=True, cwd=out)
+                wall = loop_time(out / "log.lammps")
+                clump["best"] = min(clump["best"] or wall, wall)
+                print(f"np=1 clumps       run {rep + 1}: {cn} particles ({cgrains} grains) x {nsteps} steps in "
+                      f"{wall:7.2f} s = {cn * nsteps / wall:.3e} particle-steps/s", flush=True)
         res = {k: n * nsteps / t for k, t in best.items()}
         ratio = res["instrumented"] / res["liggghts"]
         print(f"np={ranks} ratio = instrumented / liggghts = {ratio:.3f}; instrumented / bare = "
@@ -129,7 +181,21 @@ def main(argv=None) -> int:
     # the keys the speed issue is checked against: instrumented / bare LIGGGHTS at each rank count
     def key(r, name):
         return f"{name}_{r['ranks']}rank" + ("s" if r["ranks"] > 1 else "")
+    clump_keys = {}
+    if clump is not None:
+        round_1 = next(r for r in rows if r["ranks"] == 1)
+        round_grain_rate = round_1["instrumented_particle_steps_per_s"] * n_grains / n
+        clump_keys = {"clumps_particle_steps_per_s": round(clump["atoms"] * nsteps / clump["best"]),
+                      "clumps_grain_steps_per_s": round(clump["grains"] * nsteps / clump["best"]),
+                      "round_grain_steps_per_s": round(round_grain_rate),
+                      "round_particle_steps_per_s": round_1["instrumented_particle_steps_per_s"],
+                      "clumps_to_round_grain_steps": round(clump["grains"] * nsteps / clump["best"] / round_grain_rate, 3),
+                      "clumps_to_round_particle_steps": round(clump["atoms"] * nsteps / clump["best"]
+                                                              / round_1["instrumented_particle_steps_per_s"], 3)}
+        print("np=1 clumps against round (instrumented): " + ", ".join(f"{k} {v}" for k, v in clump_keys.items()),
+              flush=True)
     write_json(args.out / "summary.json", {
+        **clump_keys,
         **{key(r, "ratio"): r["ratio"] for r in rows},
         **{key(r, "ratio_to_compiled_bare"): r["ratio_to_compiled_bare"] for r in rows},
         "particles": n, "steps": nsteps, "runs": rows,

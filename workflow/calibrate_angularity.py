@@ -26,6 +26,41 @@ def plateau_mu(shear_dir: Path, normal_force: float, plateau_from_steps: int) ->
     return float(mu.mean()), float(mu.std())
 
 
+def run_and_measure(jobs: list, done: dict, base: dict, parallel: int, plateau_from_um: float) -> dict:
+    """Run the sweep's jobs (those not done yet), then each value's plateau friction (mean,
+    std) from its shear folder (``done``: value -> folder)."""
+    run_parallel(jobs, parallel, lambda d: (d / "shear" / "manifest.json").exists(), "calibration")
+    v = base["loading"]["velocity_m_per_s"] * base["dem"]["timestep_s"]
+    g = base["geometry"]
+    nf = base["loading"]["normal_stress_MPa"] * 1e6 * g["length_um"] * 1e-6 * g["d50_um"] * 1e-6
+    return {k: plateau_mu(d / "shear", nf, int(plateau_from_um * 1e-6 / v)) for k, d in done.items()}
+
+
+def at_target(x: np.ndarray, y: np.ndarray, target: float, name: str) -> float | None:
+    """The parameter x at which the plateau friction y reaches the target (linear
+    interpolation), or None (printed) when the runs do not bracket it monotonically."""
+    if y.min() <= target <= y.max() and np.all(np.diff(y) > 0):
+        best = float(np.interp(target, y, x))
+        print(f"{name} for plateau mu = {target}: {best:.3f} (linear interpolation)")
+        return best
+    print(f"target {target} not bracketed monotonically by {y}; add values", file=sys.stderr)
+    return None
+
+
+def plot(rows: list, key: str, target: float, xlabel: str, path: Path) -> None:
+    """Plateau friction (and its std) against the swept parameter ``key`` of each row."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.errorbar([r[key] for r in rows], [r["mu_steady"] for r in rows], yerr=[r["mu_std"] for r in rows], fmt="o-")
+    ax.axhline(target, color="C3", ls="--")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("steady friction tau / sigma_n")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--scene", required=True, type=Path)
@@ -54,35 +89,18 @@ def main(argv=None) -> int:
                                            str(d / "scene.json"), "--packing", str(args.packing),
                                            "--out", str(d / "shear")]))
         done[mr] = d
-    run_parallel(jobs, args.jobs, lambda d: (d / "shear" / "manifest.json").exists(), "calibration")
-    v = base["loading"]["velocity_m_per_s"] * base["dem"]["timestep_s"]
-    nf = base["loading"]["normal_stress_MPa"] * 1e6 * base["geometry"]["length_um"] * 1e-6 * base["geometry"]["d50_um"] * 1e-6
+    plateaus = run_and_measure(jobs, done, base, args.jobs, args.plateau_from_um)
     rows = []
     for mr in sorted(done):
-        m, sd = plateau_mu(done[mr] / "shear", nf, int(args.plateau_from_um * 1e-6 / v))
+        m, sd = plateaus[mr]
         rows.append({"rolling_friction": mr, "mu_steady": round(m, 4), "mu_std": round(sd, 4)})
         print(f"mu_r = {mr:5.3f}: plateau mu = {m:.4f} +- {sd:.4f}")
     x = np.array([r["rolling_friction"] for r in rows])
-    y = np.array([r["mu_steady"] for r in rows])
-    best = None
-    if y.min() <= args.target <= y.max() and np.all(np.diff(y) > 0):
-        best = float(np.interp(args.target, y, x))
-        print(f"mu_r for plateau mu = {args.target}: {best:.3f} (linear interpolation)")
-    else:
-        print(f"target {args.target} not bracketed monotonically by {y}; add values", file=sys.stderr)
+    best = at_target(x, np.array([r["mu_steady"] for r in rows]), args.target, "mu_r")
     write_json(args.out / "calibration.json", {"target_mu": args.target, "slip_um": args.slip_um,
                                                "plateau_from_um": args.plateau_from_um, "runs": rows,
                                                "rolling_friction_at_target": best})
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(5, 4))
-    ax.errorbar(x, y, yerr=[r["mu_std"] for r in rows], fmt="o-")
-    ax.axhline(args.target, color="C3", ls="--")
-    ax.set_xlabel("epsd2 rolling friction mu_r")
-    ax.set_ylabel("steady friction tau / sigma_n")
-    fig.tight_layout()
-    fig.savefig(args.out / "calibration.png", dpi=120)
+    plot(rows, "rolling_friction", args.target, "epsd2 rolling friction mu_r", args.out / "calibration.png")
     return 0
 
 

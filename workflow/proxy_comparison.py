@@ -1,0 +1,133 @@
+"""`make proxy-comparison`: round grains with rolling resistance (the angularity proxy)
+against clumped grains, output by output (issue 14), on the same packing seed, loading and
+slip: results/proxy_comparison/summary.json and the README's table.
+
+For each model (``round``: dry_H45, dry_H90, kc_calibration, thermal_H45; ``clumps``:
+dryc_H45, dryc_H90, thermalc_H45, whose k_c is calibrated on its own networks) the figures
+under the key names of the dry, kc_calibration and thermal summaries, plus:
+- ``coordination_compacted``: the mean number of grains a grain touches, 2 N_pairs / N_grains
+  (distinct grain pairs in contact, walls left out, rattlers counted), at the store's first
+  sample (the compacted gouge);
+- ``coordination_sheared``: the same, averaged over the samples of the plateau
+  (analysis.plateau_from_um);
+- ``T_adiabatic_profile_max_K``: the largest slice mean of the adiabatic temperature at the
+  end of the run (analysis.h5 profiles/T_adiabatic_K);
+- ``heat_share_sliding``, ``heat_share_rolling``: W_c_sliding_J_per_m and W_c_rolling_J_per_m
+  over W_c_J_per_m;
+- the thermal pass's T_max_K and T_std_K (slice-corrected) at 0.1 and 10 m/s.
+
+    python -m workflow.proxy_comparison --round results/dry_H45 results/dry_H90 results/kc_calibration \
+        results/thermal_H45 --clumps results/dryc_H45 results/dryc_H90 results/thermalc_H45 --out results/proxy_comparison
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from coupling.geometry import CONTACT_GRAINS
+from coupling.scene import read_json, write_json
+from coupling.store import Store
+
+DRY_KEYS = ("mu_peak", "mu_steady", "mu_steady_std", "mu_steady_std_moving_average", "dilation_final_um",
+            "accommodation_zone_um", "undeformed_fraction", "T_adiabatic_max_K", "W_c_J_per_m",
+            "W_c_sliding_J_per_m", "W_c_rolling_J_per_m", "solid_fraction_compacted")
+H90_KEYS = ("accommodation_zone_um", "undeformed_fraction")
+KC_KEYS = ("k_eff_kc1_W_per_mK", "k_c_W_per_K", "conductivity_ratio_sheared")
+VELOCITIES = (0.1, 10.0)
+
+
+def coordination(store: Path, plateau_from_um: float) -> tuple[float, float]:
+    """(at the first sample, mean over the plateau's samples) of 2 N_pairs / N_grains."""
+    with Store(store) as st:
+        n_grains = int(st.grains.sum())
+        slip = np.interp(st.steps, st.f["wall/step"][()], st.f["wall/slip_m"][()])
+        per_sample = []
+        for k in range(st.steps.size):
+            c = st.contacts(k)
+            gg = c["kind"] == CONTACT_GRAINS
+            a, b = np.minimum(c["id1"][gg], c["id2"][gg]), np.maximum(c["id1"][gg], c["id2"][gg])
+            pairs = np.unique(a.astype(np.int64) * (int(st.ids.max()) + 1) + b)
+            per_sample.append(2.0 * pairs.size / n_grains)
+    per_sample = np.array(per_sample)
+    plateau = slip >= plateau_from_um * 1e-6
+    return float(per_sample[0]), float(per_sample[plateau].mean())
+
+
+def model_figures(dry45: Path, dry90: Path, kc: dict, thermal: dict) -> dict:
+    s45, s90 = read_json(dry45 / "summary.json"), read_json(dry90 / "summary.json")
+    out = {k: s45.get(k) for k in DRY_KEYS}
+    out.update({f"{k}_H90": s90.get(k) for k in H90_KEYS})
+    out.update({k: kc.get(k) for k in KC_KEYS})
+    w = s45["W_c_J_per_m"]
+    out["heat_share_sliding"] = round(s45["W_c_sliding_J_per_m"] / w, 4)
+    out["heat_share_rolling"] = round(s45["W_c_rolling_J_per_m"] / w, 4)
+    with h5py.File(dry45 / "analysis.h5") as f:
+        out["T_adiabatic_profile_max_K"] = round(float(np.nanmax(f["profiles/T_adiabatic_K"][-1])), 2)
+    sc = read_json(dry45 / "scene.json")
+    zc, zs = coordination(dry45 / "store.h5", sc["analysis"]["plateau_from_um"])
+    out["coordination_compacted"], out["coordination_sheared"] = round(zc, 3), round(zs, 3)
+    V = list(thermal["V_m_per_s"])
+    for v in VELOCITIES:
+        i = V.index(v)
+        out[f"T_max_K_V{v:g}"] = thermal["T_max_K"][i]
+        out[f"T_std_K_V{v:g}"] = thermal["T_std_K"][i]
+    out["wall_clock_s"] = {"dry_H45": s45["wall_clock_s"], "dry_H90": s90["wall_clock_s"],
+                           "kc_calibration": kc.get("wall_clock_s"), "thermal": thermal.get("wall_clock_s")}
+    out["scenes"] = [s45["scene"], s90["scene"], kc.get("scene"), thermal.get("scene")]
+    return out
+
+
+ROWS = (("mu_peak", "mu_peak", "{:.3f}"), ("mu_steady", "mu_steady", "{:.3f}"),
+        ("mu_steady_std", "its fluctuation (std)", "{:.3f}"), ("dilation_final_um", "dilation (um)", "{:.2f}"),
+        ("coordination_compacted", "coordination, compacted", "{:.2f}"),
+        ("coordination_sheared", "coordination, sheared", "{:.2f}"),
+        ("accommodation_zone_um", "accommodation zone H45 (um)", "{:.1f}"),
+        ("accommodation_zone_um_H90", "accommodation zone H90 (um)", "{:.1f}"),
+        ("undeformed_fraction", "undeformed fraction H45", "{:.3f}"),
+        ("undeformed_fraction_H90", "undeformed fraction H90", "{:.3f}"),
+        ("k_eff_kc1_W_per_mK", "k_eff (k_c = 1) (W/m/K)", "{:.4g}"), ("k_c_W_per_K", "k_c (W/K)", "{:.4g}"),
+        ("conductivity_ratio_sheared", "sheared / compacted conductivity", "{:.3f}"),
+        ("T_max_K_V0.1", "T_max at 0.1 m/s (K)", "{:.1f}"), ("T_std_K_V0.1", "T std at 0.1 m/s (K)", "{:.1f}"),
+        ("T_max_K_V10", "T_max at 10 m/s (K)", "{:.1f}"), ("T_std_K_V10", "T std at 10 m/s (K)", "{:.1f}"),
+        ("T_adiabatic_profile_max_K", "adiabatic profile maximum (K)", "{:.1f}"),
+        ("heat_share_sliding", "heat from sliding", "{:.3f}"), ("heat_share_rolling", "heat from rolling resistance", "{:.3f}"))
+
+
+def table(summary: dict) -> str:
+    """The README's table (markdown)."""
+    fmt = lambda f, v: "n/a" if v is None else f.format(v)
+    lines = ["| output | round + rolling resistance | clumps |", "|---|---|---|"]
+    for key, label, f in ROWS:
+        lines.append(f"| {label} | {fmt(f, summary['round'].get(key))} | {fmt(f, summary['clumps'].get(key))} |")
+    for model in ("round", "clumps"):
+        wc = summary[model]["wall_clock_s"]
+        summary[model]["shear_wall_clock_s_H45"] = wc["dry_H45"].get("shear")
+    lines.append(f"| shear stage of H45 (s) | {summary['round']['shear_wall_clock_s_H45']:.0f} | "
+                 f"{summary['clumps']['shear_wall_clock_s_H45']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--round", nargs=4, type=Path, required=True, metavar=("DRY_H45", "DRY_H90", "KC", "THERMAL"))
+    p.add_argument("--clumps", nargs=3, type=Path, required=True, metavar=("DRYC_H45", "DRYC_H90", "THERMALC"))
+    p.add_argument("--out", type=Path, required=True)
+    a = p.parse_args(argv)
+    r45, r90, rkc, rth = a.round
+    c45, c90, cth = a.clumps
+    summary = {"round": model_figures(r45, r90, read_json(rkc / "summary.json"), read_json(rth / "summary.json")),
+               "clumps": model_figures(c45, c90, read_json(cth / "summary.json"), read_json(cth / "summary.json"))}
+    text = table(summary)
+    a.out.mkdir(parents=True, exist_ok=True)
+    write_json(a.out / "summary.json", summary)
+    (a.out / "table.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
