@@ -87,6 +87,7 @@
 #include "group.h"
 #include "memory.h"
 #include "modify.h"
+#include "neighbor.h"
 #include "pair_gran.h"
 #include "pair_gran_heat.h"
 #include "update.h"
@@ -104,7 +105,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
       melt_type_(0), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
-      kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), kmax_(NULL), tmax_(0), comm_mode_(0),
+      kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), kmax_(NULL), tmax_(0), comm_mode_(0), rigid_mass_(NULL),
       to_walls_local_(0.0), cbit_(0), melting_(false), t_melt_(0.0), latent_(0.0), fix_f_(NULL),
       fix_m_(NULL), mineral_(NULL) {
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
@@ -505,8 +506,22 @@ void FixHeatFriction::end_of_step() {
   }
 }
 
+void FixHeatFriction::repair_rigid_ghost_masses() {
+  PairGran *pair = static_cast<PairGran *>(force->pair_match("gran", 0));
+  if (pair == NULL || pair->fr_pair() == NULL || neighbor->ago != 0 || pair->mr_pair() == NULL) return;
+  rigid_mass_ = pair->mr_pair();
+  comm_mode_ = 2;
+  comm->forward_comm_fix(this);
+  comm_mode_ = 0;
+  rigid_mass_ = NULL;
+}
+
 int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
   int m = 0;
+  if (comm_mode_ == 2) {
+    for (int k = 0; k < n; k++) buf[m++] = rigid_mass_[list[k]];
+    return 1;
+  }
   if (comm_mode_ == 1) {
     for (int k = 0; k < n; k++) {
       buf[m++] = temp_[list[k]];
@@ -523,6 +538,10 @@ int FixHeatFriction::pack_comm(int n, int *list, double *buf, int, int *) {
 
 void FixHeatFriction::unpack_comm(int n, int first, double *buf) {
   int m = 0;
+  if (comm_mode_ == 2) {
+    for (int i = first; i < first + n; i++) rigid_mass_[i] = buf[m++];
+    return;
+  }
   if (comm_mode_ == 1) {
     for (int i = first; i < first + n; i++) {
       temp_[i] = buf[m++];

@@ -37,6 +37,14 @@ class FixHeatFriction : public Fix {
   double compute_scalar();
   double compute_vector(int);
   double memory_usage();
+  // Under fix rigid (clumps), pair gran takes each atom's body mass for the contacts' effective
+  // mass, local atoms from fix rigid and ghosts by a forward communication that LIGGGHTS 3.8
+  // truncates to an int (PairGran::unpack_comm): a ghost of a body under 1 kg gets 0 and the
+  // pair falls back on its sphere's mass, so a contact across a periodic or processor
+  // boundary has another damping on each side (restitution 0.56 for 0.5, momentum not kept).
+  // Called by the project's pair variants at the start of each pass of a reneighbouring step
+  // (after PairGran::compute filled the masses): sends the owners' values to the ghosts whole.
+  void repair_rigid_ghost_masses();
   int pack_comm(int, int *, double *, int, int *);
   void unpack_comm(int, int, double *);
 
@@ -156,7 +164,9 @@ class FixHeatFriction : public Fix {
   int *links_;                     // contacts of each local atom this step
   double *kmax_;                   // with minerals: the sum of its contacts' k_c dt s
   int tmax_;
-  int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature
+  int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature,
+                                   // 2 = pair gran's rigid-body masses (repair_rigid_ghost_masses)
+  double *rigid_mass_;             // pair gran's per-atom rigid-body masses, while mode 2 sends them
   double to_walls_local_;          // heat conducted into atoms outside the group (J)
   int cbit_;                       // the conduction group's bit
   class FixPropertyAtom *property(const char *name, bool create);

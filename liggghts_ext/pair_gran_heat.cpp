@@ -37,11 +37,12 @@ class HeatContactModel : public ContactModel<Style> {
 
   inline void beginPass(SurfacesIntersectData &sd, ForceData &fi, ForceData &fj) {
     Base::beginPass(sd, fi, fj);
+    LAMMPS_NS::FixHeatFriction *fix =
+        static_cast<LAMMPS_NS::FixHeatFriction *>(lmp_->modify->find_fix_style_strict("heat/friction", 0));
+    // under fix rigid, the ghosts' body masses as their owners hold them (LIGGGHTS truncates them)
+    if (fix) fix->repair_rigid_ghost_masses();
     // a pass that moves the contacts on (not the set-up pass, not a re-evaluation)
-    heat_ = NULL;
-    if (sd.computeflag && sd.shearupdate)
-      heat_ = static_cast<LAMMPS_NS::FixHeatFriction *>(
-          lmp_->modify->find_fix_style_strict("heat/friction", 0));
+    heat_ = (sd.computeflag && sd.shearupdate) ? fix : NULL;
   }
 
   inline void endSurfacesIntersect(SurfacesIntersectData &sd, LAMMPS_NS::TriMesh *mesh, ForceData &fi,

@@ -124,23 +124,35 @@ def test_a_resumed_clumped_shear_stage_ends_as_the_uninterrupted_one(tiny_clumps
     assert np.allclose(w1[-1, [8, 10, 14, 15]], w0[-1, [8, 10, 14, 15]], rtol=1e-6)
 
 
-def test_clumps_on_two_ranks_are_the_serial_run(tiny_clumps, tmp_path):
-    """fix rigid's bodies across the split of 2 MPI ranks: the first 1.5 um as in serial
-    (totals to 1e-9: sums in another order)."""
-    from conftest import run_stage
+def test_clumps_on_two_ranks_are_the_serial_run(tmp_path):
+    """fix rigid's bodies across the split of 2 MPI ranks: tiny_clumps made 30 um long, so
+    that the ranks split it along x, through the gouge (the tiny box splits above it), its
+    first 1.5 um as in serial: fix rigid sums each body over the ranks in another order, which
+    the contacts grow to 2.3e-8 of the kinetic energy and 1e-9 of the works in 6000 steps
+    (seen); without the repair of the ghosts' body masses (fix heat/friction) 18 % and 0.5 %."""
+    from conftest import ROOT, run_stage
     from coupling.liggghts import read_log
+    text = (ROOT / "tests/scenes/tiny_clumps.toml").read_text().replace("length_um = 10.0", "length_um = 30.0")
+    (tmp_path / "wide_clumps.toml").write_text(text)
+    run_stage("validate", tmp_path / "wide_clumps.toml", "--outdir", tmp_path)
+    run_stage("pack", "--scene", tmp_path / "dem.json", "--out", tmp_path / "packing.h5")
     walls = []
     for ranks in (1, 2):
-        dem = json.loads((tiny_clumps / "dem.json").read_text())
+        dem = json.loads((tmp_path / "dem.json").read_text())
         dem["dem"]["ranks"] = ranks
         dem["loading"]["slip_um"] = 1.5
         dem["dem"]["sample_every_um"] = 1.5
         sc = tmp_path / f"dem{ranks}.json"
         sc.write_text(json.dumps(dem))
-        run_stage("shear", "--scene", sc, "--packing", tiny_clumps / "packing.h5", "--out", tmp_path / f"shear{ranks}")
-        assert f"on {ranks} procs" in read_log(tmp_path / "logs" / "shear.log")
+        run_stage("shear", "--scene", sc, "--packing", tmp_path / "packing.h5", "--out", tmp_path / f"shear{ranks}")
+        log = read_log(tmp_path / "logs" / "shear.log")
+        assert f"on {ranks} procs" in log
+        if ranks == 2:
+            assert "2 by 1 by 1 MPI processor grid" in log
         walls.append(np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt"))
-    assert np.allclose(walls[0][:, [6, 8, 10, 14, 15]], walls[1][:, [6, 8, 10, 14, 15]], rtol=1e-9, atol=0)
+    for col in (6, 8, 10, 14, 15):          # ke_grains, W_slide, W_contacts, W_damp, W_dissipated
+        a, b = walls[0][:, col], walls[1][:, col]
+        assert np.abs(a - b).max() <= 1e-7 * np.abs(a).max(), col
 
 
 def test_the_network_stages_take_a_clumped_store(tiny_clumps, tmp_path):

@@ -324,3 +324,32 @@ def test_a_clump_sliding_on_a_wall_heats_at_mu_f_v(tmp_path):
     assert np.allclose(rate, mu * f_n * v, rtol=2e-4)
     mean = (q[late, 1][-1] - q[late, 1][0]) / ((q[late, 0][-1] - q[late, 0][0]) * 5e-11)
     assert mean == pytest.approx(mu * f_n * v, rel=1e-5)
+
+
+@pytest.mark.slow
+def test_a_collision_across_the_periodic_boundary_is_the_one_in_the_middle(tmp_path):
+    """Two dumbbells of masses M and 2 M collide head on, in the middle of the box and across
+    its periodic boundary (there, each sees the other as a ghost): the same rebound and
+    momentum kept.  LIGGGHTS 3.8 sends the ghosts' body masses truncated to an int, so
+    without fix heat/friction's repair the boundary contact damps with the spheres' masses
+    (seen: restitution 0.563 for 0.500, momentum off by 2e-4)."""
+    def dumbbell(mass):
+        pts, r = 0.5 * 2.5e-6 * np.array([[1.0, 0.0], [-1.0, 0.0]]), 0.6 * 2.5e-6
+        m = clumps.union_moments(pts, [r, r])
+        return clumps.Clump(offsets=pts, radius=r, mass=mass, inertia=mass / m["area"] * m["polar_moment"])
+    mass = 2700 * math.pi * 2.5e-6 ** 2 * 5e-6
+    a, b = dumbbell(mass), dumbbell(2 * mass)
+    after = {}
+    for name, xc in (("middle", 20e-6), ("boundary", 0.0)):
+        bodies = [(a, ((xc - 4.1e-6) % 40e-6, 20e-6), (2.0, 0.0), 0.0), (b, ((xc + 4.1e-6) % 40e-6, 20e-6), (-1.0, 0.0), 0.0)]
+        heat, dump = run_clumps(tmp_path / name, bodies, nsteps=40000, every=40000)
+        d = dump(40000)
+        after[name] = [float(np.mean(d["vx"][d["mol"] == k])) for k in (1, 2)]
+        assert heat[-1, 1] > 0                                    # they collided
+    # the momentum (zero) kept: exactly in the middle; across the boundary the pair is computed
+    # on each side (newton off), in another order: seen 1.3e-9 of A's, 2e-4 without the repair
+    for name, (va, vb) in after.items():
+        assert abs(a.mass * va + b.mass * vb) <= 1e-8 * a.mass * 2.0, name
+    e = {name: (vb - va) / 3.0 for name, (va, vb) in after.items()}
+    assert e["boundary"] == pytest.approx(e["middle"], rel=1e-7)
+    assert e["middle"] == pytest.approx(0.5, abs=1e-3)             # the pair's restitution
