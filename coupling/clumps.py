@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .atomtypes import GRAIN, MELT
+
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
 
 
@@ -131,7 +133,6 @@ def clump_packing(atoms: dict, *, units: list, length: float | None = None):
     atom its own id) and its centroid ``weight`` (``centroid_weights``; walls 1);
     ``bodies``: per clump its grain id, radius, mass, centre, inertia (izz), for fix rigid's
     infile (``infile_text``) and the store.  Sphere centres are not wrapped into the box."""
-    from .atomtypes import GRAIN
     grain = np.asarray(atoms["type"]) == GRAIN
     if grain.sum() != len(units):
         raise ValueError(f"clump_packing: {grain.sum()} grains but {len(units)} clumps")
@@ -170,6 +171,59 @@ def body_centres(x, y, molecule, weight, length: float) -> tuple[np.ndarray, np.
     cx = np.bincount(inv, weights=weight * dx) + np.asarray(x, float)[first]
     cy = np.bincount(inv, weights=weight * np.asarray(y, float))
     return ids, cx, cy
+
+
+def grain_view(atoms: dict, bodies: dict, length: float) -> dict:
+    """A clumped packing seen as round grains: the walls' atoms, and one row per grain (its
+    id, type GRAIN, its centroid, disc radius and mass), for what picks or replaces whole
+    grains (the melt's choice and clusters, coupling.melt)."""
+    grain = atoms["type"] == GRAIN
+    ids, cx, cy = body_centres(atoms["x"][grain], atoms["y"][grain], atoms["molecule"][grain],
+                               atoms["weight"][grain], length)
+    order = np.argsort(bodies["grain"])
+    if not np.array_equal(ids, bodies["grain"][order]):
+        raise ValueError("grain_view: the packing's clumps and its spheres' molecule ids disagree")
+    walls = ~grain
+    cat = lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)])
+    return {"id": cat(atoms["id"][walls], ids), "type": cat(atoms["type"][walls], np.full(ids.size, GRAIN)),
+            "x": cat(atoms["x"][walls], cx - length * np.floor(cx / length)), "y": cat(atoms["y"][walls], cy),
+            "radius": cat(atoms["radius"][walls], bodies["radius"][order]),
+            "mass": cat(atoms["mass"][walls], bodies["mass"][order])}
+
+
+def outlines(atoms: dict, grain_ids, length: float) -> dict:
+    """Per grain id, the discs of its clump about its centroid as the packing holds it
+    ((x, y, r) rows, the periodic boundary taken by the minimum image): the outline a molten
+    grain's cluster fills (coupling.melt.lattice_in_disc)."""
+    grain = atoms["type"] == GRAIN
+    out = {}
+    for gid in np.asarray(grain_ids, dtype=np.int64):
+        s = grain & (atoms["molecule"] == gid)
+        x, y = atoms["x"][s], atoms["y"][s]
+        dx = x - x[0]
+        dx -= length * np.rint(dx / length)
+        w = atoms["weight"][s]
+        cx, cy = x[0] + w @ dx, w @ y
+        out[int(gid)] = np.c_[x[0] + dx - cx, y - cy, atoms["radius"][s]]
+    return out
+
+
+def replace_molten(atoms: dict, bodies: dict, melted: dict, clusters) -> tuple[dict, dict]:
+    """The clumped packing with each molten grain's clump replaced by its cluster (``melted``:
+    ``grain_view`` after coupling.melt.melt_packing, whose MELT rows are the clusters'
+    spheres; ``clusters``: its clusters).  The spheres carry their grain's id as molecule id;
+    the bodies of the molten grains are dropped."""
+    molten = np.array([cl.grain for cl in clusters], dtype=np.int64)
+    keep = ~np.isin(atoms["molecule"], molten) | (atoms["type"] != GRAIN)
+    sph = melted["type"] == MELT
+    grain_of = {t: cl.grain for cl in clusters for t in cl.tags}
+    add = {k: melted[k][sph] for k in ("id", "type", "x", "y", "radius", "mass")}
+    add["molecule"] = np.array([grain_of[int(t)] for t in add["id"]], dtype=np.int64)
+    add["weight"] = np.ones(add["id"].size)
+    out = {k: np.concatenate([np.asarray(atoms[k])[keep], np.asarray(add[k], dtype=np.asarray(atoms[k]).dtype)])
+           for k in atoms}
+    left = ~np.isin(bodies["grain"], molten)
+    return out, {k: np.asarray(v)[left] for k, v in bodies.items()}
 
 
 class ClumpMap:
@@ -263,8 +317,9 @@ def infile_text(bodies: list) -> str:
 
 def deck_vars(rigid_file) -> dict:
     """The deck variables of clumped grains (common.in): fix rigid molecule integrates the
-    grains, its infile ``rigid_file`` (mass, centroid, inertia of each body)."""
-    return {"clumps": 1, "rigidfile": rigid_file}
+    solid grains (type ``graintype``), its infile ``rigid_file`` (mass, centroid, inertia of
+    each body)."""
+    return {"clumps": 1, "rigidfile": rigid_file, "graintype": GRAIN}
 
 
 def centroid_weights(offsets) -> np.ndarray:

@@ -53,19 +53,28 @@ def coefficients(*, shear_modulus: float, bulk_modulus: float, viscosity: float,
                         kappa=(bulk_modulus - 2.0 * shear_modulus) * slab)
 
 
-def lattice_in_disc(radius: float, spacing: float, inset: float | None = None):
+def lattice_in_disc(radius: float, spacing: float, inset: float | None = None, discs=None):
     """Sites of a triangular lattice of spacing s centred on the origin within radius - inset
     (default s/2: spheres of radius s/2 stay inside the disc), its bonds (i, j) at distance
-    s and its triangles (i, j, k), counter-clockwise."""
+    s and its triangles (i, j, k), counter-clockwise.  ``discs``: (centre x, centre y,
+    radius) rows about the origin: the sites within radius - inset of any of them instead
+    (a clumped grain's outline)."""
     inset = 0.5 * spacing if inset is None else inset
     if spacing <= 0 or spacing > 2 * radius:
         raise ValueError(f"lattice spacing {spacing:g} m must be in (0, grain diameter {2 * radius:g} m]")
-    n = int(math.ceil(radius / spacing)) + 1
+    discs = None if discs is None else np.asarray(discs, dtype=float).reshape(-1, 3)
+    extent = radius if discs is None else float(np.max(np.hypot(discs[:, 0], discs[:, 1]) + discs[:, 2]))
+    n = int(math.ceil(extent / spacing)) + 1
+    tol = 1e-12 * spacing
+    if discs is None:
+        inside = lambda x, y: math.hypot(x, y) <= radius - inset + tol
+    else:
+        inside = lambda x, y: bool(np.any(np.hypot(x - discs[:, 0], y - discs[:, 1]) <= discs[:, 2] - inset + tol))
     pts = []
     for j in range(-n, n + 1):
         for i in range(-n - abs(j), n + abs(j) + 1):
             x, y = (i + 0.5 * j) * spacing, j * spacing * SQRT3 / 2
-            if math.hypot(x, y) <= radius - inset + 1e-12 * spacing:
+            if inside(x, y):
                 pts.append((x, y))
     pts = np.array(sorted(set(pts), key=lambda p: (round(p[1] / spacing, 6), round(p[0] / spacing, 6))))
     d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
@@ -82,14 +91,17 @@ def lattice_in_disc(radius: float, spacing: float, inset: float | None = None):
 
 
 def build_cluster(grain: int, first_tag: int, centre, radius: float, spacing: float,
-                  coef: Coefficients, contact_radius_factor: float = 1.0):
+                  coef: Coefficients, contact_radius_factor: float = 1.0, discs=None):
     """The cluster that replaces a grain of radius ``radius`` at ``centre``, on a lattice of
     spacing ``spacing``: positions of its spheres, their radius, and the Cluster (tags from
     ``first_tag``).  The spheres' contact radius is ``contact_radius_factor`` x s/2 (above 1
     neighbours overlap, which the run never counts as contacts: the cluster's outline is
-    smoother), and they stay inside the grain's disc."""
+    smoother), and they stay inside the grain's disc (``discs``: inside its clump's outline,
+    ``lattice_in_disc``)."""
     r_sphere = 0.5 * spacing * contact_radius_factor
-    pts, bonds, tris = lattice_in_disc(radius, spacing, inset=r_sphere)
+    pts, bonds, tris = lattice_in_disc(radius, spacing, inset=r_sphere, discs=discs)
+    if discs is not None:
+        pts = pts - pts.mean(axis=0)         # the spheres' centre of mass at the clump's centroid
     area0 = SQRT3 / 4 * spacing ** 2
     cl = Cluster(grain=grain, tags=list(range(first_tag, first_tag + len(pts))), radius=radius,
                  bonds=[(a, b, spacing, coef.k, coef.c) for a, b in bonds],
@@ -162,27 +174,31 @@ def choose_molten(atoms: dict, y_centre: float, scene: dict) -> np.ndarray:
     return np.sort(atoms["id"][rng.choice(layer, size=n, replace=False)]) if n else np.zeros(0, dtype=np.int64)
 
 
-def melt_packing(atoms: dict, molten_ids, scene: dict, slab: float):
+def melt_packing(atoms: dict, molten_ids, scene: dict, slab: float, first_tag: int | None = None,
+                 shapes: dict | None = None):
     """The packing with each molten grain replaced by its cluster.
 
     ``atoms``: id, type, x, y, radius, mass (the packing's).  Returns (atoms, clusters):
     the new atoms (the others keep their ids; the spheres get ids after the largest, type
     MELT, each the grain's mass / its number of spheres), and one Cluster per molten grain
     (``grain`` = the grain's id).  The spheres' masses are scaled by ``melt.density_scale``
-    (their inertia only: the store gives the grain back its own mass and heat capacity)."""
+    (their inertia only: the store gives the grain back its own mass and heat capacity).
+    ``first_tag``: the first id of the spheres (default: after the largest of ``atoms``);
+    ``shapes``: per grain id, the discs of its outline (``lattice_in_disc``), for clumps."""
     from .atomtypes import MELT
     coef = scene_coefficients(scene, slab)
     scale = float(scene["melt"]["density_scale"])
     spacing = lattice_spacing(scene)
     molten = np.isin(atoms["id"], molten_ids)
     keep = {k: np.asarray(v)[~molten] for k, v in atoms.items()}
-    next_tag = int(np.max(atoms["id"])) + 1
+    next_tag = int(np.max(atoms["id"])) + 1 if first_tag is None else int(first_tag)
     add = {k: [] for k in atoms}
     clusters = []
     for i in np.nonzero(molten)[0]:
         pts, r_sphere, cl = build_cluster(int(atoms["id"][i]), next_tag, (atoms["x"][i], atoms["y"][i]),
                                           float(atoms["radius"][i]), spacing, coef,
-                                          scene["melt"]["contact_radius_factor"])
+                                          scene["melt"]["contact_radius_factor"],
+                                          discs=None if shapes is None else shapes[int(atoms["id"][i])])
         n = len(pts)
         add["id"].append(np.arange(next_tag, next_tag + n))
         add["type"].append(np.full(n, MELT))

@@ -339,11 +339,10 @@ def _cross_checks(s: dict, path: str) -> None:
         if s["material"]["rolling_friction"] != 0.0:
             _fail(path, "material.rolling_friction", s["material"]["rolling_friction"],
                   "must be 0 with grains.model = 'clumps' (a clump resists rolling by its shape)")
-        if s["melt"]["fraction"] > 0 or fl["melting"] or ir["conduction"]:
-            key = "melt.fraction" if s["melt"]["fraction"] > 0 else ("flash.melting" if fl["melting"] else "inrun.conduction")
-            _fail(path, key, True if key != "melt.fraction" else s["melt"]["fraction"],
-                  "not with grains.model = 'clumps' yet (placed melt, melting on the fly and conduction in the run "
-                  "are round grains' only; clumps take the second thermal pass)")
+        if fl["melting"] or ir["conduction"]:
+            key = "flash.melting" if fl["melting"] else "inrun.conduction"
+            _fail(path, key, True, "not with grains.model = 'clumps' yet (melting on the fly and conduction in "
+                  "the run are round grains' only; clumps take placed melt and the second thermal pass)")
     if fl["minerals"]:
         from .minerals import load_table
         try:

@@ -116,12 +116,23 @@ class Clusters:
             out[c][solo] = g[self.first[solo], col[DUMP_NAME.get(c, c)]]
         return out
 
-    def contacts(self, index_of: np.ndarray, cc: np.ndarray) -> np.ndarray:
-        """Contact rows (CONTACT_COLUMNS) between nodes, with node ids."""
+    def contacts(self, index_of: np.ndarray, cc: np.ndarray, merge_all: bool = True) -> np.ndarray:
+        """Contact rows (CONTACT_COLUMNS) between nodes, with node ids.  ``merge_all`` False:
+        only the contacts of a molten grain are merged per pair; the others are kept as they
+        are (clumped grains: two clumps touching at two places are two contacts)."""
         n1 = self.node[index_of[cc[:, 0].astype(np.int64)]]
         n2 = self.node[index_of[cc[:, 1].astype(np.int64)]]
         keep = n1 != n2
         cc, n1, n2 = cc[keep], n1[keep], n2[keep]
+        if not merge_all:
+            solid = ~(self.molten[n1] | self.molten[n2])
+            other = cc[solid].copy()
+            other[:, 0], other[:, 1] = self.node_ids[n1[solid]], self.node_ids[n2[solid]]
+            return np.vstack([other, self._merged(cc[~solid], n1[~solid], n2[~solid])])
+        return self._merged(cc, n1, n2)
+
+    def _merged(self, cc: np.ndarray, n1: np.ndarray, n2: np.ndarray) -> np.ndarray:
+        """The contacts of each pair of nodes merged into one row."""
         flip = n1 > n2                        # one orientation per pair: forces on the smaller node
         a, b = np.where(flip, n2, n1), np.where(flip, n1, n2)
         sign = np.where(flip, -1.0, 1.0)[:, None]
@@ -175,11 +186,18 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         raise ValueError(f"{gfiles[0][1]}: melting on the fly must start from solid grains (melt spheres at the first sample)")
     clumpmap = None
     if (shear_dir / "clumps.json").exists():
-        # clumped grains (issue 14): one node per grain, its spheres put together
+        # clumped grains (issue 14): one node per grain, its spheres put together; with placed
+        # melt, the clusters' spheres (nodes of their own here) put together next
         from .clumps import ClumpMap
         clumpmap = ClumpMap(json.loads((shear_dir / "clumps.json").read_text()), atom_ids, atom_kinds, length)
         clumpmap.constants(first[:, ci["radius"]], first[:, ci["mass"]])
         ids, kinds, n = clumpmap.node_ids, clumpmap.type, clumpmap.n
+        if table.exists():
+            tab = json.loads(table.read_text())
+            clusters = Clusters(tab, clumpmap.node_ids, clumpmap.type, clumpmap.radius, clumpmap.mass, length)
+            ids, kinds, n = clusters.node_ids, clusters.type, clusters.n
+            clump_index = np.full(clumpmap.node_ids.max() + 1, -1, dtype=np.int64)
+            clump_index[clumpmap.node_ids] = np.arange(clumpmap.n)
     elif table.exists():
         tab = json.loads(table.read_text())
         clusters = Clusters(tab, atom_ids, atom_kinds, first[:, ci["radius"]],
@@ -239,8 +257,10 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             # deformed cluster's area lies: the solid-fraction profile)
             sp = f.create_group("spheres")
             rows = np.nonzero(clusters.is_sphere)[0]
-            sp.create_dataset("id", data=atom_ids[rows])
             sp.create_dataset("node", data=clusters.node[rows])
+            if clumpmap:                     # the clusters' rows among the clump map's nodes: their atoms' rows
+                rows = clumpmap.first[rows]
+            sp.create_dataset("id", data=atom_ids[rows])
             sp.create_dataset("radius", data=first[rows, ci["radius"]])
             # where a cluster's area lies: its lattice triangles (rows of /spheres), which
             # tile its interior without overlap, and the ring between them and the grain's
@@ -334,6 +354,11 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                 pass
             elif clumpmap:
                 node_fields = clumpmap.fields(g, {c: i for i, c in enumerate(gcols)})
+                if clusters:                # the clusters' spheres among the clump map's nodes
+                    for c_ in ("x", "y"):
+                        sph[c_][k] = g[rows, gcols.index(c_)]
+                    g2 = np.column_stack([node_fields[c] for c in GRAIN_COLUMNS])
+                    node_fields = clusters.fields(g2, {DUMP_NAME.get(c, c): i for i, c in enumerate(GRAIN_COLUMNS)})
                 for col in GRAIN_COLUMNS:
                     ds[col][k] = node_fields[col]
             elif clusters:
@@ -355,10 +380,12 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                 max_overlap = max(max_overlap, float(cc[:, 9].max()))
             if flash:
                 cc = flash_map.contacts(index_of, cc)
-            elif clusters:
-                cc = clusters.contacts(index_of, cc)
             elif clumpmap:
                 cc = clumpmap.contacts(index_of, cc)
+                if clusters:
+                    cc = clusters.contacts(clump_index, cc, merge_all=False)
+            elif clusters:
+                cc = clusters.contacts(index_of, cc)
             i1 = cc[:, 0].astype(np.int64)
             i2 = cc[:, 1].astype(np.int64)
             fn_vec = cc[:, 3:5]

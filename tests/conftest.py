@@ -11,7 +11,8 @@ os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
 
 #: fixtures that run LIGGGHTS: a test that uses one is slow (make test-fast leaves it out)
-SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run", "tiny_melt", "tiny_flash", "tiny_flash_minerals", "tiny_clumps"}
+SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run", "tiny_melt", "tiny_flash", "tiny_flash_minerals", "tiny_clumps",
+                 "tiny_clumps_melt"}
 
 
 def pytest_configure(config):
@@ -77,3 +78,9 @@ def tiny_flash_minerals(tmp_path_factory):
 def tiny_clumps(tmp_path_factory):
     """The tiny scene with clumped grains (issue 14), through every mechanics stage."""
     return run_mechanics(tmp_path_factory, "tiny_clumps")
+
+
+@pytest.fixture(scope="session")
+def tiny_clumps_melt(tmp_path_factory):
+    """tiny_clumps with half of its central 3 um molten (each cluster in its clump's place)."""
+    return run_mechanics(tmp_path_factory, "tiny_clumps_melt")

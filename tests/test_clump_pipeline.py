@@ -217,3 +217,60 @@ def test_a_calibration_interpolates_only_a_bracketed_monotonic_sweep():
     assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.44, 0.50]), 0.46, "x") == pytest.approx(0.4)
     assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.44, 0.45]), 0.46, "x") is None   # not reached
     assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.48, 0.47]), 0.46, "x") is None   # not monotonic
+
+
+def test_a_lattice_in_a_clumps_outline():
+    from coupling import melt
+    s = 0.2
+    plain = melt.lattice_in_disc(1.0, s, inset=0.1)
+    one = melt.lattice_in_disc(1.0, s, inset=0.1, discs=[(0.0, 0.0, 1.0)])
+    assert np.array_equal(plain[0], one[0]) and plain[1] == one[1] and plain[2] == one[2]
+    rng = np.random.default_rng(3)
+    c = clumps.make_clump(rng, 1.0, 1.0, spheres=3, spread=0.5, sphere_ratio=0.6)
+    discs = np.c_[c.offsets, np.full(3, c.radius)]
+    pts, bonds, tris = melt.lattice_in_disc(1.0, s, inset=0.1, discs=discs)
+    d = np.hypot(pts[:, None, 0] - discs[None, :, 0], pts[:, None, 1] - discs[None, :, 1]) - discs[None, :, 2]
+    assert np.all(d.min(axis=1) <= -0.1 + 1e-12)                  # every site's sphere inside the outline
+    # about as many sites as the disc of the clump's area (the same boundary layer left out), all
+    # bonded into one cluster
+    assert len(pts) == pytest.approx(len(plain[0]), rel=0.25)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    b = np.array(bonds)
+    assert connected_components(coo_matrix((np.ones(len(b)), (b[:, 0], b[:, 1])), shape=(len(pts),) * 2))[0] == 1
+    assert tris
+
+
+def test_a_molten_grain_replaces_its_whole_clump(tiny_clumps_melt):
+    with h5py.File(tiny_clumps_melt / "packing.h5") as f:
+        grains = f["clumps"]["grain"][()]
+        mass = dict(zip(grains.tolist(), f["clumps"]["mass"][()].tolist()))
+    clusters = json.loads((tiny_clumps_melt / "shear" / "clusters.json").read_text())
+    bodies = json.loads((tiny_clumps_melt / "shear" / "clumps.json").read_text())
+    molten = set(clusters["molten_grains"])
+    assert len(molten) == 18 and not molten & set(bodies["body_grain_id"])     # no clump left of a molten grain
+    assert set(bodies["body_grain_id"]) | molten == set(grains.tolist())
+    with Store(tiny_clumps_melt / "store.h5") as st:
+        g = st.grains
+        assert np.array_equal(np.sort(st.ids[g]), np.sort(grains))           # one node per grain, molten or not
+        assert set(st.ids[st.molten].tolist()) == molten
+        assert all(st.mass[st.ids == i][0] == pytest.approx(mass[i], rel=1e-12) for i in grains)
+        # the cluster's centre of mass where its clump's centroid was (the first sample: the
+        # start; the other grains' centres are their clumps')
+        s0 = st.sample(0, "x", "y")
+        view = clumps.grain_view(*_packing_clumps(tiny_clumps_melt / "packing.h5"), st.attrs["length_m"])
+        at = dict(zip(view["id"].tolist(), zip(view["x"], view["y"])))
+        for i in list(molten)[:5]:
+            k = int(np.nonzero(st.ids == i)[0][0])
+            dx = (s0["x"][k] - at[i][0] + 0.5 * st.attrs["length_m"]) % st.attrs["length_m"] - 0.5 * st.attrs["length_m"]
+            assert abs(dx) < 1e-12 and abs(s0["y"][k] - at[i][1]) < 1e-12
+    a = json.loads((tiny_clumps_melt / "analyse.json").read_text())
+    assert abs(a["energy_audit_rel_error"]) < 1e-3 and abs(a["energy_audit_whole_run"]["rel_error"]) < 1e-3
+    assert a["molten_grains"] == 18
+
+
+def _packing_clumps(path):
+    with h5py.File(path) as f:
+        atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass", "molecule", "weight")}
+        bodies = {k: f["clumps"][k][()] for k in ("grain", "radius", "mass", "izz")}
+    return atoms, bodies

@@ -80,8 +80,16 @@ def run(args):
     clusters = []
     if scene["melt"]["fraction"] > 0:
         y_centre = 0.5 * (attrs["y_wall_bottom_m"] + attrs["y_wall_top_m"])
-        molten = melt.choose_molten(atoms, y_centre, scene)
-        atoms, clusters = melt.melt_packing(atoms, molten, scene, s.slab)
+        if clumped:
+            # a molten grain's cluster replaces its whole clump: the lattice fills the clump's outline
+            view = clumps.grain_view(atoms, bodies, s.length)
+            molten = melt.choose_molten(view, y_centre, scene)
+            melted, clusters = melt.melt_packing(view, molten, scene, s.slab, first_tag=int(atoms["id"].max()) + 1,
+                                                 shapes=clumps.outlines(atoms, molten, s.length))
+            atoms, bodies = clumps.replace_molten(atoms, bodies, melted, clusters)
+        else:
+            molten = melt.choose_molten(atoms, y_centre, scene)
+            atoms, clusters = melt.melt_packing(atoms, molten, scene, s.slab)
         print(f"[shear] {len(clusters)} molten grains ({scene['melt']['fraction']:.0%} of the central "
               f"{scene['melt']['layer_um']:g} um), {sum(len(c.tags) for c in clusters)} melt spheres",
               file=sys.stderr, flush=True)
@@ -165,9 +173,9 @@ def run(args):
                                 kind=atoms["type"], mass=atoms["mass"], length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
                                 title=f"{scene['name']} compacted",
-                                **({"atom_style": dem.MELT_ATOM_STYLE, "molecule": melt.molecule_ids(atoms, clusters)}
-                                   if clusters or flash else
-                                   {"atom_style": dem.MELT_ATOM_STYLE, "molecule": atoms["molecule"]} if clumped else {}))
+                                **({"atom_style": dem.MELT_ATOM_STYLE, "molecule": atoms["molecule"]} if clumped else
+                                   {"atom_style": dem.MELT_ATOM_STYLE, "molecule": melt.molecule_ids(atoms, clusters)}
+                                   if clusters or flash else {}))
         wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
                             total_steps=s.nsteps, label="shear", project=True, cwd=work,
                             resume=previous is not None)
