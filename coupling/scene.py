@@ -339,10 +339,9 @@ def _cross_checks(s: dict, path: str) -> None:
         if s["material"]["rolling_friction"] != 0.0:
             _fail(path, "material.rolling_friction", s["material"]["rolling_friction"],
                   "must be 0 with grains.model = 'clumps' (a clump resists rolling by its shape)")
-        if fl["melting"] or ir["conduction"]:
-            key = "flash.melting" if fl["melting"] else "inrun.conduction"
-            _fail(path, key, True, "not with grains.model = 'clumps' yet (melting on the fly and conduction in "
-                  "the run are round grains' only; clumps take placed melt and the second thermal pass)")
+        if fl["melting"]:
+            _fail(path, "flash.melting", True, "not with grains.model = 'clumps' yet (melting on the fly converts "
+                  "round grains only; clumps take placed melt, conduction in the run and the second thermal pass)")
     if fl["minerals"]:
         from .minerals import load_table
         try:

@@ -354,13 +354,18 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                 pass
             elif clumpmap:
                 node_fields = clumpmap.fields(g, {c: i for i, c in enumerate(gcols)})
+                cond = None if conducted is None else np.bincount(
+                    clumpmap.node, weights=g[:, gcols.index("f_conductedHeat")], minlength=clumpmap.n)
                 if clusters:                # the clusters' spheres among the clump map's nodes
                     for c_ in ("x", "y"):
                         sph[c_][k] = g[rows, gcols.index(c_)]
                     g2 = np.column_stack([node_fields[c] for c in GRAIN_COLUMNS])
                     node_fields = clusters.fields(g2, {DUMP_NAME.get(c, c): i for i, c in enumerate(GRAIN_COLUMNS)})
+                    cond = None if cond is None else np.bincount(clusters.node, weights=cond, minlength=n)
                 for col in GRAIN_COLUMNS:
                     ds[col][k] = node_fields[col]
+                if cond is not None:
+                    conducted[k] = cond
             elif clusters:
                 for c_ in ("x", "y"):
                     sph[c_][k] = g[rows, gcols.index(c_)]

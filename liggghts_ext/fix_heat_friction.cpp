@@ -105,7 +105,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
       melt_type_(0), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
-      kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), kmax_(NULL), tmax_(0), comm_mode_(0), rigid_mass_(NULL),
+      kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), kmax_(NULL), tmax_(0), comm_mode_(0), rigid_mass_(NULL), bodybit_(0), maxmol_(0),
       to_walls_local_(0.0), cbit_(0), melting_(false), t_melt_(0.0), latent_(0.0), fix_f_(NULL),
       fix_m_(NULL), mineral_(NULL) {
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
@@ -151,6 +151,11 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
     } else if (strcmp(arg[iarg], "chain") == 0 && iarg + 2 < narg) {
       read_chain(arg[iarg + 1], arg[iarg + 2]);
       iarg += 3;
+    } else if (strcmp(arg[iarg], "bodies") == 0 && iarg + 1 < narg) {
+      const int g = group->find(arg[iarg + 1]);
+      if (g < 0) error->all(FLERR, "fix heat/friction: 'bodies <group>': no such group");
+      bodybit_ = group->bitmask[g];
+      iarg += 2;
     } else if (strcmp(arg[iarg], "melt_at") == 0 && iarg + 2 < narg) {
       melting_ = true;
       t_melt_ = atof(arg[iarg + 1]);
@@ -162,7 +167,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       static char msg[320];   // static: LIGGGHTS prints it again at exit
       snprintf(msg, sizeof msg, "fix heat/friction: unknown keyword '%s'; allowed: 'heat coulomb|all', "
                "'tol <value>', 'melt_type <type>', 'wall <group> every <N>', "
-               "'conduct <group> <k_c> <c_p> <T0> <time_scale>', 'chain <group> <file>', 'minerals <file>', 'melt_at <T_m> <L>' (the friction coefficients "
+               "'conduct <group> <k_c> <c_p> <T0> <time_scale>', 'chain <group> <file>', 'minerals <file>', 'melt_at <T_m> <L>', 'bodies <group>' (the friction coefficients "
                "are the pair style's tables)", arg[iarg]);
       error->all(FLERR, msg);
     }
@@ -171,6 +176,11 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   if (melting_ && !conduct_) error->all(FLERR, "fix heat/friction: 'melt_at' needs 'conduct' (its group, c_p, T0)");
   if (!chains_.empty() && !conduct_) error->all(FLERR, "fix heat/friction: 'chain' needs 'conduct'");
   if (!minerals_.empty() && !conduct_) error->all(FLERR, "fix heat/friction: 'minerals' needs 'conduct'");
+  if (bodybit_ && !conduct_) error->all(FLERR, "fix heat/friction: 'bodies' needs 'conduct'");
+  if (bodybit_ && (!minerals_.empty() || melting_))
+    error->all(FLERR, "fix heat/friction: 'bodies' does not take 'minerals' or 'melt_at' (a body's spheres "
+                      "would melt one by one)");
+  if (bodybit_ && !atom->molecule_flag) error->all(FLERR, "fix heat/friction: 'bodies' needs molecule ids");
   if (!chains_.empty()) restart_global = 1;     // the chains' temperatures
   if (melting_ && !(t_melt_ > t0_)) error->all(FLERR, "fix heat/friction: 'melt_at': T_m must exceed the conduction's T0");
   slide_lo_ = (1.0 - tol_) * (1.0 - tol_);
@@ -301,7 +311,36 @@ void FixHeatFriction::init() {
     }
 }
 
+// 'bodies': each body's mass (its atoms' sum over the ranks), indexed by molecule id
+void FixHeatFriction::setup_bodies() {
+  const int *mol = atom->molecule;
+  int local = 0;
+  for (int i = 0; i < atom->nlocal; i++)
+    if ((atom->mask[i] & bodybit_) && mol[i] > local) local = mol[i];
+  MPI_Allreduce(&local, &maxmol_, 1, MPI_INT, MPI_MAX, world);
+  body_heat_.assign(maxmol_ + 1, 0.0);
+  body_heat_all_.assign(maxmol_ + 1, 0.0);
+  for (int i = 0; i < atom->nlocal; i++)
+    if (atom->mask[i] & bodybit_) body_heat_[mol[i]] += atom->rmass[i];
+  body_mass_.assign(maxmol_ + 1, 0.0);
+  MPI_Allreduce(body_heat_.data(), body_mass_.data(), maxmol_ + 1, MPI_DOUBLE, MPI_SUM, world);
+}
+
+// 'bodies': every body one thermal node: its heat (created and conducted) shared by mass,
+// the created heat left where it was made, the conducted part set to make up the share
+void FixHeatFriction::share_body_heat() {
+  const int *mol = atom->molecule;
+  const double *rmass = atom->rmass;
+  for (int m = 0; m <= maxmol_; m++) body_heat_[m] = 0.0;
+  for (int i = 0; i < nlocal_; i++)
+    if (mask_[i] & bodybit_) body_heat_[mol[i]] += q_[i] + c_[i];
+  MPI_Allreduce(body_heat_.data(), body_heat_all_.data(), maxmol_ + 1, MPI_DOUBLE, MPI_SUM, world);
+  for (int i = 0; i < nlocal_; i++)
+    if (mask_[i] & bodybit_) c_[i] = rmass[i] / body_mass_[mol[i]] * body_heat_all_[mol[i]] - q_[i];
+}
+
 void FixHeatFriction::setup(int) {
+  if (bodybit_) setup_bodies();
   // no heat at setup: the forces of step 0 have not moved anything yet (and the pair
   // style does not call contact() then: shearupdate is off).  A run starts its wall window
   // afresh (like fix ave/time).
@@ -370,6 +409,7 @@ void FixHeatFriction::pre_force(int) {
         kmax_[i] = 0.0;
       }
     }
+    if (bodybit_) share_body_heat();
     for (int i = 0; i < nlocal_; i++) {
       temp_[i] = (mask_[i] & cbit_) ? temperature(q_[i] + c_[i], rmass[i], mineral_ ? (int)mineral_[i] : 0)
                                     : wall_temperature(mask_[i]);

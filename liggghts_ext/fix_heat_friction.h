@@ -167,6 +167,14 @@ class FixHeatFriction : public Fix {
   int comm_mode_;                  // what pack_comm sends: 0 = dv (melt runs), 1 = temperature,
                                    // 2 = pair gran's rigid-body masses (repair_rigid_ghost_masses)
   double *rigid_mass_;             // pair gran's per-atom rigid-body masses, while mode 2 sends them
+  // 'bodies <group>': the group's atoms of one molecule id are one thermal node (a clump):
+  // before each step's temperatures, their heat is shared by mass (one sum over the ranks)
+  int bodybit_;
+  int maxmol_;
+  std::vector<double> body_mass_, body_heat_, body_heat_all_;
+  void share_body_heat();
+  void setup_bodies();
+
   double to_walls_local_;          // heat conducted into atoms outside the group (J)
   int cbit_;                       // the conduction group's bit
   class FixPropertyAtom *property(const char *name, bool create);

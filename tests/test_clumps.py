@@ -353,3 +353,56 @@ def test_a_collision_across_the_periodic_boundary_is_the_one_in_the_middle(tmp_p
     e = {name: (vb - va) / 3.0 for name, (va, vb) in after.items()}
     assert e["boundary"] == pytest.approx(e["middle"], rel=1e-7)
     assert e["middle"] == pytest.approx(0.5, abs=1e-3)             # the pair's restitution
+
+
+@pytest.mark.slow
+def test_two_clumps_conduct_as_two_thermal_nodes(tmp_path):
+    """Two held dumbbells touching by one sphere each, the heat given to the far sphere of
+    the second: with 'bodies all' each clump is one node (its heat shared by mass every
+    step), so the first clump's heat follows the two-node recurrence exactly and the total
+    is kept; without it the far sphere keeps its heat (it touches nothing)."""
+    import os
+    import subprocess
+    from conftest import ROOT
+    exe = os.environ.get("GOUGE_LIGGGHTS", str(ROOT / "build" / "gouge-liggghts"))
+    kc, cp, t0, dt, scale, q0, nsteps = 1.5e-6, 1074.0, 300.0, 5e-11, 100.0, 1e-4, 2000
+    # spheres of radius 0.5 um, 0.8 um apart in a clump; the clumps 0.99 um apart at 2 and 3
+    data = """two clumps
+
+4 atoms
+2 atom types
+
+-5e-6 5e-6 xlo xhi
+-5e-6 5e-6 ylo yhi
+-5e-7 5e-7 zlo zhi
+
+Atoms
+
+1 1 -2.29e-6 0 0 1e-6 2700 1
+2 1 -1.49e-6 0 0 1e-6 2700 1
+3 2 -0.5e-6 0 0 1e-6 2700 2
+4 2 0.3e-6 0 0 1e-6 2700 2
+"""
+
+    def run(extra, out):
+        out.mkdir()
+        (out / "c.data").write_text(data)
+        cmd = [exe, "-in", str(ROOT / "tests/decks/clumps_conducting.in"), "-log", str(out / "log"), "-screen", "none",
+               "-var", "datafile", str(out / "c.data"), "-var", "kc", repr(kc), "-var", "cp", repr(cp), "-var", "t0",
+               repr(t0), "-var", "scale", repr(scale), "-var", "q0", repr(q0), "-var", "nsteps", str(nsteps),
+               "-var", "outfile", str(out / "out.txt"), "-var", "fixgroup", "all", "-var", "extra", extra]
+        r = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
+        assert r.returncode == 0, (out / "log").read_text()[-2000:]
+        return np.loadtxt(out / "out.txt"), np.loadtxt(str(out / "out.txt") + ".atoms", skiprows=9)[:, 1]
+    series, mass = run("bodies all", tmp_path / "bodies")
+    step, heat_a, heat_b = series[:, 0], series[:, 1] + series[:, 2], series[:, 3] + series[:, 4]
+    ca, cb = (mass[0] + mass[1]) * cp, (mass[2] + mass[3]) * cp
+    x = kc * dt * scale * (1.0 / ca + 1.0 / cb)
+    # the heat given at step 0 is shared at the first step's start: the recurrence from there
+    exact = ca * q0 / (ca + cb) * -np.expm1(step * np.log1p(-x))
+    assert np.abs(heat_a - exact).max() <= 1e-12 * np.abs(exact).max()
+    assert np.abs(heat_a + heat_b - q0).max() <= 1e-14 * q0
+    # each clump at one temperature: its spheres' shares by mass (the last row, after a step's
+    # conduction, is shared again at the next step's start)
+    bare, _ = run("", tmp_path / "bare")
+    assert np.abs(bare[:, 1] + bare[:, 2]).max() == 0.0 and np.all(bare[:, 4] == q0)

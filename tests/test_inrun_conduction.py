@@ -14,9 +14,9 @@ pytestmark = pytest.mark.slow
 KC, V = 1.5e-6, 1.0
 
 
-def _run(tmp, packing, every):
-    text = (ROOT / "tests/scenes/tiny_inrun.toml").read_text().replace("sample_every_um = 1.0",
-                                                                         f"sample_every_um = {every}")
+def _run(tmp, packing, every, scene="tiny_inrun"):
+    text = (ROOT / f"tests/scenes/{scene}.toml").read_text().replace("sample_every_um = 1.0",
+                                                                       f"sample_every_um = {every}")
     toml = tmp / f"tiny_inrun_{every}.toml"
     toml.write_text(text)
     out = tmp / f"every_{every}"
@@ -42,9 +42,12 @@ def _compare(out):
     return T_in, err, cond[:, g], walls_cond
 
 
-def test_inrun_temperatures_and_the_second_pass_converging_to_them(tmp_path):
-    coarse, packing = _run(tmp_path, None, 1.0)
-    fine, _ = _run(tmp_path, packing, 0.2)
+@pytest.mark.parametrize("scene", ["tiny_inrun", "tiny_clumps_inrun"])
+def test_inrun_temperatures_and_the_second_pass_converging_to_them(tmp_path, scene):
+    """Round grains, and clumps (each clump one thermal node in the run: fix heat/friction
+    'bodies'; one node in the store, its contacts' conductances added)."""
+    coarse, packing = _run(tmp_path, None, 1.0, scene)
+    fine, _ = _run(tmp_path, packing, 0.2, scene)
     T1, e1, cond1, walls1 = _compare(coarse)
     T2, e2, _, _ = _compare(fine)
     assert np.array_equal(T1, T2)                     # the run is the run, however it is sampled

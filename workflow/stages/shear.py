@@ -118,6 +118,8 @@ def run(args):
                  tscale=s.velocity / (ir["velocity_m_per_s"] or s.velocity))
         if ir.get("rock", "fixed") == "chain":
             v.update(heatopts=f"chain bottom {CHAIN_FILE} chain top {CHAIN_FILE}")
+        if clumped:                          # each clump one thermal node (common.in's group)
+            v.update(heatopts=(v.get("heatopts", "") + " bodies clumped").strip())
     grain_minerals = None
     if flash and fl.get("minerals"):
         # every grain a mineral at random by fraction: its mass from its mineral's density
