@@ -74,14 +74,14 @@ def clump_start(scene: dict, packing: Path, out: Path):
     """The clumped packing as the shear stage starts it (data file, fix rigid's infile) in
     ``out``: (dem.setup, atom count, grain count, variables)."""
     from coupling import atomtypes, clumps
-    from workflow.stages.shear import _write_clumps
+    from workflow.stages.shear import write_clumps
     s = dem.setup(scene)
     out.mkdir(parents=True, exist_ok=True)
     with h5py.File(packing) as f:
         atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass", "molecule", "weight")}
         bodies = {k: f["clumps"][k][()] for k in ("grain", "radius", "mass", "izz")}
         attrs = dict(f.attrs)
-    _write_clumps(out, atoms, bodies, s.length)
+    write_clumps(out, atoms, bodies, s.length)
     data = (out / "start.data").resolve()
     geo.write_liggghts_data(data, ids=atoms["id"], x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
                             kind=atoms["type"], mass=atoms["mass"], length=s.length, y_low=attrs["y_low_m"],

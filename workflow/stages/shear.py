@@ -156,7 +156,7 @@ def run(args):
                 if clusters:
                     write_json(work / "clusters.json", melt.cluster_table(clusters, scene["melt"]["density_scale"]))
         if clumped:
-            _write_clumps(work, atoms, bodies, s.length)
+            write_clumps(work, atoms, bodies, s.length)
         if previous:
             row = truncate_after(work, previous[2])
             col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
@@ -192,7 +192,7 @@ def run(args):
             "particle_steps_per_s": round(rate)}
 
 
-def _write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:
+def write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:
     """The clumps of a clumped packing: fix rigid's infile (bodies.txt: each body's mass,
     centroid and inertia; the centroid from its spheres' centres across the periodic
     boundary) and clumps.json for the store (each sphere's grain and centroid weight, each
