@@ -217,6 +217,7 @@ def test_a_calibration_interpolates_only_a_bracketed_monotonic_sweep():
     assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.44, 0.50]), 0.46, "x") == pytest.approx(0.4)
     assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.44, 0.45]), 0.46, "x") is None   # not reached
     assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.40, 0.48, 0.47]), 0.46, "x") is None   # not monotonic
+    assert at_target(np.array([0.2, 0.35, 0.5]), np.array([0.50, 0.44, 0.40]), 0.46, "x") == pytest.approx(0.3)
 
 
 def test_a_lattice_in_a_clumps_outline():

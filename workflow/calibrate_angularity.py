@@ -38,9 +38,11 @@ def run_and_measure(jobs: list, done: dict, base: dict, parallel: int, plateau_f
 
 def at_target(x: np.ndarray, y: np.ndarray, target: float, name: str) -> float | None:
     """The parameter x at which the plateau friction y reaches the target (linear
-    interpolation), or None (printed) when the runs do not bracket it monotonically."""
-    if y.min() <= target <= y.max() and np.all(np.diff(y) > 0):
-        best = float(np.interp(target, y, x))
+    interpolation; y rising or falling with x), or None (printed) when the runs do not
+    bracket it monotonically."""
+    rising, falling = np.all(np.diff(y) > 0), np.all(np.diff(y) < 0)
+    if y.min() <= target <= y.max() and (rising or falling):
+        best = float(np.interp(target, y, x) if rising else np.interp(target, y[::-1], x[::-1]))
         print(f"{name} for plateau mu = {target}: {best:.3f} (linear interpolation)")
         return best
     print(f"target {target} not bracketed monotonically by {y}; add values", file=sys.stderr)
