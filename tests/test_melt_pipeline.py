@@ -120,6 +120,8 @@ def test_a_melt_scene_on_two_ranks_is_the_serial_run(tiny_melt, tmp_path):
         sc = tmp_path / f"scene{ranks}.json"
         sc.write_text(json.dumps(scene))
         run_stage("shear", "--scene", sc, "--packing", tiny_melt / "packing.h5", "--out", tmp_path / f"shear{ranks}")
+        if ranks == 2:       # split in x, through the gouge (common.in: processors * 1 1)
+            assert "2 by 1 by 1 MPI processor grid" in (tmp_path / "logs" / "shear.log").read_text()
         walls[ranks] = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt", comments="#")
     one, two = walls[1], walls[2]
     assert one.shape == two.shape and one.shape[0] >= 3
