@@ -339,6 +339,10 @@ def _cross_checks(s: dict, path: str) -> None:
         if s["material"]["rolling_friction"] != 0.0:
             _fail(path, "material.rolling_friction", s["material"]["rolling_friction"],
                   "must be 0 with grains.model = 'clumps' (a clump resists rolling by its shape)")
+        if not gr["clump_spread"] < gr["clump_sphere_ratio"]:
+            _fail(path, "grains.clump_spread", gr["clump_spread"], f"must be below grains.clump_sphere_ratio = "
+                  f"{gr['clump_sphere_ratio']:g}, so that every two spheres of a clump overlap (the polygon's "
+                  "vertices are at most 2 x spread apart): a clump is one piece")
         if fl["melting"]:
             _fail(path, "flash.melting", True, "not with grains.model = 'clumps' yet (melting on the fly converts "
                   "round grains only; clumps take placed melt, conduction in the run and the second thermal pass)")

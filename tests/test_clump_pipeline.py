@@ -74,6 +74,11 @@ def test_a_clumped_scene_refuses_rolling_resistance_and_the_round_packing(tiny_c
     (tmp_path / "bad.toml").write_text(text)
     with pytest.raises(SceneError, match="material.rolling_friction.*clumps"):
         load_scene(tmp_path / "bad.toml")
+    # a clump in pieces: two spheres further apart than their diameter
+    (tmp_path / "apart.toml").write_text((ROOT / "tests/scenes/tiny_clumps.toml").read_text()
+                                         + "clump_spread = 0.7\nclump_sphere_ratio = 0.6\n")
+    with pytest.raises(SceneError, match="grains.clump_spread.*0.7.*one piece"):
+        load_scene(tmp_path / "apart.toml")
     # the clumped scene on a round packing: refused before LIGGGHTS runs, naming both
     from conftest import run_mechanics  # noqa: F401  (the fixture's helpers)
     round_dem = json.loads((tiny_clumps / "dem.json").read_text())

@@ -39,8 +39,10 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--scene", type=Path, help="dem.json of dryc_H45 (validate's)")
     p.add_argument("--out", type=Path)
-    p.add_argument("--values", default="0.2,0.35,0.5,0.65", help="clump_spread values to run")
+    p.add_argument("--values", default="0.2,0.3,0.4,0.55", help="clump_spread values to run (each below the "
+                   "sphere ratio: a clump in one piece)")
     p.add_argument("--spheres", type=int, help="spheres per clump (default: the scene's)")
+    p.add_argument("--sphere-ratio", type=float, help="clump_sphere_ratio (default: the scene's)")
     p.add_argument("--slip-um", type=float, default=150.0)
     p.add_argument("--plateau-from-um", type=float, default=50.0)
     p.add_argument("--target", type=float, default=0.46)
@@ -57,17 +59,23 @@ def main(argv=None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     spheres = args.spheres or base["grains"]["clump_spheres"]
+    ratio = args.sphere_ratio or base["grains"]["clump_sphere_ratio"]
+    values = [float(v) for v in args.values.split(",")]
+    if any(not sp < ratio for sp in values):
+        print(f"--values {args.values}: every spread must be below the sphere ratio {ratio:g} (a clump in one "
+              "piece)", file=sys.stderr)
+        return 2
     jobs, done = [], {}
-    for sp in [float(v) for v in args.values.split(",")]:
-        d = args.out / f"n{spheres}_spread_{sp:g}"
+    for sp in values:
+        d = args.out / f"n{spheres}_r{ratio:g}_spread_{sp:g}"
         d.mkdir(exist_ok=True)
         sc = json.loads(json.dumps(base))
-        sc["grains"].update(clump_spread=sp, clump_spheres=spheres)
+        sc["grains"].update(clump_spread=sp, clump_spheres=spheres, clump_sphere_ratio=ratio)
         sc["loading"]["slip_um"] = args.slip_um
         sc["dem"]["ranks"] = 1
         sc["dem"]["sample_every_um"] = args.slip_um / 3
         sc["dem"]["restart_every_um"] = 25.0
-        sc["name"] = f"{base['name']}_n{spheres}_spread_{sp:g}"
+        sc["name"] = f"{base['name']}_n{spheres}_r{ratio:g}_spread_{sp:g}"
         write_json(d / "dem.json", sc)
         jobs.append((f"clump_spread = {sp:g}", d, [sys.executable, "-m", "workflow.calibrate_clumps", "--one", str(d)]))
         done[sp] = d
@@ -76,15 +84,18 @@ def main(argv=None) -> int:
     for sp in sorted(done):
         m, sd = plateaus[sp]
         pk = json.loads((done[sp] / "pack.json").read_text()) if (done[sp] / "pack.json").exists() else {}
-        rows.append({"clump_spread": sp, "clump_spheres": spheres, "mu_steady": round(m, 4), "mu_std": round(sd, 4),
+        rows.append({"clump_spread": sp, "clump_spheres": spheres, "clump_sphere_ratio": ratio,
+                     "mu_steady": round(m, 4), "mu_std": round(sd, 4),
                      "solid_fraction_compacted": pk.get("solid_fraction_compacted")})
         print(f"clump_spread = {sp:5.3f}: plateau mu = {m:.4f} +- {sd:.4f}")
     x = np.array([r["clump_spread"] for r in rows])
     best = at_target(x, np.array([r["mu_steady"] for r in rows]), args.target, "clump_spread")
     write_json(args.out / "calibration.json", {"target_mu": args.target, "slip_um": args.slip_um,
                                                "plateau_from_um": args.plateau_from_um, "clump_spheres": spheres,
+                                               "clump_sphere_ratio": ratio,
                                                "runs": rows, "clump_spread_at_target": best})
-    plot(rows, "clump_spread", args.target, f"clump spread ({spheres} spheres)", args.out / "calibration.png")
+    plot(rows, "clump_spread", args.target, f"clump spread ({spheres} spheres of {ratio:g} R)",
+         args.out / "calibration.png")
     return 0
 
 
