@@ -68,11 +68,12 @@ build/gouge-liggghts: $(wildcard liggghts_ext/*.cpp liggghts_ext/*.h liggghts_ex
 	$(MAKE) -C liggghts_ext
 
 # its behaviour stamps (workflow/stamp.py): rewritten only when a canonical run of the feature
-# (dry, melt, inrun, flash) gives other digits, so a rebuild that changes nothing reruns nothing
+# (dry, melt, inrun, flash, clumps) gives other digits, so a rebuild or a deck edit that changes
+# nothing reruns nothing (the packings depend on them too, not on the decks' times)
 # (the .checked marker says when the binary was last checked; the stamp keeps its time if equal)
 .PRECIOUS: build/stamps/%.sha build/stamps/%.checked
 build/stamps/%.sha: build/stamps/%.checked ;
-build/stamps/%.checked: build/gouge-liggghts liggghts_inputs/shear.in liggghts_inputs/common.in workflow/stages/shear.py workflow/stamp.py | .venv/.setup-done
+build/stamps/%.checked: build/gouge-liggghts liggghts_inputs/shear.in liggghts_inputs/common.in liggghts_inputs/pack.in workflow/stages/shear.py workflow/stages/pack.py workflow/stamp.py | .venv/.setup-done
 	$(PY) -m workflow.stamp --feature $* --binary build/gouge-liggghts --out build/stamps/$*.sha
 	@touch $@
 

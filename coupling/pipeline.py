@@ -53,8 +53,20 @@ def stamps_of(scene: dict) -> list[str]:
         out.append("clumps")
     return [f"{STAMPS}/{f}.sha" for f in out]
 
+#: stands for the pack decks in a stage's inputs: replaced by pack_stamps_of(scene)
+PACK_DECKS = "{pack decks}"
+
+
+def pack_stamps_of(scene: dict) -> list[str]:
+    """The behaviour stamps a scene's packing depends on: dry (its canonical run packs the
+    tiny scene with pack.in and common.in, then shears it), and clumps for clumped grains."""
+    out = ["dry"] + (["clumps"] if scene.get("grains", {}).get("model") == "clumps" else [])
+    return [f"{STAMPS}/{f}.sha" for f in out]
+
+
 STAGES: tuple[Stage, ...] = (
-    Stage("pack", "packing.h5", "--out $@", inputs=(f"{DECKS}/pack.in", f"{DECKS}/common.in"),
+    # the decks through the behaviour stamps too (the canonical runs pack their scenes first)
+    Stage("pack", "packing.h5", "--out $@", inputs=(PACK_DECKS,),
           scene_file="dem.json", doc="grains between two rough walls, compacted frictionless under sigma_n"),
     # the binary and the decks through their behaviour stamps (workflow/stamp.py, stamps_of)
     Stage("shear", "shear/manifest.json", "--packing {pk}/packing.h5 --out {r}/shear", needs=("pack",),

@@ -27,6 +27,13 @@ def test_the_shear_rule_reads_stamps_not_the_binary_or_decks(tmp_path):
     rule = next(line for line in mk.splitlines() if line.startswith(f"{tmp_path}/melt_phi10/shear/manifest.json:"))
     assert "build/stamps/dry.sha" in rule and "build/stamps/melt.sha" in rule
     assert "build/gouge-liggghts" not in rule and "shear.in" not in rule
+    # the packing likewise: an edit of common.in that changes nothing repacks nothing
+    for name, stamps in (("dry_H45", ["build/stamps/dry.sha"]), ("dryc_H45", ["build/stamps/dry.sha", "build/stamps/clumps.sha"])):
+        subprocess.run([sys.executable, "-m", "workflow.stages.validate", str(ROOT / f"workflow/scenes/{name}.toml"),
+                        "--outdir", str(tmp_path / name)], cwd=ROOT, check=True, capture_output=True)
+        mk = (tmp_path / name / "scene.mk").read_text()
+        pack = next(line for line in mk.splitlines() if line.startswith(f"{tmp_path}/{name}/packing.h5:"))
+        assert pack.split(":", 1)[1].split() == [f"{tmp_path}/{name}/dem.json"] + stamps
 
 
 @pytest.mark.slow

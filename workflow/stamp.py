@@ -19,9 +19,10 @@ liggghts_ext/stamps/<feature>.sha is the committed reference (the hash of the so
 binary): the first stamp on a machine that matches it is given the oldest time, so results
 made before the stamps existed, by a binary of that behaviour, stay up to date (on
 2026-12-18 the dry, melt and inrun hashes of the session's first binary and of its last one
-were equal).  The runs go through the shear stage and the decks of liggghts_inputs/, so a stamp covers
-the binary, the shear deck and common.in, and the shear stage's variables: the shear rules
-depend on the stamps instead of on those files' times.  Not covered: what no canonical run
+were equal).  The runs go through the pack and shear stages and the decks of liggghts_inputs/, so a stamp
+covers the binary, pack.in, shear.in and common.in, and the stages' variables: the pack and
+shear rules depend on the stamps instead of on those files' times (an edit of common.in
+made every packing, and with it every run, out of date before).  Not covered: what no canonical run
 takes (2 ranks, a scene option none of them sets); after changing such a path, remove
 build/stamps (every shear reruns).  The stamp file is rewritten only when the hash changes, so Make (which looks at its time
 again after its recipe) reruns the shears of a feature only when the binary behaves
