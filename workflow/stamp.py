@@ -12,8 +12,8 @@ on a test scene's packing):
 - ``inrun``: tests/scenes/tiny_inrun.toml (conduction in the run), 400 steps;
 - ``flash``: tests/scenes/tiny_flash_minerals.toml (the rock chain, minerals, melting on the
   fly through the first conversions), 6000 steps;
-- ``clumps``: tests/scenes/tiny_clumps.toml (clumped grains under fix rigid), 400 steps,
-  stopped and resumed as ``dry``.
+- ``clumps``: tests/scenes/tiny_clumps_inrun.toml (clumped grains under fix rigid, each one
+  thermal node of the conduction in the run), 400 steps, stopped and resumed as ``dry``.
 
 liggghts_ext/stamps/<feature>.sha is the committed reference (the hash of the sources' own
 binary): the first stamp on a machine that matches it is given the oldest time, so results
@@ -48,7 +48,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the behaviour of the committed sources (the hashes their binary gave), for the first stamp
 REFERENCE = ROOT / "liggghts_ext" / "stamps"
 FEATURES = {"dry": ("tiny", 400), "melt": ("tiny_melt", 400), "inrun": ("tiny_inrun", 400),
-            "flash": ("tiny_flash_minerals", 6000), "clumps": ("tiny_clumps", 400)}
+            "flash": ("tiny_flash_minerals", 6000), "clumps": ("tiny_clumps_inrun", 400)}
 
 
 def _stage(module: str, *args, env=None) -> None:
