@@ -103,11 +103,14 @@ def table(summary: dict) -> str:
     lines = ["| output | round + rolling resistance | clumps |", "|---|---|---|"]
     for key, label, f in ROWS:
         lines.append(f"| {label} | {fmt(f, summary['round'].get(key))} | {fmt(f, summary['clumps'].get(key))} |")
-    for model in ("round", "clumps"):
-        wc = summary[model]["wall_clock_s"]
-        summary[model]["shear_wall_clock_s_H45"] = wc["dry_H45"].get("shear")
-    lines.append(f"| shear stage of H45 (s) | {summary['round']['shear_wall_clock_s_H45']:.0f} | "
-                 f"{summary['clumps']['shear_wall_clock_s_H45']:.0f} |")
+    # the wall-clock of each run: the DEM runs' shear stage, the network stages in all
+    clock = {"shear stage of H45 (s)": lambda wc: wc["dry_H45"].get("shear"),
+             "shear stage of H90 (s)": lambda wc: wc["dry_H90"].get("shear"),
+             "k_c calibration (s)": lambda wc: (wc["kc_calibration"] or {}).get("kc_calibration"),
+             "thermal pass (s)": lambda wc: (wc["thermal"] or {}).get("thermal")}
+    for label, get in clock.items():
+        vals = [get(summary[m]["wall_clock_s"]) for m in ("round", "clumps")]
+        lines.append(f"| {label} | " + " | ".join("n/a" if v is None else f"{v:.0f}" for v in vals) + " |")
     return "\n".join(lines) + "\n"
 
 
