@@ -124,7 +124,7 @@ def bounding_radius(c: Clump) -> float:
     return float(np.max(np.hypot(*c.offsets.T)) + c.radius)
 
 
-def clump_packing(atoms: dict, *, units: list, length: float | None = None):
+def clump_packing(atoms: dict, *, units: list):
     """A layout's or packing's grains (type GRAIN, in their order) each replaced by its clump
     (``units[k]`` for the k-th grain, scaled to the grain), centred on the grain's centre;
     the walls' atoms kept.  ``atoms``: id, type, x, y, radius, mass.  Returns (atoms,
@@ -191,20 +191,28 @@ def grain_view(atoms: dict, bodies: dict, length: float) -> dict:
             "mass": cat(atoms["mass"][walls], bodies["mass"][order])}
 
 
+def about_centres(atoms: dict, length: float):
+    """The grains' spheres about their bodies' centroids (``body_centres``): (body ids, their
+    centroids cx and cy, the rows of the grains' spheres in ``atoms``, each sphere's body
+    index, and each sphere's x taken to its centroid's side of the periodic boundary)."""
+    rows = np.nonzero(atoms["type"] == GRAIN)[0]
+    ids, cx, cy = body_centres(atoms["x"][rows], atoms["y"][rows], atoms["molecule"][rows],
+                               atoms["weight"][rows], length)
+    k = np.searchsorted(ids, atoms["molecule"][rows])
+    dx = atoms["x"][rows] - cx[k]
+    return ids, cx, cy, rows, k, cx[k] + dx - length * np.rint(dx / length)
+
+
 def outlines(atoms: dict, grain_ids, length: float) -> dict:
     """Per grain id, the discs of its clump about its centroid as the packing holds it
     ((x, y, r) rows, the periodic boundary taken by the minimum image): the outline a molten
     grain's cluster fills (coupling.melt.lattice_in_disc)."""
-    grain = atoms["type"] == GRAIN
+    ids, cx, cy, rows, k, x = about_centres(atoms, length)
     out = {}
     for gid in np.asarray(grain_ids, dtype=np.int64):
-        s = grain & (atoms["molecule"] == gid)
-        x, y = atoms["x"][s], atoms["y"][s]
-        dx = x - x[0]
-        dx -= length * np.rint(dx / length)
-        w = atoms["weight"][s]
-        cx, cy = x[0] + w @ dx, w @ y
-        out[int(gid)] = np.c_[x[0] + dx - cx, y - cy, atoms["radius"][s]]
+        s = ids[k] == gid
+        b = int(np.searchsorted(ids, gid))
+        out[int(gid)] = np.c_[x[s] - cx[b], atoms["y"][rows[s]] - cy[b], atoms["radius"][rows[s]]]
     return out
 
 

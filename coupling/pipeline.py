@@ -54,7 +54,7 @@ def stamps_of(scene: dict) -> list[str]:
     return [f"{STAMPS}/{f}.sha" for f in out]
 
 #: stands for the pack decks in a stage's inputs: replaced by pack_stamps_of(scene)
-PACK_DECKS = "{pack decks}"
+PACK_DECKS = "liggghts_inputs/pack.in+common.in"
 
 
 def pack_stamps_of(scene: dict) -> list[str]:
@@ -62,6 +62,10 @@ def pack_stamps_of(scene: dict) -> list[str]:
     tiny scene with pack.in and common.in, then shears it), and clumps for clumped grains."""
     out = ["dry"] + (["clumps"] if scene.get("grains", {}).get("model") == "clumps" else [])
     return [f"{STAMPS}/{f}.sha" for f in out]
+
+
+#: the stage inputs that stand for behaviour stamps, and the stamps of a scene each gives
+STAMPED = {BINARY: stamps_of, PACK_DECKS: pack_stamps_of}
 
 
 STAGES: tuple[Stage, ...] = (

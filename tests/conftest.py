@@ -34,6 +34,33 @@ def run_stage(module, *args, check=True, env=None):
     return proc
 
 
+def shear_on_ranks(scene_file, packing, tmp_path, *, slip_um, sample_every_um, restart_every_um=None,
+                   ranks=(1, 2)) -> dict:
+    """The shear stage of a scene (its scene or dem json) from ``packing`` over ``slip_um``, on
+    each rank count: {ranks: its shear folder}.  Asserts the rank count LIGGGHTS ran on and,
+    on more than one, the split in x through the gouge (common.in: processors * 1 1; a split
+    above the gouge would leave a rank empty and the comparison vacuous)."""
+    import json
+    from coupling.liggghts import read_log
+    out = {}
+    for n in ranks:
+        scene = json.loads(Path(scene_file).read_text())
+        scene["dem"]["ranks"] = n
+        scene["loading"]["slip_um"] = slip_um
+        scene["dem"]["sample_every_um"] = sample_every_um
+        if restart_every_um is not None:
+            scene["dem"]["restart_every_um"] = restart_every_um
+        sc = tmp_path / f"dem{n}.json"
+        sc.write_text(json.dumps(scene))
+        run_stage("shear", "--scene", sc, "--packing", packing, "--out", tmp_path / f"shear{n}")
+        log = read_log(tmp_path / "logs" / "shear.log")
+        assert f"on {n} procs" in log
+        if n > 1:
+            assert f"{n} by 1 by 1 MPI processor grid" in log
+        out[n] = tmp_path / f"shear{n}"
+    return out
+
+
 def run_mechanics(tmp_path_factory, scene: str):
     """A test scene through every mechanics stage and its summary; returns its results folder."""
     out = tmp_path_factory.mktemp(scene)

@@ -135,26 +135,13 @@ def test_clumps_on_two_ranks_are_the_serial_run(tmp_path):
     first 1.5 um as in serial: fix rigid sums each body over the ranks in another order, which
     the contacts grow to 2.3e-8 of the kinetic energy and 1e-9 of the works in 6000 steps
     (seen); without the repair of the ghosts' body masses (fix heat/friction) 18 % and 0.5 %."""
-    from conftest import ROOT, run_stage
-    from coupling.liggghts import read_log
+    from conftest import ROOT, run_stage, shear_on_ranks
     text = (ROOT / "tests/scenes/tiny_clumps.toml").read_text().replace("length_um = 10.0", "length_um = 30.0")
     (tmp_path / "wide_clumps.toml").write_text(text)
     run_stage("validate", tmp_path / "wide_clumps.toml", "--outdir", tmp_path)
     run_stage("pack", "--scene", tmp_path / "dem.json", "--out", tmp_path / "packing.h5")
-    walls = []
-    for ranks in (1, 2):
-        dem = json.loads((tmp_path / "dem.json").read_text())
-        dem["dem"]["ranks"] = ranks
-        dem["loading"]["slip_um"] = 1.5
-        dem["dem"]["sample_every_um"] = 1.5
-        sc = tmp_path / f"dem{ranks}.json"
-        sc.write_text(json.dumps(dem))
-        run_stage("shear", "--scene", sc, "--packing", tmp_path / "packing.h5", "--out", tmp_path / f"shear{ranks}")
-        log = read_log(tmp_path / "logs" / "shear.log")
-        assert f"on {ranks} procs" in log
-        if ranks == 2:
-            assert "2 by 1 by 1 MPI processor grid" in log
-        walls.append(np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt"))
+    shears = shear_on_ranks(tmp_path / "dem.json", tmp_path / "packing.h5", tmp_path, slip_um=1.5, sample_every_um=1.5)
+    walls = [np.loadtxt(shears[n] / "wall.txt") for n in (1, 2)]
     for col in (6, 8, 10, 14, 15):          # ke_grains, W_slide, W_contacts, W_damp, W_dissipated
         a, b = walls[0][:, col], walls[1][:, col]
         assert np.abs(a - b).max() <= 1e-7 * np.abs(a).max(), col

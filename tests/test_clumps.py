@@ -361,11 +361,9 @@ def test_two_clumps_conduct_as_two_thermal_nodes(tmp_path):
     the second: with 'bodies all' each clump is one node (its heat shared by mass every
     step), so the first clump's heat follows the two-node recurrence exactly and the total
     is kept; without it the far sphere keeps its heat (it touches nothing)."""
-    import os
-    import subprocess
     from conftest import ROOT
-    exe = os.environ.get("GOUGE_LIGGGHTS", str(ROOT / "build" / "gouge-liggghts"))
-    kc, cp, t0, dt, scale, q0, nsteps = 1.5e-6, 1074.0, 300.0, 5e-11, 100.0, 1e-4, 2000
+    from test_conduction_fix import CP as cp, DT as dt, KC as kc, Q0 as q0, run as run_deck
+    scale, nsteps = 100.0, 2000
     # spheres of radius 0.5 um, 0.8 um apart in a clump; the clumps 0.99 um apart at 2 and 3
     data = """two clumps
 
@@ -385,15 +383,8 @@ Atoms
 """
 
     def run(extra, out):
-        out.mkdir()
-        (out / "c.data").write_text(data)
-        cmd = [exe, "-in", str(ROOT / "tests/decks/clumps_conducting.in"), "-log", str(out / "log"), "-screen", "none",
-               "-var", "datafile", str(out / "c.data"), "-var", "kc", repr(kc), "-var", "cp", repr(cp), "-var", "t0",
-               repr(t0), "-var", "scale", repr(scale), "-var", "q0", repr(q0), "-var", "nsteps", str(nsteps),
-               "-var", "outfile", str(out / "out.txt"), "-var", "fixgroup", "all", "-var", "extra", extra]
-        r = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
-        assert r.returncode == 0, (out / "log").read_text()[-2000:]
-        return np.loadtxt(out / "out.txt"), np.loadtxt(str(out / "out.txt") + ".atoms", skiprows=9)[:, 1]
+        return run_deck(out, scale=scale, nsteps=nsteps, extra=extra, data=data,
+                        deck=ROOT / "tests/decks/clumps_conducting.in")
     series, mass = run("bodies all", tmp_path / "bodies")
     step, heat_a, heat_b = series[:, 0], series[:, 1] + series[:, 2], series[:, 3] + series[:, 4]
     ca, cb = (mass[0] + mass[1]) * cp, (mass[2] + mass[3]) * cp

@@ -37,10 +37,13 @@ Atoms
 """
 
 
-def run(tmp_path, *, scale=100.0, nsteps=2000, group="all", ranks=1, check=True, extra=""):
-    (tmp_path / "two.data").write_text(DATA)
+def run(tmp_path, *, scale=100.0, nsteps=2000, group="all", ranks=1, check=True, extra="", data=DATA, deck=DECK):
+    """The deck (two held grains, or tests/test_clumps.py's two clumps) on ``data``: the printed
+    series and the atoms' masses."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "two.data").write_text(data)
     out = tmp_path / "out.txt"
-    cmd = [str(EXE), "-in", str(DECK), "-log", str(tmp_path / "log"), "-screen", "none",
+    cmd = [str(EXE), "-in", str(deck), "-log", str(tmp_path / "log"), "-screen", "none",
            "-var", "datafile", str(tmp_path / "two.data"), "-var", "kc", repr(KC), "-var", "cp", repr(CP),
            "-var", "t0", repr(T0), "-var", "scale", repr(scale), "-var", "q0", repr(Q0),
            "-var", "nsteps", str(nsteps), "-var", "outfile", str(out), "-var", "fixgroup", group,

@@ -168,22 +168,10 @@ def test_melting_on_the_fly_on_two_ranks_is_the_serial_run(tiny_flash_minerals, 
     same grains converted, the totals equal to round-off grown over 6000 steps (seen: 1.2e-10
     with the split through the gouge; the tiny box used to split above it, where 2 ranks
     could not differ from 1)."""
-    from conftest import run_stage
-    from coupling.liggghts import read_log
-    runs = []
-    for ranks in (1, 2):
-        scene = json.loads((tiny_flash_minerals / "dem.json").read_text())
-        scene["dem"]["ranks"] = ranks
-        scene["loading"]["slip_um"] = 1.5                       # 6000 steps
-        scene["dem"]["sample_every_um"] = 1.5
-        sc = tmp_path / f"dem{ranks}.json"
-        sc.write_text(json.dumps(scene))
-        run_stage("shear", "--scene", sc, "--packing", tiny_flash_minerals / "packing.h5", "--out", tmp_path / f"shear{ranks}")
-        assert f"on {ranks} procs" in read_log(tmp_path / "logs" / "shear.log")
-        if ranks == 2:       # split in x, through the gouge (common.in: processors * 1 1)
-            assert "2 by 1 by 1 MPI processor grid" in read_log(tmp_path / "logs" / "shear.log")
-        runs.append((np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt"), np.loadtxt(tmp_path / f"shear{ranks}" / "flash.txt")))
-    (w1, f1), (w2, f2) = runs
+    from conftest import shear_on_ranks
+    shears = shear_on_ranks(tiny_flash_minerals / "dem.json", tiny_flash_minerals / "packing.h5", tmp_path,
+                            slip_um=1.5, sample_every_um=1.5)           # 6000 steps
+    (w1, f1), (w2, f2) = [(np.loadtxt(shears[n] / "wall.txt"), np.loadtxt(shears[n] / "flash.txt")) for n in (1, 2)]
     assert f1[-1, 1] > 0 and np.array_equal(f1[:, 1], f2[:, 1])           # the same conversions, at the same rows
     assert np.allclose(w1[-1, [8, 9, 10, 14, 15, 17]], w2[-1, [8, 9, 10, 14, 15, 17]], rtol=1e-8, atol=0)
     assert np.allclose(f1[:, 2], f2[:, 2], rtol=1e-8, atol=1e-8 * abs(f1[-1, 2]))

@@ -108,22 +108,11 @@ def test_a_melt_scene_on_two_ranks_is_the_serial_run(tiny_melt, tmp_path):
     boundary) sheared 600 steps on 1 and on 2 ranks from the same packing: the wall series
     (forces, kinetic energy, every heat total, the dashpot heat and the bond energy) are
     the same to round-off (the two runs add the same terms in other orders)."""
-    from conftest import run_stage
+    from conftest import shear_on_ranks
     from coupling.store import WALL_COLUMNS
-    scene = json.loads((tiny_melt / "scene.json").read_text())
-    scene["loading"]["slip_um"] = 0.3                       # 600 steps of 5e-11 s at 10 m/s
-    scene["dem"]["sample_every_um"] = 0.1
-    scene["dem"]["restart_every_um"] = 0.3
-    walls = {}
-    for ranks in (1, 2):
-        scene["dem"]["ranks"] = ranks
-        sc = tmp_path / f"scene{ranks}.json"
-        sc.write_text(json.dumps(scene))
-        run_stage("shear", "--scene", sc, "--packing", tiny_melt / "packing.h5", "--out", tmp_path / f"shear{ranks}")
-        if ranks == 2:       # split in x, through the gouge (common.in: processors * 1 1)
-            assert "2 by 1 by 1 MPI processor grid" in (tmp_path / "logs" / "shear.log").read_text()
-        walls[ranks] = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt", comments="#")
-    one, two = walls[1], walls[2]
+    shears = shear_on_ranks(tiny_melt / "scene.json", tiny_melt / "packing.h5", tmp_path, slip_um=0.3,
+                            sample_every_um=0.1, restart_every_um=0.3)   # 600 steps of 5e-11 s at 10 m/s
+    one, two = [np.loadtxt(shears[n] / "wall.txt", comments="#") for n in (1, 2)]
     assert one.shape == two.shape and one.shape[0] >= 3
     for name in ("fx_on_top_N", "fy_on_top_N", "ke_grains_J", "W_dissipated_J", "W_melt_contacts_J",
                  "Q_dashpot_J", "E_bond_J", "E_area_J"):

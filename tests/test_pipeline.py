@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_stage
-from coupling.liggghts import read_log
 from coupling.store import Store
 
 REQUIRED = ("grains", "length_um", "thickness_um", "slip_um", "mu_peak", "mu_steady", "mu_steady_std",
@@ -234,18 +233,11 @@ def test_compaction_that_does_not_converge_is_an_error(tiny, tmp_path):
 def test_heat_totals_serial_and_two_ranks_agree(tiny, tmp_path):
     """Same packing and steps on 1 and 2 MPI ranks: the heat totals agree to round-off
     (over a short run, before the two trajectories part by chaos)."""
-    totals = []
-    for ranks in (1, 2):
-        scene = json.loads((tiny / "scene.json").read_text())
-        scene["dem"]["ranks"] = ranks
-        scene["loading"]["slip_um"] = 0.5             # 1000 steps
-        scene["dem"]["sample_every_um"] = 0.5
-        sc = tmp_path / f"scene{ranks}.json"
-        sc.write_text(json.dumps(scene))
-        run_stage("shear", "--scene", sc, "--packing", tiny / "packing.h5", "--out", tmp_path / f"shear{ranks}")
-        assert f"on {ranks} procs" in read_log(tmp_path / "logs" / "shear.log")
-        w = np.loadtxt(tmp_path / f"shear{ranks}" / "wall.txt")
-        totals.append(w[-1, [8, 9, 10, 14, 15]])    # W_slide, W_roll, W_contacts, W_damp, W_dissipated
+    from conftest import shear_on_ranks
+    shears = shear_on_ranks(tiny / "scene.json", tiny / "packing.h5", tmp_path, slip_um=0.5,
+                            sample_every_um=0.5)                      # 1000 steps
+    # W_slide, W_roll, W_contacts, W_damp, W_dissipated
+    totals = [np.loadtxt(shears[n] / "wall.txt")[-1, [8, 9, 10, 14, 15]] for n in (1, 2)]
     assert totals[0][0] > 0 and totals[0][1] > 0 and totals[0][3] > 0 and totals[0][4] > totals[0][0]
     assert np.allclose(totals[0], totals[1], rtol=1e-10, atol=0)
 

@@ -103,12 +103,11 @@ def run(args):
                 f"LIGGGHTS holds other masses than the slab convention ({material.MASS_CONVENTION}): atom "
                 f"{bad + 1} has {held[bad]:.6g} kg, expected {mass[bad]:.6g} kg (data file {work / 'init.data'})")
         rw = g["wall_grain_diameter_um"] * um / 2
+        h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
         if body is None:
-            h, phi, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
             n_kept = int((kind == geo.GRAIN).sum())
         else:
             # clumps: the grains' area is their discs' (a clump has its disc's area)
-            h, _, y_bot, y_top = measure(kind, col["y"], col["radius"], s.length, rw)
             phi = float(np.sum(np.pi * np.array([b["radius"] for b in bodies]) ** 2) / (s.length * h))
             # every sphere kept (LIGGGHTS stops on a lost atom): every grain
             n_kept = len(bodies) if np.array_equal(np.sort(body["id"]), col["id"].astype(int)) else -1

@@ -199,9 +199,7 @@ def write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:
     grain's disc radius and mass).  The spheres' centres are written unwrapped about their
     body (read_data wraps them and sets their image flags), so that fix rigid finds each
     body whole."""
-    grain = atoms["type"] == atomtypes.GRAIN
-    ids, cx, cy = clumps.body_centres(atoms["x"][grain], atoms["y"][grain], atoms["molecule"][grain],
-                                      atoms["weight"][grain], length)
+    ids, cx, cy, grain, _, x = clumps.about_centres(atoms, length)
     if not np.array_equal(ids, np.sort(bodies["grain"])):
         raise stage.StageError("the packing's clumps and its spheres' molecule ids disagree")
     order = np.argsort(bodies["grain"])
@@ -209,10 +207,8 @@ def write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:
             for g, m, x, y, i in zip(ids, bodies["mass"][order], cx, cy, bodies["izz"][order])]
     (work / "bodies.txt").write_text(clumps.infile_text(rows))
     # the spheres unwrapped about their body's centroid
-    k = np.searchsorted(ids, atoms["molecule"][grain])
-    dx = atoms["x"][grain] - cx[k]
     atoms["x"] = atoms["x"].astype(float).copy()
-    atoms["x"][grain] = cx[k] + dx - length * np.rint(dx / length)
+    atoms["x"][grain] = x
     write_json(work / "clumps.json", {
         "sphere_id": atoms["id"][grain].tolist(), "grain_id": atoms["molecule"][grain].tolist(),
         "weight": atoms["weight"][grain].tolist(), "body_grain_id": ids.tolist(),

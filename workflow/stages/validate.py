@@ -52,14 +52,9 @@ def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | No
     folder of the packing it shears)."""
     sc = f"{r}/{st.scene_file}"
     fmt = {"r": r, "src": src, "kc": kc or "none", "pk": pk}
-    inputs = [i if i == pipeline.PACK_DECKS else i.format(**fmt)
-              for i in st.inputs if kc is not None or "{kc}" not in i]
-    if pipeline.BINARY in inputs:              # what the binary does, not when it was built
-        at = inputs.index(pipeline.BINARY)
-        inputs[at:at + 1] = pipeline.stamps_of(scene)
-    if pipeline.PACK_DECKS in inputs:          # what the decks do, not when they were edited
-        at = inputs.index(pipeline.PACK_DECKS)
-        inputs[at:at + 1] = pipeline.pack_stamps_of(scene)
+    # the binary and the decks by what they do (their behaviour stamps), not when they were edited
+    inputs = [dep for i in st.inputs if kc is not None or "{kc}" not in i
+              for dep in (pipeline.STAMPED[i](scene) if i in pipeline.STAMPED else [i.format(**fmt)])]
     prereqs = [sc] + [f"{pk if n == 'pack' else r}/{pipeline.BY_NAME[n].output}" for n in st.needs] + inputs
     log = f"{r}/logs/{st.name}.txt"
     if st.name == "thermal_rock":
