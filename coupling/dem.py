@@ -53,6 +53,27 @@ def setup(scene: dict) -> DemSetup:
         nsteps=nsteps, nsample=nsample, nrestart=nrestart, nthermo=nthermo)
 
 
+@dataclass(frozen=True)
+class StepMap:
+    """The steps of a run that went at ``factor`` x its step up to its step ``upto`` (as
+    LIGGGHTS counted them: flash.timestep_before_melt_s, then dem.timestep_s from there, the
+    count reset to ``factor x upto``), in steps of dem.timestep_s.  The identity by default."""
+    factor: int = 1
+    upto: int = -1
+
+    def __call__(self, steps):
+        s = np.asarray(steps, dtype=np.int64)
+        out = np.where(s <= self.upto, s * self.factor, s) if self.factor > 1 else s
+        return int(out) if out.ndim == 0 else out
+
+    def record(self) -> dict:
+        return {"factor": self.factor, "upto_step": self.upto}
+
+    @classmethod
+    def of(cls, record: dict | None) -> "StepMap":
+        return cls(int(record["factor"]), int(record["upto_step"])) if record else cls()
+
+
 #: the atom style of runs with melt clusters: granular plus molecule ids (one per cluster)
 MELT_ATOM_STYLE = "hybrid granular molecular"
 

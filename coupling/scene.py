@@ -217,6 +217,12 @@ SCHEMA: dict[str, dict[str, Param]] = {
                                     "melt.lattice_viscosity_Pa_s (the melt-cluster calibration's 10 Pa s point): "
                                     "dashpot = lattice dashpot x eta(T) / this"),
         "convert_every_steps": Param(I, 1, 1, 10**6, "steps between two checks for grains that have melted"),
+        "timestep_before_melt_s": Param(F, 0.0, 0.0, 1e-6, "the DEM step until the first grain has taken all its "
+                                        "latent heat (0: dem.timestep_s throughout): a whole multiple of "
+                                        "dem.timestep_s within the solid grains' bounds.  The run goes at it in "
+                                        "chunks of dem.restart_every_um; the chunk in which a grain becomes ready "
+                                        "to melt is run again from its start at dem.timestep_s, which the melt "
+                                        "clusters need, and the run goes on at it"),
         "minerals": Param(L, [], doc="the gouge's minerals, names of the mineral table (e.g. quartz, plagioclase, "
                           "k-feldspar, biotite); empty: one material (melting_point_K, latent_heat_J_per_kg, "
                           "[material])", choices=()),
@@ -262,6 +268,36 @@ def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
 def timestep_bound(s: dict) -> float:
     """The largest DEM step a scene's validation allows (s): the smallest of its bounds."""
     return min(share * t for share, t, _ in timestep_bounds(s))
+
+
+def step_factor(s: dict) -> int:
+    """How many steps of dem.timestep_s one step before the first melt is (flash.timestep_before_melt_s;
+    1 without it): validated to be a whole number."""
+    t1 = s.get("flash", {}).get("timestep_before_melt_s", 0.0)
+    return int(round(t1 / s["dem"]["timestep_s"])) if t1 > 0 else 1
+
+
+def _check_step_before_melt(s: dict, path: str) -> None:
+    """flash.timestep_before_melt_s: with melting on the fly, a whole multiple k >= 2 of the step,
+    within the solid grains' bounds, every output interval a whole number of its steps."""
+    from .dem import setup
+    fl, dem = s["flash"], s["dem"]
+    t1, key = fl["timestep_before_melt_s"], "flash.timestep_before_melt_s"
+    if not fl["melting"]:
+        _fail(path, key, t1, "needs flash.melting = true (it is the step until the first grain melts)")
+    k = t1 / dem["timestep_s"]
+    if round(k) < 2 or abs(k - round(k)) > 1e-9 * k:
+        _fail(path, key, t1, f"must be a whole multiple (2 or more) of dem.timestep_s = {dem['timestep_s']:g}")
+    for share, t, what in timestep_bounds(s):
+        if t1 > share * t:
+            _fail(path, key, t1, f"must be at most {share:g} x {t:.3g} s = {share * t:.3g} s, {what}: the solid "
+                  "grains' step")
+    k, d = int(round(k)), setup(s)
+    for name, n, scene_key in (("sample", d.nsample, "dem.sample_every_um"), ("restart", d.nrestart, "dem.restart_every_um"),
+                               ("wall series", d.nthermo, "dem.thermo_every_steps")):
+        if n % k:
+            _fail(path, key, t1, f"gives {k} steps of dem.timestep_s per step, which must divide the {name} interval "
+                  f"({n} steps, {scene_key}): choose that interval as a multiple of {k} steps")
 
 
 def _fail(path, key, value, allowed):
@@ -369,6 +405,8 @@ def _cross_checks(s: dict, path: str) -> None:
         if s["material"]["heat_sources"] != "all":
             _fail(path, "material.heat_sources", s["material"]["heat_sources"],
                   "must be 'all' with flash.melting: a molten grain's heat is every dissipation of its cluster")
+    if fl["timestep_before_melt_s"] > 0:
+        _check_step_before_melt(s, path)
     waves = g["length_um"] / g["wall_wavelength_um"]
     if abs(waves - round(waves)) > 1e-9:
         _fail(path, "geometry.wall_wavelength_um", g["wall_wavelength_um"],

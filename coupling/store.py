@@ -157,12 +157,16 @@ def _numbered(folder: Path, prefix: str) -> list[tuple[int, Path]]:
 
 
 def build(shear_dir, out, *, friction: float, length: float, slab: float, normal_stress: float,
-          attrs: dict | None = None, progress: bool = True) -> dict:
-    """Gather a shear folder (wall.txt, grains.*.dump, contacts.*.dump) into one HDF5 file."""
+          attrs: dict | None = None, progress: bool = True, step_map=None) -> dict:
+    """Gather a shear folder (wall.txt, grains.*.dump, contacts.*.dump) into one HDF5 file.
+    ``step_map`` (coupling.dem.StepMap, the shear manifest's): the LIGGGHTS steps of a run
+    begun at a larger step, stored in steps of its final one."""
     shear_dir = Path(shear_dir)
+    smap = step_map or (lambda s: s)
     wall = np.loadtxt(shear_dir / "wall.txt", ndmin=2)
-    gfiles = _numbered(shear_dir, "grains")
-    cfiles = _numbered(shear_dir, "contacts")
+    wall[:, 0] = smap(wall[:, 0].astype(np.int64))
+    gfiles = [(smap(s), p) for s, p in _numbered(shear_dir, "grains")]
+    cfiles = [(smap(s), p) for s, p in _numbered(shear_dir, "contacts")]
     if not gfiles:
         raise FileNotFoundError(f"{shear_dir}: no grains.*.dump files")
     steps = [s for s, _ in gfiles]
@@ -235,6 +239,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
         # melting on the fly: flash.txt, printed at the wall series' steps
         if (shear_dir / "flash.txt").exists():
             fl = np.loadtxt(shear_dir / "flash.txt", ndmin=2)
+            fl[:, 0] = smap(fl[:, 0].astype(np.int64))
             if fl.shape[0] != wall.shape[0] or not np.array_equal(fl[:, 0], wall[:, 0]):
                 raise ValueError(f"{shear_dir / 'flash.txt'}: not at the steps of wall.txt")
             w.create_dataset("grains_converted", data=fl[:, 1])

@@ -175,3 +175,105 @@ def test_melting_on_the_fly_on_two_ranks_is_the_serial_run(tiny_flash_minerals, 
     assert f1[-1, 1] > 0 and np.array_equal(f1[:, 1], f2[:, 1])           # the same conversions, at the same rows
     assert np.allclose(w1[-1, [8, 9, 10, 14, 15, 17]], w2[-1, [8, 9, 10, 14, 15, 17]], rtol=1e-8, atol=0)
     assert np.allclose(f1[:, 2], f2[:, 2], rtol=1e-8, atol=1e-8 * abs(f1[-1, 2]))
+
+
+def _variant(tmp_path, name, **edits):
+    """tests/scenes/tiny_flash.toml with some lines replaced (key -> new line), validated."""
+    from conftest import ROOT, run_stage
+    text = (ROOT / "tests/scenes/tiny_flash.toml").read_text()
+    for key, line in edits.items():
+        old = next(ln for ln in text.splitlines() if ln.split("=")[0].strip() == key)
+        text = text.replace(old, line)
+    (tmp_path / f"{name}.toml").write_text(text)
+    run_stage("validate", tmp_path / f"{name}.toml", "--outdir", tmp_path / name)
+    return tmp_path / name
+
+
+def test_a_run_begun_at_twice_the_step_goes_on_at_the_melt_step_in_one_step_count(tiny_flash, tmp_path):
+    """flash.timestep_before_melt_s: the run goes at 2 x the step, in chunks of a restart
+    interval, until a grain has taken all its latent heat; that chunk is run again at the step
+    the clusters need, and the store reads one step count (the slip is V dt x step throughout)."""
+    from conftest import run_stage
+    from coupling.scene import read_json
+    r = _variant(tmp_path, "twostep", restart_every_um="restart_every_um = 1.0",
+                 melting="melting = true\ntimestep_before_melt_s = 5e-11")
+    sc = read_json(r / "dem.json")
+    proc = run_stage("shear", "--scene", r / "dem.json", "--packing", tiny_flash / "packing.h5", "--out", r / "shear")
+    assert "the run goes at 2.5e-11 s" in proc.stderr
+    phase = read_json(r / "shear/phase.json")
+    n1 = phase["part1_steps"]
+    assert phase["part"] == 2 and phase["map"] == {"factor": 2, "upto_step": n1} and n1 > 0
+    run_stage("store", "--scene", r / "dem.json", "--shear", r / "shear", "--out", r / "store.h5")
+    run_stage("analyse", "--scene", r / "scene.json", "--store", r / "store.h5", "--out", r / "analysis.h5")
+    man = read_json(r / "shear/manifest.json")
+    nthermo, nsample, dt, v = man["thermo_every_steps"], man["sample_every_steps"], sc["dem"]["timestep_s"], 10.0
+    assert man["liggghts_steps"] == n1 + man["dem_steps"] - 2 * n1
+    with Store(r / "store.h5") as st:
+        w = st.wall()
+        # every row and sample at its place on one grid of the melt step, the first part's too
+        assert np.array_equal(w["step"], nthermo * np.arange(1, w["step"].size + 1))
+        assert np.array_equal(st.steps, nsample * np.arange(st.steps.size))
+        # the upper wall moved at V all along: its slip is V dt x the step count
+        assert np.allclose(w["slip_m"], v * dt * w["step"], rtol=1e-9, atol=1e-12)
+        # no grain converted at the larger step; some after
+        assert np.all(w["grains_converted"][w["step"] <= 2 * n1] == 0) and w["grains_converted"][-1] > 0
+    s = read_json(r / "analyse.json")
+    assert abs(s["energy_audit_whole_run"]["rel_error"]) < 1e-3 and abs(s["energy_audit_rel_error"]) < 1e-3
+    # the clusters' spheres never see the larger step: part 1's fix melt/cluster converts nothing
+    fix_line = lambda log: [ln for ln in log.read_text().splitlines() if ln.startswith("fix melt all melt/cluster")][-1]
+    assert " convert " not in fix_line(r / "logs/shear_part1.log") and " convert " in fix_line(r / "logs/shear.log")
+
+    # interrupted before part 2's first restart: it resumes from the chunk's start, in part 2
+    import shutil
+    failed = tmp_path / "twostep2" / "shear.failed"
+    shutil.copytree(r / "shear", failed)
+    for p in (failed / "restart").glob("*.restart"):
+        if int(p.name.split(".")[1]) > n1:
+            p.unlink()
+    (failed / "manifest.json").unlink()
+    shutil.copy(r / "dem.json", tmp_path / "twostep2" / "dem.json")
+    proc = run_stage("shear", "--scene", tmp_path / "twostep2/dem.json", "--packing", tiny_flash / "packing.h5",
+                     "--out", tmp_path / "twostep2/shear")
+    assert f"resuming the interrupted run at step {2 * n1}" in proc.stderr
+    before, after = np.loadtxt(r / "shear/wall.txt"), np.loadtxt(tmp_path / "twostep2/shear/wall.txt")
+    assert np.array_equal(after[:, 0], before[:, 0])
+    k = int(np.nonzero(after[:, 0] == n1)[0][0])          # part 1's rows as they were
+    assert np.array_equal(after[: k + 1], before[: k + 1])
+    assert read_json(tmp_path / "twostep2/shear/manifest.json")["step_map"] == phase["map"]
+
+
+def test_a_run_that_never_melts_goes_at_the_larger_step_throughout(tiny_flash, tmp_path):
+    from conftest import run_stage
+    from coupling.scene import read_json
+    r = _variant(tmp_path, "nomelt", restart_every_um="restart_every_um = 3.0", slip_um="slip_um = 3.0",
+                 melting="melting = true\ntimestep_before_melt_s = 5e-11", melting_point_K="melting_point_K = 1400.0",
+                 plateau_from_um="plateau_from_um = 1.0")
+    run_stage("shear", "--scene", r / "dem.json", "--packing", tiny_flash / "packing.h5", "--out", r / "shear")
+    man = read_json(r / "shear/manifest.json")
+    assert man["step_map"] == {"factor": 2, "upto_step": man["dem_steps"] // 2}
+    assert man["liggghts_steps"] == man["dem_steps"] // 2
+    run_stage("store", "--scene", r / "dem.json", "--shear", r / "shear", "--out", r / "store.h5")
+    with Store(r / "store.h5") as st:
+        w = st.wall()
+        assert w["step"][-1] == man["dem_steps"] and np.all(w["grains_converted"] == 0)
+        assert np.allclose(w["slip_m"], 10.0 * 2.5e-11 * w["step"], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("line, message", [
+    ("timestep_before_melt_s = 6e-11", "whole multiple"),
+    ("timestep_before_melt_s = 2.5e-11", "whole multiple (2 or more)"),
+    ("timestep_before_melt_s = 5e-10", "solid grains' step"),
+])
+def test_a_step_before_melt_that_cannot_be_used_is_refused(tmp_path, line, message):
+    from conftest import ROOT, run_stage
+    text = (ROOT / "tests/scenes/tiny_flash.toml").read_text().replace("melting = true", "melting = true\n" + line)
+    (tmp_path / "bad.toml").write_text(text)
+    proc = run_stage("validate", tmp_path / "bad.toml", "--outdir", tmp_path / "bad", check=False)
+    assert proc.returncode != 0 and "flash.timestep_before_melt_s" in proc.stderr and message in proc.stderr
+    assert str(tmp_path / "bad.toml") in proc.stderr
+    text = (ROOT / "tests/scenes/tiny_flash.toml").read_text().replace(
+        "melting = true", "melting = true\ntimestep_before_melt_s = 5e-11").replace(
+        "restart_every_um = 6.0", "restart_every_um = 1.00625")      # 4025 steps: not a whole number of 2
+    (tmp_path / "odd.toml").write_text(text)
+    proc = run_stage("validate", tmp_path / "odd.toml", "--outdir", tmp_path / "odd", check=False)
+    assert proc.returncode != 0 and "dem.restart_every_um" in proc.stderr

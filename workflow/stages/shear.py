@@ -12,11 +12,13 @@ import h5py
 import numpy as np
 
 from coupling import atomtypes, clumps, dem, geometry as geo, liggghts, material, melt, minerals as mn, stage
-from coupling.scene import read_json, write_json
+from coupling.scene import read_json, step_factor, write_json
 from coupling.store import WALL_COLUMNS
 
 
 RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder holds
+#: a run begun at a larger step (flash.timestep_before_melt_s): which part it is in
+PHASE_FILE = "phase.json"
 PATH_VARS = ("datafile", "outdir", "topology", "rigidfile")
 
 
@@ -33,17 +35,26 @@ def interrupted_run(out: Path, variables: dict):
             continue
         if read_json(cand / RUN_FILE) != want:
             continue
-        restarts = sorted(cand.glob("restart/shear.*.restart"), key=lambda p: int(p.name.split(".")[1]))
+        smap = step_map(cand)
+        restarts = sorted(cand.glob("restart/shear.*.restart"), key=lambda p: smap(int(p.name.split(".")[1])))
         if restarts:
-            return cand, restarts[-1], int(restarts[-1].name.split(".")[1])
+            return cand, restarts[-1], smap(int(restarts[-1].name.split(".")[1]))
     return None
 
 
-def truncate_after(folder: Path, step: int) -> np.ndarray:
-    """Drop every output of the interrupted run after ``step``; return the wall row at it."""
+def step_map(folder: Path) -> dem.StepMap:
+    """The steps of the run in ``folder`` in steps of dem.timestep_s (the identity but after
+    the part of a run at flash.timestep_before_melt_s)."""
+    f = folder / PHASE_FILE
+    return dem.StepMap.of(read_json(f).get("map")) if f.exists() else dem.StepMap()
+
+
+def truncate_after(folder: Path, step: int, smap: dem.StepMap = dem.StepMap()) -> np.ndarray:
+    """Drop every output of the interrupted run after ``step`` (steps of ``smap``); return the
+    wall row at it."""
     wall = np.loadtxt(folder / "wall.txt", ndmin=2)
-    keep = wall[:, 0] <= step
-    if not np.any(wall[keep, 0] == step):
+    keep = smap(wall[:, 0]) <= step
+    if not np.any(smap(wall[keep, 0]) == step):
         raise stage.StageError(f"{folder}: no wall row at the restart step {step}")
     with open(folder / "wall.txt") as fh:
         header = [ln for ln in fh if ln.startswith("#")][:1]
@@ -51,10 +62,10 @@ def truncate_after(folder: Path, step: int) -> np.ndarray:
     if (folder / "flash.txt").exists():          # melting on the fly's series, likewise
         lines = (folder / "flash.txt").read_text().splitlines(keepends=True)
         (folder / "flash.txt").write_text("".join(ln for ln in lines if ln.startswith("#") or not ln.strip()
-                                                  or int(ln.split()[0]) <= step))
+                                                  or smap(int(ln.split()[0])) <= step))
     for pattern in ("grains.*.dump", "contacts.*.dump", "restart/shear.*.restart", "restart/shear.*.restart.rigid"):
         for p in folder.glob(pattern):
-            if int(p.name.split(".")[1]) > step:
+            if smap(int(p.name.split(".")[1])) > step:
                 p.unlink()
     return wall[keep][-1]
 
@@ -158,7 +169,7 @@ def run(args):
         if clumped:
             write_clumps(work, atoms, bodies, s.length)
         if previous:
-            row = truncate_after(work, previous[2])
+            row = truncate_after(work, previous[2], step_map(work))
             col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
             # the heat fix's totals restart at zero: the deck's offsets carry them on
             v.update(resume=1, restartfile=work / "restart" / previous[1].name, wallmode="append",
@@ -178,18 +189,93 @@ def run(args):
                                 **({"atom_style": dem.MELT_ATOM_STYLE, "molecule": atoms["molecule"]} if clumped else
                                    {"atom_style": dem.MELT_ATOM_STYLE, "molecule": melt.molecule_ids(atoms, clusters)}
                                    if clusters or flash else {}))
-        wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
-                            total_steps=s.nsteps, label="shear", project=True, cwd=work,
-                            resume=previous is not None)
+        k = step_factor(scene)
+        if k > 1:
+            if previous:
+                v.update(restartstep=previous[2])
+            wall, native_steps, smap = run_phases(work, v, s, d["ranks"], logs, k)
+        else:
+            wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
+                                total_steps=s.nsteps, label="shear", project=True, cwd=work,
+                                resume=previous is not None)
+            native_steps, smap = s.nsteps, dem.StepMap()
         write_json(work / "manifest.json", {
             "dem_steps": s.nsteps, "sample_every_steps": s.nsample, "thermo_every_steps": s.nthermo,
             "restart_every_steps": s.nrestart, "timestep_s": s.dt, "velocity_m_per_s": s.velocity,
             "normal_force_N": s.normal_force, "n_top_wall_atoms": n_top,
             "liggghts_vars": {k: str(val) for k, val in v.items()}, "ranks": d["ranks"],
-            "mass_convention": str(attrs.get("mass_convention", material.LEGACY_MASS_CONVENTION))})
-    rate = (atoms["id"].size * s.nsteps) / wall
-    return {"dem_steps": s.nsteps, "dem_timestep_s": s.dt, "rayleigh_time_s": dem.rayleigh_time(scene),
+            "mass_convention": str(attrs.get("mass_convention", material.LEGACY_MASS_CONVENTION)),
+            "step_map": smap.record(), "liggghts_steps": native_steps})
+    rate = (atoms["id"].size * native_steps) / wall
+    info = {"dem_steps": s.nsteps, "dem_timestep_s": s.dt, "rayleigh_time_s": dem.rayleigh_time(scene),
             "particle_steps_per_s": round(rate)}
+    if smap.factor > 1:
+        info.update(steps_before_melt_step=smap.upto, timestep_before_melt_s=s.dt * smap.factor,
+                    slip_at_melt_step_um=round(smap(smap.upto) * s.dt * s.velocity * 1e6, 4), liggghts_steps=native_steps)
+    return info
+
+
+def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int):
+    """A flash run begun at k x the step (flash.timestep_before_melt_s, the solid grains' step).
+
+    Part 1 goes at k x dem.timestep_s, without conversions, in chunks of one restart interval
+    (deck variable phase1) and stops after the chunk in which a grain has taken all its latent
+    heat.  That chunk is dropped and part 2 resumes from its start at dem.timestep_s, the step
+    count reset to what it is in those steps (common.in's restartstep), conversions on.
+    phase.json in the run's folder says which part the run is in and how its steps map to
+    steps of dem.timestep_s (dem.StepMap): an interrupted run resumes in its part (the caller
+    resumes part 2 from its restart like any run) and the store reads one step count.
+    Returns (wall-clock s, LIGGGHTS steps run in all, the map)."""
+    state = read_json(work / PHASE_FILE) if (work / PHASE_FILE).exists() else {"factor": k, "part": 1}
+    n_all, n_chunk = s.nsteps // k, s.nrestart // k
+    seconds, switched = 0.0, False
+    if state["part"] == 1:
+        write_json(work / PHASE_FILE, state)
+        v1 = {key: val for key, val in v.items() if key != "restartstep"}       # part 1 counts its own steps
+        v1.update(phase1=1, dt=s.dt * k, nsteps=n_all, nsample=s.nsample // k, nthermo=s.nthermo // k,
+                  nrestart=n_chunk, meltopts="thermal")
+        seconds += liggghts.run("shear.in", v1, logs / "shear_part1.log", ranks=ranks, total_steps=n_all,
+                                label=f"shear at {k} x the step until a grain melts", project=True, cwd=work,
+                                resume=v.get("resume") == 1)
+        last = int(np.loadtxt(work / "wall.txt", ndmin=2)[-1, 0])
+        if last >= n_all:                 # no grain melted: the whole run at the larger step
+            state = {"factor": k, "part": "done", "map": dem.StepMap(k, n_all).record()}
+            write_json(work / PHASE_FILE, state)
+            return seconds, n_all, dem.StepMap(k, n_all)
+        n1 = (last - 1) // n_chunk * n_chunk          # the start of the chunk that ended at `last`
+        # the chunk dropped first (part 1's steps still), then the map written: a run stopped
+        # in between runs that chunk at the larger step again
+        row = truncate_after(work, n1) if n1 > 0 else None
+        state = {"factor": k, "part": 2, "map": dem.StepMap(k, n1).record(), "part1_steps": n1}
+        write_json(work / PHASE_FILE, state)
+        switched = True
+        print(f"[shear] a grain has taken all its latent heat by step {last} at {k} x the step: from step {n1} "
+              f"(slip {n1 * k * s.dt * s.velocity * 1e6:.4g} um) the run goes at {s.dt:g} s", file=sys.stderr, flush=True)
+    smap = dem.StepMap.of(state["map"])
+    if state["part"] == "done":
+        return seconds, smap.upto, smap
+    n1 = state["part1_steps"]
+    if switched and n1 == 0:              # the first chunk: part 2 from the start (no restart at step 0)
+        for pattern in ("grains.*.dump", "contacts.*.dump", "restart/shear.*.restart"):
+            for f in work.glob(pattern):
+                f.unlink()
+        for name in ("wall.txt", "flash.txt"):
+            (work / name).unlink(missing_ok=True)
+        v2 = {key: val for key, val in v.items() if key != "restartstep"}
+    elif switched:                        # from the restart at the chunk's start
+        col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
+        v2 = dict(v, resume=1, restartfile=work / "restart" / f"shear.{n1}.restart", restartstep=smap(n1),
+                  wallmode="append", wc0=col["W_slide_J"], wr0=col["W_roll_J"], wk0=col["W_contacts_J"],
+                  wd0=col["W_damp_J"], wa0=col["W_dissipated_J"], wm0=col["W_melt_contacts_J"], qv0=col["Q_dashpot_J"])
+    else:                                 # part 2 interrupted: the caller resumed it from its last restart
+        v2 = v
+    if n1 > 0:
+        # the samples at part 2's first step are written again by its set-up, in its own steps
+        for prefix in ("grains", "contacts"):
+            (work / f"{prefix}.{n1}.dump").unlink(missing_ok=True)
+    seconds += liggghts.run("shear.in", v2, logs / "shear.log", ranks=ranks, total_steps=s.nsteps,
+                            label="shear", project=True, cwd=work, resume=True)
+    return seconds, n1 + (s.nsteps - smap(n1)), smap
 
 
 def write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:

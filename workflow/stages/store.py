@@ -21,7 +21,8 @@ def run(args):
                                   "thermo_every_steps": man["thermo_every_steps"],
                                   "d50_m": s.d50, "density_kg_m3": s.density,
                                   "rolling_friction": scene["material"]["rolling_friction"],
-                                  "mass_convention": man.get("mass_convention", material.LEGACY_MASS_CONVENTION)})
+                                  "mass_convention": man.get("mass_convention", material.LEGACY_MASS_CONVENTION)},
+                           step_map=dem.StepMap.of(man.get("step_map")))
     return {"samples": info["samples"], "contacts_stored": info["contacts_stored"],
             "max_overlap_over_d50": round(info["max_overlap_m"] / s.d50, 5)}
 
