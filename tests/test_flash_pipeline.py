@@ -277,3 +277,30 @@ def test_a_step_before_melt_that_cannot_be_used_is_refused(tmp_path, line, messa
     (tmp_path / "odd.toml").write_text(text)
     proc = run_stage("validate", tmp_path / "odd.toml", "--outdir", tmp_path / "odd", check=False)
     assert proc.returncode != 0 and "dem.restart_every_um" in proc.stderr
+
+
+def test_a_flash_run_on_two_ranks_resumes_split_through_the_gouge(tiny_flash_minerals, tmp_path):
+    """A resumed run takes the processor grid set before read_restart: common.in sets x only
+    there too.  Resumed split in y, the rank above the gouge had no atoms and LIGGGHTS 3.8's
+    compute property/atom read a pointer it never set (a crash in 4 resumes of 5, seen)."""
+    import shutil
+    from conftest import run_stage, shear_on_ranks
+    from coupling.liggghts import read_log
+    shears = shear_on_ranks(tiny_flash_minerals / "dem.json", tiny_flash_minerals / "packing.h5", tmp_path,
+                            slip_um=1.5, sample_every_um=0.5, restart_every_um=0.5, ranks=(2,))
+    done = shears[2]
+    failed = tmp_path / "shear2.failed"
+    shutil.copytree(done, failed)
+    steps = sorted(int(p.name.split(".")[1]) for p in (failed / "restart").glob("*.restart"))
+    for s in steps[1:]:
+        (failed / "restart" / f"shear.{s}.restart").unlink()
+    (failed / "manifest.json").unlink()
+    before = np.loadtxt(done / "flash.txt")
+    proc = run_stage("shear", "--scene", tmp_path / "dem2.json", "--packing", tiny_flash_minerals / "packing.h5",
+                     "--out", tmp_path / "shear2")
+    assert f"resuming the interrupted run at step {steps[0]}" in proc.stderr
+    assert "2 by 1 by 1 MPI processor grid" in read_log(tmp_path / "logs" / "shear.log")
+    after = np.loadtxt(tmp_path / "shear2" / "flash.txt")
+    k = int(np.nonzero(after[:, 0] == steps[0])[0][0])
+    assert np.array_equal(after[: k + 1], before[: k + 1]) and after[-1, 0] == before[-1, 0]
+    assert after[-1, 1] > 0 and np.all(np.diff(after[:, 1]) >= 0)
