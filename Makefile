@@ -13,7 +13,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry flash flash-minerals campaign campaign-graph report paraview test-cluster bench-scale inrun-check bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison flash-gather bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -207,6 +207,11 @@ flash: setup
 	$(MAKE) $(foreach s,$(FLASH_SCENES),results/$(s)/summary.json) results/inrun_check/summary.json SCENE=$(firstword $(FLASH_SCENES)) SCENES="$(FLASH_SCENES) $(INRUN_SCENES)"
 	$(FLASH_CMD)
 FLASH_CMD = $(PY) -m workflow.flash_study --runs $(foreach s,$(FLASH_SCENES),results/$(s)) --inrun-check results/inrun_check/summary.json --out results/flash_H45
+# the same from the runs that are here and the saved summaries (make save-reference SCENE=<run>) of
+# those that are not: a campaign over several sessions on machines that keep no results/
+flash-gather: setup
+	$(FLASH_CMD) --saved
+	$(FLASH_MINERALS_CMD) --saved
 # quartz only against a granite's four minerals, at 10 m/s (the same runs' length and loading)
 FLASH_MINERAL_SCENES := flash_minerals_quartz flash_minerals_granite
 flash-minerals: setup

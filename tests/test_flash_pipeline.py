@@ -304,3 +304,27 @@ def test_a_flash_run_on_two_ranks_resumes_split_through_the_gouge(tiny_flash_min
     k = int(np.nonzero(after[:, 0] == steps[0])[0][0])
     assert np.array_equal(after[: k + 1], before[: k + 1]) and after[-1, 0] == before[-1, 0]
     assert after[-1, 1] > 0 and np.all(np.diff(after[:, 1]) >= 0)
+
+
+def test_the_flash_study_counts_a_run_from_its_saved_summary(tiny_flash, tmp_path):
+    """A campaign over sessions whose machines keep no results/: a run that is not here counts
+    by its saved summary (make save-reference), the figures show the runs that are here."""
+    import subprocess
+    import sys
+    from conftest import ROOT
+    s = json.loads((tiny_flash / "summary.json").read_text())
+    other = dict(s, V_m_per_s=s["V_m_per_s"] / 3, slip_first_melt_um=7.5)
+    (tmp_path / "saved" / "flash_gone").mkdir(parents=True)
+    (tmp_path / "saved" / "flash_gone" / "summary.json").write_text(json.dumps(other))
+    cmd = [sys.executable, "-m", "workflow.flash_study", "--runs", str(tiny_flash), str(tmp_path / "flash_gone"),
+           "--out", str(tmp_path / "flash"), "--maps", "1", "--frames", "2"]
+    proc = subprocess.run(cmd + ["--saved", str(tmp_path / "saved")], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads((tmp_path / "flash" / "summary.json").read_text())
+    assert out["V_m_per_s"] == [other["V_m_per_s"], s["V_m_per_s"]]            # by velocity
+    assert out["slip_first_melt_um"] == [7.5, s["slip_first_melt_um"]]
+    assert out["from_saved_summary"] == ["flash_gone"]
+    assert sum(n.startswith("flash_map") for n in out["figures"]) == 1
+    # without --saved the missing run is an error that names it
+    bad = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 1 and "flash_gone" in bad.stderr

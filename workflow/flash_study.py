@@ -29,22 +29,42 @@ KEYS = ("V_m_per_s", "slip_first_melt_um", "time_first_melt_s", "melt_fraction_f
         "melt_fraction_final_by_mineral")
 
 
-def run_summary(folder: Path) -> dict:
+#: where a run's saved summary is kept (make save-reference SCENE=<run>)
+REFERENCE = Path(__file__).resolve().parent.parent / "reference"
+
+
+def run_summary(folder: Path, saved: Path | None = None) -> dict:
+    """The run's summary.json (or analyse.json); with ``saved`` (a folder of saved summaries,
+    e.g. reference/), when the run's folder has neither, its saved summary
+    <saved>/<run>/summary.json."""
     for name in ("summary.json", "analyse.json"):
         if (folder / name).exists():
             return read_json(folder / name)
-    raise FileNotFoundError(f"{folder}: no summary.json or analyse.json (run its analyse stage first)")
+    if saved is not None and (saved / folder.name / "summary.json").exists():
+        return read_json(saved / folder.name / "summary.json")
+    raise FileNotFoundError(f"{folder}: no summary.json or analyse.json (run its analyse stage first)"
+                            + ("" if saved is None else f", and no saved {saved / folder.name / 'summary.json'}"))
 
 
-def gather(runs: list[Path], inrun_check: Path | None) -> dict:
-    rows = sorted(((run_summary(r), r) for r in runs), key=lambda x: x[0]["V_m_per_s"])
+def present(runs: list[Path]) -> list[Path]:
+    """The runs whose results are here (analysis.h5, store.h5): the figures' runs."""
+    return [r for r in runs if (r / "analysis.h5").exists() and (r / "store.h5").exists()]
+
+
+def gather(runs: list[Path], inrun_check: Path | None, saved: Path | None = None) -> dict:
+    rows = sorted(((run_summary(r, saved), r) for r in runs), key=lambda x: x[0]["V_m_per_s"])
     for s, r in rows:
         if "slip_first_melt_um" not in s:
             raise ValueError(f"{r}: not a run melting on the fly (no slip_first_melt_um: scene without [flash])")
     out = {k: [s.get(k) for s, _ in rows] for k in KEYS}
     out["runs"] = [str(r) for _, r in rows]
     out["scenes"] = [r.name for _, r in rows]
+    # a run whose results are not here (another session's machine) counts by its saved summary
+    here = set(present(runs))
+    out["from_saved_summary"] = [r.name for _, r in rows if r not in here]
     out["slip_um"] = [s.get("slip_um") for s, _ in rows]
+    if inrun_check is not None and not inrun_check.exists() and saved is not None:
+        inrun_check = saved / inrun_check.parent.name / inrun_check.name      # its saved summary
     if inrun_check is not None and inrun_check.exists():
         chk = read_json(inrun_check)
         by_v = dict(zip(chk["V_m_per_s"], chk["inrun_vs_second_pass_rel_error"]))
@@ -171,17 +191,23 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, help="folder of summary.json and the figures")
     p.add_argument("--maps", type=int, default=4, help="maps of the fastest run at this many slips")
     p.add_argument("--frames", type=int, default=60, help="frames of its animation")
+    p.add_argument("--saved", nargs="?", const=str(REFERENCE), default=None, metavar="DIR",
+                   help="a run without results here counts by its saved summary DIR/<run>/summary.json (default "
+                   "DIR: reference/, make save-reference SCENE=<run>); the figures show the runs that are here")
     a = p.parse_args(argv)
     t0 = time.time()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     try:
         runs = [Path(r) for r in a.runs]
-        summary = gather(runs, Path(a.inrun_check) if a.inrun_check else None)
-        summary["figures"] = figures(runs, out)
-        # maps and the animation of the fastest run (the most melt)
-        fastest = max(runs, key=lambda r: run_summary(r)["V_m_per_s"])
-        summary["figures"] += maps_and_animation(fastest, out, maps=a.maps, frames=a.frames)
+        saved = Path(a.saved) if a.saved else None
+        summary = gather(runs, Path(a.inrun_check) if a.inrun_check else None, saved=saved)
+        drawn = present(runs) if a.saved else runs
+        summary["figures"] = figures(drawn, out) if drawn else []
+        # maps and the animation of the fastest run here (the most melt)
+        if drawn:
+            fastest = max(drawn, key=lambda r: run_summary(r)["V_m_per_s"])
+            summary["figures"] += maps_and_animation(fastest, out, maps=a.maps, frames=a.frames)
     except (FileNotFoundError, ValueError, KeyError) as e:
         print(f"[flash] FAILED: {e}", file=sys.stderr)
         return 1
