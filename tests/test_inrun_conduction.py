@@ -59,3 +59,16 @@ def test_inrun_temperatures_and_the_second_pass_converging_to_them(tmp_path, sce
     assert np.all(walls1 == 0.0)
     total = cond1.sum(axis=1)
     assert total[-1] < 0 and np.all(np.diff(total) <= 1e-22)
+    if scene == "tiny_inrun":
+        # make inrun-check's program over the fine run: every sample (0.2 um) and every 5th (1 um)
+        import subprocess
+        import sys
+        proc = subprocess.run([sys.executable, "-m", "workflow.inrun_check", "--stores", str(fine / "store.h5"),
+                               "--strides", "1,5", "--out", str(tmp_path / "check")], cwd=ROOT, capture_output=True,
+                              text=True)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        s = read_json(tmp_path / "check" / "summary.json")
+        assert s["sample_interval_um"] == pytest.approx(0.2) and s["runs"][0]["levels"] == ["0.2um", "1um"]
+        fine_err, coarse_err = s["inrun_vs_second_pass_rel_error"][0], s["inrun_vs_second_pass_1um_rel_error"][0]
+        assert 0 < fine_err < coarse_err
+        assert s["runs"][0]["T_max_inrun_K"] == pytest.approx(float(T2.max()), rel=1e-12)

@@ -26,7 +26,12 @@ from coupling.scene import read_json, write_json
 from coupling.store import Store
 
 
-def check(store: Path, substeps: int) -> dict:
+def level_label(interval_um: float) -> str:
+    """'0.25um', '1um', '0.01um': a sampling interval as the summary's keys name it."""
+    return f"{interval_um:.6g}um"
+
+
+def check(store: Path, substeps: int, strides=(1, 4)) -> dict:
     sc = read_json(store.parent / "scene.json")
     ir = sc["inrun"]
     V, k_c = ir["velocity_m_per_s"] or sc["loading"]["velocity_m_per_s"], ir["k_c_W_per_K"]
@@ -40,7 +45,11 @@ def check(store: Path, substeps: int) -> dict:
     out = {"scene": sc["name"], "V_m_per_s": V, "k_c_W_per_K": k_c, "grains": int(g.sum()),
            "slip_um": float(ns.slip[-1] / 1e-6), "T_max_inrun_K": float(T_in.max()),
            "T_min_inrun_K": float(T_in.min())}
-    for label, stride, sub in (("0.25um", 1, substeps), ("1um", 4, 4 * substeps)):
+    sample_um = float(np.median(np.diff(ns.slip))) / 1e-6
+    base = max(1, int(round(substeps * sample_um / 0.25)))      # implicit steps per stored sample
+    out["levels"] = [level_label(s * sample_um) for s in strides]
+    for stride in strides:
+        label, sub = level_label(stride * sample_um), stride * base
         t1 = time.time()
         sub_ns = thermal.subsampled(ns, stride) if stride > 1 else ns
         r = thermal.second_pass(sub_ns, k_c=k_c, cp=cp, velocity=V, substeps=sub, t0=t0, t_wall=t0)
@@ -60,19 +69,25 @@ def check(store: Path, substeps: int) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--stores", nargs="+", type=Path, required=True)
-    p.add_argument("--substeps", type=int, default=2, help="implicit steps per 0.25 um sample (default 2: 8 per um)")
+    p.add_argument("--substeps", type=int, default=2, help="implicit steps per 0.25 um of slip (default 2: 8 per um; "
+                   "at least one per stored sample)")
+    p.add_argument("--strides", default="1,4", help="the passes: over every n-th stored sample, for each n (the first "
+                   "the check's: inrun_vs_second_pass_rel_error)")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    rows = [check(s, a.substeps) for s in a.stores]
+    strides = [int(s) for s in a.strides.split(",")]
+    rows = [check(s, a.substeps, strides) for s in a.stores]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(1, len(rows), figsize=(5 * len(rows), 4.5), squeeze=False)
     for ax, r in zip(axs[0], rows):
-        ax.plot(r["_T_0.25um"], r["_T_in"], ".", ms=2, label="pass over 0.25 um samples")
-        ax.plot(r["_T_1um"], r["_T_in"], ".", ms=2, alpha=0.5, label="pass over 1 um samples")
-        lo, hi = min(r["_T_in"].min(), r["_T_1um"].min()), max(r["_T_in"].max(), r["_T_1um"].max())
+        for j, lab in enumerate(r["levels"]):
+            ax.plot(r[f"_T_{lab}"], r["_T_in"], ".", ms=2, alpha=1.0 if j == 0 else 0.5,
+                    label=f"pass over {lab[:-2]} um samples")
+        coarse = r[f"_T_{r['levels'][-1]}"]
+        lo, hi = min(r["_T_in"].min(), coarse.min()), max(r["_T_in"].max(), coarse.max())
         ax.plot([lo, hi], [lo, hi], "k-", lw=0.8)
         ax.set(xlabel="second pass, grain temperature (K)", ylabel="in-run, grain temperature (K)",
                title=f"V = {r['V_m_per_s']:g} m/s, {r['slip_um']:.0f} um")
@@ -81,10 +96,13 @@ def main(argv=None) -> int:
     (a.out / "figures").mkdir(exist_ok=True)
     fig.savefig(a.out / "figures" / "inrun_vs_second_pass.png", dpi=110)
     plt.close(fig)
+    first = rows[0]["levels"][0]
     summary = {"V_m_per_s": [r["V_m_per_s"] for r in rows],
-               "inrun_vs_second_pass_rel_error": [r["pass_0.25um"]["max_rel"] for r in rows],
-               "inrun_vs_second_pass_mean_rel_error": [r["pass_0.25um"]["mean_rel"] for r in rows],
-               "inrun_vs_second_pass_1um_rel_error": [r["pass_1um"]["max_rel"] for r in rows],
+               "sample_interval_um": float(first[:-2]),
+               "inrun_vs_second_pass_rel_error": [r[f"pass_{first}"]["max_rel"] for r in rows],
+               "inrun_vs_second_pass_mean_rel_error": [r[f"pass_{first}"]["mean_rel"] for r in rows],
+               **{f"inrun_vs_second_pass_{lab}_rel_error": [r[f"pass_{lab}"]["max_rel"] for r in rows]
+                  for lab in rows[0]["levels"][1:]},
                "runs": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]}
     write_json(a.out / "summary.json", summary)
     print(f"[inrun-check] {a.out / 'summary.json'}", file=sys.stderr)
