@@ -119,6 +119,30 @@ def scaled(unit: Clump, radius: float, mass: float) -> Clump:
                  inertia=unit.inertia * mass * radius ** 2)
 
 
+def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int, sample: int = 256) -> dict:
+    """How much shorter a clump's contact times are than its grain's disc (the DEM step's
+    bounds, coupling.scene.timestep_bounds): the clumps of a scene's shape (its first
+    ``sample`` clumps of ``seed`` and the regular polygon, whose spheres are the smallest).
+
+    - ``radius``: the smallest sphere's radius / its grain's: the Rayleigh time of the
+      spheres the DEM integrates scales with it;
+    - ``mass``: the smallest effective mass at a contact / the grain's mass.  A contact on
+      sphere j (centre c_j from the centroid, normal n) moves the body's point there with
+      1/m_eff = 1/M + (c_j x n)^2 / I, at most |c_j|^2 / I;
+    - ``hertz``: the Hertz contact time's factor sqrt(mass) x radius^(-1/6) (the time
+      sqrt(m* / k_n), k_n growing as R*^(1/3) at a given force)."""
+    units = unit_clumps(sample, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, seed=seed)
+    angles = 2 * math.pi * np.arange(spheres) / spheres
+    pts = spread * np.c_[np.cos(angles), np.sin(angles)]
+    m = union_moments(pts, np.full(spheres, sphere_ratio))
+    scale = math.sqrt(math.pi / m["area"])
+    regular = Clump(offsets=pts * scale, radius=sphere_ratio * scale, mass=1.0,
+                    inertia=1.0 / m["area"] * union_moments(pts * scale, np.full(spheres, sphere_ratio * scale))["polar_moment"])
+    radius = min(min(u.radius for u in units), regular.radius)
+    mass = min(1.0 / (1.0 + u.mass * float(np.max(np.sum(u.offsets ** 2, axis=1))) / u.inertia) for u in units + [regular])
+    return {"radius": radius, "mass": mass, "hertz": math.sqrt(mass) * radius ** (-1.0 / 6.0)}
+
+
 def bounding_radius(c: Clump) -> float:
     """The radius of the smallest circle about the centroid that holds the clump."""
     return float(np.max(np.hypot(*c.offsets.T)) + c.radius)

@@ -259,6 +259,18 @@ def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
     from .dem import hertz_time, rayleigh_time
     g = s["geometry"]
     t_r, hz = rayleigh_time(s), hertz_time(s)
+    gr = s.get("grains", {})
+    if gr.get("model") == "clumps":
+        # a clump's spheres are smaller than its grain, and a contact off its centroid's line
+        # moves less mass (grains.clump_spheres, clump_spread, clump_sphere_ratio, clump_seed)
+        from .clumps import step_factors
+        f = step_factors(spheres=gr["clump_spheres"], spread=gr["clump_spread"], sphere_ratio=gr["clump_sphere_ratio"],
+                         seed=gr["clump_seed"])
+        return [(RAYLEIGH_SHARE, t_r * f["radius"], "the Rayleigh time of the smallest clump's spheres (radius "
+                 f"{f['radius']:.3g} x the smallest grain's)"),
+                (HERTZ_SHARE, hz["time_s"] * f["hertz"], "the oscillation time of two smallest clumps' Hertz contact "
+                 f"(the grains' x {f['hertz']:.3g}: spheres of {f['radius']:.3g} x the grain's radius, effective mass "
+                 f"down to {f['mass']:.3g} x the grain's at a contact off the centroid)")]
     return [(RAYLEIGH_SHARE, t_r, "the Rayleigh time of the smallest grain"),
             (HERTZ_SHARE, hz["time_s"], "the oscillation time pi sqrt(m*/k_n) of two smallest grains' Hertz "
              f"contact at the expected overlap {hz['overlap_m'] / (g['d50_um'] * 1e-6):.3g} d50 (force sigma_n "
@@ -427,7 +439,15 @@ def _cross_checks(s: dict, path: str) -> None:
             _fail(path, "dem.timestep_s", dem["timestep_s"],
                   f"must be at most {share:g} x {t:.3g} s = {share * t:.3g} s, {what} (geometry.d50_um, "
                   "geometry.dmax_over_dmin, material.density_kg_m3, material.youngs_modulus_GPa, "
-                  "material.poisson_ratio, loading.normal_stress_MPa): the step would not resolve it")
+                  "material.poisson_ratio, loading.normal_stress_MPa"
+                  + (", grains.clump_spheres, clump_spread, clump_sphere_ratio" if s["grains"]["model"] == "clumps" else "")
+                  + "): the step would not resolve it")
+    from .dem import setup as dem_setup
+    d = dem_setup(s)
+    if d.nrestart % d.nthermo and d.nrestart < d.nsteps:
+        _fail(path, "dem.restart_every_um", dem["restart_every_um"],
+              f"gives {d.nrestart} steps of dem.timestep_s = {dem['timestep_s']:g} s, not a whole number of the wall "
+              f"series' {d.nthermo} (dem.thermo_every_steps): a run resumed from a restart needs the wall row there")
     mt = s["melt"]
     if mt["fraction"] > 0 or fl["melting"]:
         if mt["fraction"] > 0 and s["material"]["heat_sources"] != "all":

@@ -397,3 +397,39 @@ Atoms
     # conduction, is shared again at the next step's start)
     bare, _ = run("", tmp_path / "bare")
     assert np.abs(bare[:, 1] + bare[:, 2]).max() == 0.0 and np.all(bare[:, 4] == q0)
+
+
+@pytest.mark.parametrize("spheres, spread, ratio", [(2, 0.55, 0.6), (3, 0.5, 0.6), (4, 0.45, 0.5)])
+def test_the_step_bounds_of_clumps_are_their_smallest_spheres_and_lightest_contacts(spheres, spread, ratio):
+    """validate's DEM step bounds for clumps (clumps.step_factors): the smallest sphere of any
+    clump of the shape (the regular polygon's), and the lightest contact: a unit impulse along
+    the normal n at a point of sphere j moves that point by 1/M + (c_j x n)^2 / I."""
+    f = clumps.step_factors(spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3)
+    others = clumps.unit_clumps(2000, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=11)
+    assert min(u.radius for u in others) >= f["radius"] - 1e-12
+    assert f["radius"] < min(u.radius for u in clumps.unit_clumps(256, spheres=spheres, spread=spread,
+                                                                   sphere_ratio=ratio, seed=3)) + 0.02
+    theta = np.linspace(0.0, 2 * math.pi, 3601)
+    normals = np.c_[np.cos(theta), np.sin(theta)]
+    worst = 1.0
+    for u in clumps.unit_clumps(256, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3):
+        for c in u.offsets:
+            point = c + u.radius * normals                          # on sphere j, normal n outwards
+            arm = point[:, 0] * normals[:, 1] - point[:, 1] * normals[:, 0]
+            worst = min(worst, float(np.min(1.0 / (1.0 / u.mass + arm ** 2 / u.inertia))) / u.mass)
+    assert worst >= f["mass"] - 1e-9 and worst == pytest.approx(f["mass"], abs=2e-3)
+    assert f["hertz"] == pytest.approx(math.sqrt(f["mass"]) * f["radius"] ** (-1 / 6), rel=1e-14)
+
+
+def test_validate_refuses_a_step_that_the_clumps_spheres_do_not_resolve(tmp_path):
+    from conftest import ROOT, run_stage
+    text = (ROOT / "tests/scenes/tiny_clumps.toml").read_text()
+    assert "timestep_s = 4e-11" in text
+    (tmp_path / "coarse.toml").write_text(text.replace("timestep_s = 4e-11", "timestep_s = 5e-11"))
+    proc = run_stage("validate", tmp_path / "coarse.toml", "--outdir", tmp_path / "coarse", check=False)
+    assert proc.returncode != 0 and "dem.timestep_s" in proc.stderr and "clump's spheres" in proc.stderr
+    assert "grains.clump_spheres" in proc.stderr
+    # the same step on round grains of the same sizes is within their bound
+    round_text = text.replace("timestep_s = 4e-11", "timestep_s = 5e-11").replace('model = "clumps"', 'model = "round"')
+    (tmp_path / "round.toml").write_text(round_text)
+    assert run_stage("validate", tmp_path / "round.toml", "--outdir", tmp_path / "round", check=False).returncode == 0
