@@ -48,7 +48,7 @@ help:
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
 	@echo "make inrun-check           heat conducted inside the DEM run against the second pass (dry_H45, 100 um, 10/1/0.1 m/s)"
 	@echo "make inrun-check-fine      the same over dry_H45's first 10 um sampled every 0.01 um (the pass converged)"
-	@echo "make flash                 melting on the fly: dry_H45 at 1, 3, 10 m/s up to 1 mm (about 2 h per run) -> results/flash_H45"
+	@echo "make flash                 melting on the fly: dry_H45 at 1, 3, 10 m/s up to 1 mm (about 1-1.5 h per run) -> results/flash_H45"
 	@echo "make flash-minerals        melting on the fly at 10 m/s: quartz only against a granite's four minerals -> results/flash_minerals"
 	@echo "make bench-inrun           cost of the in-run conduction against the heat fix alone (dry_H45 packing)"
 	@echo "make bench-scale           weak scaling: L = 100, 200, 400 um on 1 and 2 ranks, DEM and thermal pass, and a 1 mm projection"
@@ -211,7 +211,7 @@ results/inrun_check_fine/summary.json: $(foreach s,$(INRUN_FINE_SCENES),results/
 
 # melting on the fly (issue 13, SPEC 7): dry_H45 at 1, 3 and 10 m/s up to 1 mm, heat conducted
 # in the run into the rock chain, grains turned into melt clusters as they melt (each run about
-# 2 h on one core at the step before melt; they resume from their restart files), gathered with
+# 1-1.5 h on one core at the step before melt; they resume from their restart files), gathered with
 # the melting-off check
 FLASH_SCENES := flash_H45_V10 flash_H45_V3 flash_H45_V1
 flash: setup
