@@ -45,6 +45,11 @@ def test_defaults_filled(tmp_path):
     ("[melt]\nfraction = 0.5\ndensity_scale = 30.0\n", "melt.density_scale", "30.0", "Reynolds number"),
     # the default step, 5e-11 s, is 0.145 of a melt sphere's Rayleigh time
     ("[melt]\nfraction = 0.5\n", "dem.timestep_s", "5e-11", "Rayleigh time of a melt sphere"),
+    # the default 100 um at 10 m/s and 5e-11 s: 200 000 steps, not a whole number of 300-step wall rows
+    ("[dem]\nthermo_every_steps = 300\n", "dem.restart_every_um", "100.0", "not a whole number of the wall"),
+    # the default clumps (3 spheres, spread 0.5, ratio 0.6) at the round grains' step
+    ("[grains]\nmodel = 'clumps'\n[material]\nrolling_friction = 0.0\n", "dem.timestep_s", "5e-11",
+     "clump's spheres"),
 ])
 def test_error_names_file_key_value_allowed(tmp_path, text, key, value, allowed):
     p = write(tmp_path, text)
