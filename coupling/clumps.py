@@ -16,6 +16,7 @@ integrands: 24 points give machine precision on an arc):
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -95,12 +96,18 @@ def make_clump(rng: np.random.Generator, grain_radius: float, mass: float, *, sp
         raise ValueError(f"clump: spheres {spheres} (2..8), spread {spread} (0..1), sphere_ratio "
                          f"{sphere_ratio} (0..1]")
     angles = np.sort(rng.uniform(0.0, 2 * math.pi, spheres))
+    return _clump_on(angles, grain_radius, mass, spread=spread, sphere_ratio=sphere_ratio)
+
+
+def _clump_on(angles, grain_radius: float, mass: float, *, spread: float, sphere_ratio: float) -> Clump:
+    """Spheres at these angles on the circle of radius spread x R, each of radius
+    sphere_ratio x R, scaled so that the union's area is pi R^2; centred on its centroid."""
     pts = spread * grain_radius * np.c_[np.cos(angles), np.sin(angles)]
     r = sphere_ratio * grain_radius
-    m = union_moments(pts, np.full(spheres, r))
+    m = union_moments(pts, np.full(len(angles), r))
     scale = math.sqrt(math.pi * grain_radius ** 2 / m["area"])
     pts, r = pts * scale, r * scale
-    m = union_moments(pts, np.full(spheres, r))
+    m = union_moments(pts, np.full(len(angles), r))
     offsets = pts - np.array(m["centroid"])
     return Clump(offsets=offsets, radius=r, mass=mass, inertia=mass / m["area"] * m["polar_moment"])
 
@@ -119,6 +126,7 @@ def scaled(unit: Clump, radius: float, mass: float) -> Clump:
                  inertia=unit.inertia * mass * radius ** 2)
 
 
+@functools.lru_cache(maxsize=64)
 def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int, sample: int = 256) -> dict:
     """How much shorter a clump's contact times are than its grain's disc (the DEM step's
     bounds, coupling.scene.timestep_bounds): the clumps of a scene's shape (its first
@@ -132,12 +140,7 @@ def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int,
     - ``hertz``: the Hertz contact time's factor sqrt(mass) x radius^(-1/6) (the time
       sqrt(m* / k_n), k_n growing as R*^(1/3) at a given force)."""
     units = unit_clumps(sample, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, seed=seed)
-    angles = 2 * math.pi * np.arange(spheres) / spheres
-    pts = spread * np.c_[np.cos(angles), np.sin(angles)]
-    m = union_moments(pts, np.full(spheres, sphere_ratio))
-    scale = math.sqrt(math.pi / m["area"])
-    regular = Clump(offsets=pts * scale, radius=sphere_ratio * scale, mass=1.0,
-                    inertia=1.0 / m["area"] * union_moments(pts * scale, np.full(spheres, sphere_ratio * scale))["polar_moment"])
+    regular = _clump_on(2 * math.pi * np.arange(spheres) / spheres, 1.0, 1.0, spread=spread, sphere_ratio=sphere_ratio)
     radius = min(min(u.radius for u in units), regular.radius)
     mass = min(1.0 / (1.0 + u.mass * float(np.max(np.sum(u.offsets ** 2, axis=1))) / u.inertia) for u in units + [regular])
     return {"radius": radius, "mass": mass, "hertz": math.sqrt(mass) * radius ** (-1.0 / 6.0)}

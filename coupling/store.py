@@ -14,7 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .dem import read_text_dump
+from .dem import StepMap, read_text_dump
 from .atomtypes import MELT
 from .geometry import CONTACT_GRAINS, GRAIN, WALL_BOTTOM, WALL_TOP
 
@@ -162,7 +162,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
     ``step_map`` (coupling.dem.StepMap, the shear manifest's): the LIGGGHTS steps of a run
     begun at a larger step, stored in steps of its final one."""
     shear_dir = Path(shear_dir)
-    smap = step_map or (lambda s: s)
+    smap = step_map or StepMap()
     wall = np.loadtxt(shear_dir / "wall.txt", ndmin=2)
     wall[:, 0] = smap(wall[:, 0].astype(np.int64))
     gfiles = [(smap(s), p) for s, p in _numbered(shear_dir, "grains")]

@@ -70,6 +70,15 @@ def truncate_after(folder: Path, step: int, smap: dem.StepMap = dem.StepMap()) -
     return wall[keep][-1]
 
 
+def resume_vars(restart: Path, row: np.ndarray) -> dict:
+    """The deck variables of a run resumed from ``restart``, whose wall row is ``row``: the
+    heat fix's totals restart at zero, so the deck's offsets carry them on."""
+    col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
+    return {"resume": 1, "restartfile": restart, "wallmode": "append",
+            "wc0": col["W_slide_J"], "wr0": col["W_roll_J"], "wk0": col["W_contacts_J"], "wd0": col["W_damp_J"],
+            "wa0": col["W_dissipated_J"], "wm0": col["W_melt_contacts_J"], "qv0": col["Q_dashpot_J"]}
+
+
 def run(args):
     scene = stage.load(args)
     s = dem.setup(scene)
@@ -170,12 +179,7 @@ def run(args):
             write_clumps(work, atoms, bodies, s.length)
         if previous:
             row = truncate_after(work, previous[2], step_map(work))
-            col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
-            # the heat fix's totals restart at zero: the deck's offsets carry them on
-            v.update(resume=1, restartfile=work / "restart" / previous[1].name, wallmode="append",
-                     wc0=col["W_slide_J"], wr0=col["W_roll_J"], wk0=col["W_contacts_J"],
-                     wd0=col["W_damp_J"], wa0=col["W_dissipated_J"], wm0=col["W_melt_contacts_J"],
-                     qv0=col["Q_dashpot_J"])
+            v.update(resume_vars(work / "restart" / previous[1].name, row))
             if clumped:     # the bodies as the restart left them (fix rigid wrote them beside it)
                 v.update(rigidfile=work / "restart" / (previous[1].name + ".rigid"))
             print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
@@ -263,10 +267,7 @@ def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int):
             (work / name).unlink(missing_ok=True)
         v2 = {key: val for key, val in v.items() if key != "restartstep"}
     elif switched:                        # from the restart at the chunk's start
-        col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
-        v2 = dict(v, resume=1, restartfile=work / "restart" / f"shear.{n1}.restart", restartstep=smap(n1),
-                  wallmode="append", wc0=col["W_slide_J"], wr0=col["W_roll_J"], wk0=col["W_contacts_J"],
-                  wd0=col["W_damp_J"], wa0=col["W_dissipated_J"], wm0=col["W_melt_contacts_J"], qv0=col["Q_dashpot_J"])
+        v2 = dict(v, **resume_vars(work / "restart" / f"shear.{n1}.restart", row), restartstep=smap(n1))
     else:                                 # part 2 interrupted: the caller resumed it from its last restart
         v2 = v
     if n1 > 0:
