@@ -12,7 +12,7 @@ export GOUGE_LAUNCHER := $(LAUNCHER)
 DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
-.PHONY: help setup demo test test-fast scene dry flash flash-minerals campaign campaign-graph report paraview test-cluster bench-scale inrun-check inrun-check-fine bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
+.PHONY: help setup demo test test-fast scene dry flash flash-minerals campaign campaign-graph report paraview test-cluster bench-scale inrun-check inrun-check-fine inrun-check-step bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
         numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison flash-gather bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
@@ -48,6 +48,7 @@ help:
 	@echo "make bench-melt            phi_m = 100 % step rate against the dry gouge on the same packing"
 	@echo "make inrun-check           heat conducted inside the DEM run against the second pass (dry_H45, 100 um, 10/1/0.1 m/s)"
 	@echo "make inrun-check-fine      the same over dry_H45's first 10 um sampled every 0.01 um (the pass converged)"
+	@echo "make inrun-check-step      the same at 0.1 m/s over dry_H45's first 2 um stored at every DEM step"
 	@echo "make flash                 melting on the fly: dry_H45 at 1, 3, 10 m/s up to 1 mm (about 1-1.5 h per run) -> results/flash_H45"
 	@echo "make flash-minerals        melting on the fly at 10 m/s: quartz only against a granite's four minerals -> results/flash_minerals"
 	@echo "make bench-inrun           cost of the in-run conduction against the heat fix alone (dry_H45 packing)"
@@ -208,6 +209,15 @@ inrun-check-fine: setup
 INRUN_FINE_CMD = $(PY) -m workflow.inrun_check --stores $(foreach s,$(INRUN_FINE_SCENES),results/$(s)/store.h5) --strides 1,5,25 --substeps 100 --out results/inrun_check_fine
 results/inrun_check_fine/summary.json: $(foreach s,$(INRUN_FINE_SCENES),results/$(s)/store.h5)
 	$(INRUN_FINE_CMD)
+# the same at 0.1 m/s, where a contact that opens and closes between samples matters: dry_H45's
+# first 2 um stored at every DEM step (0.0005 um), the pass over every 1st, 4th and 20th sample,
+# one implicit step per DEM step (about 15 min on one core, 13 GB of dumps)
+INRUN_STEP_SCENES := inrun_step_H45_V01
+inrun-check-step: setup
+	$(MAKE) results/inrun_check_step/summary.json SCENE=$(firstword $(INRUN_STEP_SCENES)) SCENES="$(INRUN_STEP_SCENES)"
+INRUN_STEP_CMD = $(PY) -m workflow.inrun_check --stores $(foreach s,$(INRUN_STEP_SCENES),results/$(s)/store.h5) --strides 1,4,20 --substeps 500 --out results/inrun_check_step
+results/inrun_check_step/summary.json: $(foreach s,$(INRUN_STEP_SCENES),results/$(s)/store.h5)
+	$(INRUN_STEP_CMD)
 
 # melting on the fly (issue 13, SPEC 7): dry_H45 at 1, 3 and 10 m/s up to 1 mm, heat conducted
 # in the run into the rock chain, grains turned into melt clusters as they melt (each run about
@@ -215,9 +225,9 @@ results/inrun_check_fine/summary.json: $(foreach s,$(INRUN_FINE_SCENES),results/
 # the melting-off check
 FLASH_SCENES := flash_H45_V10 flash_H45_V3 flash_H45_V1
 flash: setup
-	$(MAKE) $(foreach s,$(FLASH_SCENES),results/$(s)/summary.json) results/inrun_check_fine/summary.json SCENE=$(firstword $(FLASH_SCENES)) SCENES="$(FLASH_SCENES) $(INRUN_FINE_SCENES)"
+	$(MAKE) $(foreach s,$(FLASH_SCENES),results/$(s)/summary.json) results/inrun_check_fine/summary.json results/inrun_check_step/summary.json SCENE=$(firstword $(FLASH_SCENES)) SCENES="$(FLASH_SCENES) $(INRUN_FINE_SCENES) $(INRUN_STEP_SCENES)"
 	$(FLASH_CMD)
-FLASH_CMD = $(PY) -m workflow.flash_study --runs $(foreach s,$(FLASH_SCENES),results/$(s)) --inrun-check results/inrun_check_fine/summary.json --out results/flash_H45
+FLASH_CMD = $(PY) -m workflow.flash_study --runs $(foreach s,$(FLASH_SCENES),results/$(s)) --inrun-check results/inrun_check_fine/summary.json results/inrun_check_step/summary.json --out results/flash_H45
 # the same from the runs that are here and the saved summaries (make save-reference SCENE=<run>) of
 # those that are not: a campaign over several sessions on machines that keep no results/
 flash-gather: setup
@@ -319,8 +329,8 @@ SCHEDULER ?= local
 EXTREME_SCENES   := demo extreme_sigma1GPa extreme_seed2 extreme_seed3 extreme_phi100
 # longest and most needed first: Make starts the chains in this order
 CAMPAIGN_SCENES  ?= dry_H45 $(FLASH_SCENES) $(FLASH_MINERAL_SCENES) dry_H90 kc_calibration thermal_H45 thermal_rock dry_H22 dry_H9 numerics_H45_fine \
-                    $(INRUN_SCENES) $(INRUN_FINE_SCENES) $(EXTREME_SCENES) $(MELT_SCENES)
-CAMPAIGN_STUDIES ?= numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme inrun_check inrun_check_fine melt flash \
+                    $(INRUN_SCENES) $(INRUN_FINE_SCENES) $(INRUN_STEP_SCENES) $(EXTREME_SCENES) $(MELT_SCENES)
+CAMPAIGN_STUDIES ?= numerics_thermal numerics_rock numerics_interval numerics_dem numerics_melt extreme inrun_check inrun_check_fine inrun_check_step melt flash \
                     flash_minerals
 STUDY             = results/campaign/studies
 campaign: setup
@@ -350,7 +360,9 @@ $(STUDY)/inrun_check.json: $(foreach s,$(INRUN_SCENES),results/$(s)/summary.json
 	+$(PY) -m workflow.campaign study --name inrun_check --out $@ -- $(INRUN_CMD)
 $(STUDY)/inrun_check_fine.json: $(foreach s,$(INRUN_FINE_SCENES),results/$(s)/summary.json)
 	+$(PY) -m workflow.campaign study --name inrun_check_fine --out $@ -- $(INRUN_FINE_CMD)
-$(STUDY)/flash.json: $(foreach s,$(FLASH_SCENES),results/$(s)/summary.json) $(STUDY)/inrun_check_fine.json
+$(STUDY)/inrun_check_step.json: $(foreach s,$(INRUN_STEP_SCENES),results/$(s)/summary.json)
+	+$(PY) -m workflow.campaign study --name inrun_check_step --out $@ -- $(INRUN_STEP_CMD)
+$(STUDY)/flash.json: $(foreach s,$(FLASH_SCENES),results/$(s)/summary.json) $(STUDY)/inrun_check_fine.json $(STUDY)/inrun_check_step.json
 	+$(PY) -m workflow.campaign study --name flash --out $@ -- $(FLASH_CMD)
 $(STUDY)/flash_minerals.json: $(foreach s,$(FLASH_MINERAL_SCENES),results/$(s)/summary.json)
 	+$(PY) -m workflow.campaign study --name flash_minerals --out $@ -- $(FLASH_MINERALS_CMD)
