@@ -328,3 +328,31 @@ def test_the_flash_study_counts_a_run_from_its_saved_summary(tiny_flash, tmp_pat
     # without --saved the missing run is an error that names it
     bad = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 1 and "flash_gone" in bad.stderr
+
+
+def test_the_melting_off_check_takes_per_velocity_the_finest_sampled_pass(tmp_path):
+    from coupling.scene import write_json
+    from workflow.flash_study import melting_off_check
+
+    def check(name, vs, errs, levels):
+        (tmp_path / name).mkdir()
+        write_json(tmp_path / name / "summary.json", {
+            "V_m_per_s": vs, "inrun_vs_second_pass_rel_error": errs,
+            "runs": [{"levels": [lv, "1um"]} for lv in levels]})
+        return tmp_path / name / "summary.json"
+
+    fine = check("inrun_check_fine", [10.0, 1.0, 0.1], [0.001, 0.009, 0.033], ["0.01um"] * 3)
+    step = check("inrun_check_step", [0.1], [0.004], ["0.0005um"])
+    for order in ([fine, step], [step, fine]):
+        m = melting_off_check(order)
+        assert m["inrun_vs_second_pass_V_m_per_s"] == [10.0, 1.0, 0.1]
+        assert m["inrun_vs_second_pass_rel_error"] == [0.001, 0.009, 0.004]
+        assert m["inrun_vs_second_pass_sample_um"] == [0.01, 0.01, 0.0005]
+        assert m["inrun_vs_second_pass_from"] == ["inrun_check_fine", "inrun_check_fine", "inrun_check_step"]
+    # a check not here counts by its saved summary (reference/<check>/summary.json)
+    saved = tmp_path / "reference"
+    (saved / "inrun_check_step").mkdir(parents=True)
+    step.rename(saved / "inrun_check_step" / "summary.json")
+    assert melting_off_check([fine, step])["inrun_vs_second_pass_rel_error"] == [0.001, 0.009, 0.033]
+    assert melting_off_check([fine, step], saved)["inrun_vs_second_pass_rel_error"] == [0.001, 0.009, 0.004]
+    assert melting_off_check(None) == {"inrun_vs_second_pass_rel_error": None}

@@ -2,12 +2,14 @@
 into results/flash_H45/summary.json and its figures.
 
 Inputs: each run's folder (summary.json or analyse.json, analysis.h5 with its ``flash``
-group, store.h5), and the melting-off check (results/inrun_check/summary.json: the in-run
+group, store.h5), and the melting-off checks (results/inrun_check*/summary.json: the in-run
 temperatures against the second pass over the same run, grain by grain).
 
 Keys (lists over the runs, by velocity): V_m_per_s, slip_first_melt_um, time_first_melt_s,
 melt_fraction_final, mu_steady_before_melt, mu_final, T_max_K, energy_audit_rel_error;
-inrun_vs_second_pass_rel_error (the melting-off check's, per its velocity).
+inrun_vs_second_pass_rel_error (the melting-off check's, per its velocity:
+inrun_vs_second_pass_V_m_per_s, at the finest sampling of the checks given,
+inrun_vs_second_pass_sample_um).
 Figures: friction, melt fraction, T_max and the heat split (Coulomb, viscous, latent, rock)
 against slip; the molten fraction's profile across the gouge against slip; maps of grains
 coloured by temperature with the molten ones outlined at several slips.
@@ -51,7 +53,7 @@ def present(runs: list[Path]) -> list[Path]:
     return [r for r in runs if (r / "analysis.h5").exists() and (r / "store.h5").exists()]
 
 
-def gather(runs: list[Path], inrun_check: Path | None, saved: Path | None = None) -> dict:
+def gather(runs: list[Path], inrun_check=None, saved: Path | None = None) -> dict:
     rows = sorted(((run_summary(r, saved), r) for r in runs), key=lambda x: x[0]["V_m_per_s"])
     for s, r in rows:
         if "slip_first_melt_um" not in s:
@@ -63,16 +65,38 @@ def gather(runs: list[Path], inrun_check: Path | None, saved: Path | None = None
     here = set(present(runs))
     out["from_saved_summary"] = [r.name for _, r in rows if r not in here]
     out["slip_um"] = [s.get("slip_um") for s, _ in rows]
-    if inrun_check is not None and not inrun_check.exists() and saved is not None:
-        inrun_check = saved / inrun_check.parent.name / inrun_check.name      # its saved summary
-    if inrun_check is not None and inrun_check.exists():
-        chk = read_json(inrun_check)
-        by_v = dict(zip(chk["V_m_per_s"], chk["inrun_vs_second_pass_rel_error"]))
-        out["inrun_vs_second_pass_rel_error"] = [by_v.get(v) for v in out["V_m_per_s"]]
-        out["inrun_vs_second_pass_V_m_per_s"] = chk["V_m_per_s"]
-    else:
-        out["inrun_vs_second_pass_rel_error"] = None
+    out.update(melting_off_check(inrun_check, saved))
     return out
+
+
+def melting_off_check(checks, saved: Path | None = None) -> dict:
+    """The melting-off check (the in-run temperatures against the second pass over the same
+    run, grain by grain) from one or more inrun_check summaries: per velocity of the checks, the
+    largest grain difference of the finest-sampled pass, and that pass's sampling interval.
+    A summary not here is taken from ``saved`` (reference/<check>/summary.json) when given."""
+    if checks is None:
+        checks = []
+    elif isinstance(checks, (str, Path)):
+        checks = [checks]
+    best = {}                            # V -> (sample interval um, max rel, source)
+    for c in map(Path, checks):
+        if not c.exists() and saved is not None:
+            c = saved / c.parent.name / c.name                                 # its saved summary
+        if not c.exists():
+            continue
+        chk = read_json(c)
+        for v, err, dx in zip(chk["V_m_per_s"], chk["inrun_vs_second_pass_rel_error"],
+                              [r["levels"][0] for r in chk["runs"]]):
+            dx = float(dx[:-2])
+            if v not in best or dx < best[v][0]:
+                best[v] = (dx, err, c.parent.name)
+    if not best:
+        return {"inrun_vs_second_pass_rel_error": None}
+    vs = sorted(best, reverse=True)
+    return {"inrun_vs_second_pass_V_m_per_s": vs,
+            "inrun_vs_second_pass_rel_error": [best[v][1] for v in vs],
+            "inrun_vs_second_pass_sample_um": [best[v][0] for v in vs],
+            "inrun_vs_second_pass_from": [best[v][2] for v in vs]}
 
 
 def figures(runs: list[Path], outdir: Path) -> list[str]:
@@ -187,7 +211,8 @@ def maps_and_animation(run: Path, outdir: Path, *, maps: int = 4, frames: int = 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", nargs="+", required=True, help="the runs' results folders")
-    p.add_argument("--inrun-check", help="results/inrun_check/summary.json (the melting-off check)")
+    p.add_argument("--inrun-check", nargs="+", help="results/inrun_check*/summary.json (the melting-off check; per "
+                   "velocity, the finest-sampled of them counts)")
     p.add_argument("--out", required=True, help="folder of summary.json and the figures")
     p.add_argument("--maps", type=int, default=4, help="maps of the fastest run at this many slips")
     p.add_argument("--frames", type=int, default=60, help="frames of its animation")
@@ -201,7 +226,7 @@ def main(argv=None) -> int:
     try:
         runs = [Path(r) for r in a.runs]
         saved = Path(a.saved) if a.saved else None
-        summary = gather(runs, Path(a.inrun_check) if a.inrun_check else None, saved=saved)
+        summary = gather(runs, a.inrun_check, saved=saved)
         drawn = present(runs) if a.saved else runs
         summary["figures"] = figures(drawn, out) if drawn else []
         # maps and the animation of the fastest run here (the most melt)
