@@ -267,3 +267,24 @@ def _packing_clumps(path):
         atoms = {k: f[k][()] for k in ("id", "type", "x", "y", "radius", "mass", "molecule", "weight")}
         bodies = {k: f["clumps"][k][()] for k in ("grain", "radius", "mass", "izz")}
     return atoms, bodies
+
+
+def test_calibrate_clumps_refuses_a_shape_beyond_the_step_bound_before_it_runs(tmp_path, monkeypatch, capsys):
+    # 6 spheres of 0.3 R on a polygon of 0.28 R: scaled to the disc's area, the smallest spheres
+    # are 0.539 x the smallest grain's radius, and their Rayleigh bound (3.82e-11 s) is below
+    # dryc_H45's 4e-11 s; 3 spheres of 0.6 R at 0.55 stay within it (4.32e-11 s)
+    from workflow import calibrate_clumps
+    from workflow.stages import validate as validate_stage
+    assert validate_stage.main(["workflow/scenes/dryc_H45.toml", "--outdir", str(tmp_path / "v")]) == 0
+    ran = []
+    monkeypatch.setattr(calibrate_clumps, "run_and_measure", lambda jobs, done, *a: ran.append(jobs) or {k: (0.4, 0.02) for k in done})
+    out = tmp_path / "cal"
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "6",
+                                "--sphere-ratio", "0.3", "--values", "0.2,0.28"])
+    err = capsys.readouterr().err
+    assert rc == 2 and not ran and not list(out.glob("n6_*"))
+    assert "--values 0.28" in err and "'dem.timestep_s' = 4e-11" in err and "3.82e-11" in err
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
+                                "--sphere-ratio", "0.6", "--values", "0.55", "--slip-um", "75",
+                                "--plateau-from-um", "35"])
+    assert len(ran) == 1 and (out / "n3_r0.6_spread_0.55" / "dem.json").exists()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.scene import write_json
+from coupling.scene import SCHEMA, SceneError, validate, write_json
 from workflow.calibrate_angularity import at_target, plot, run_and_measure
 from workflow.jobs import default_jobs
 
@@ -65,17 +65,30 @@ def main(argv=None) -> int:
         print(f"--values {args.values}: every spread must be below the sphere ratio {ratio:g} (a clump in one "
               "piece)", file=sys.stderr)
         return 2
-    jobs, done = [], {}
+    scenes = {}
     for sp in values:
-        d = args.out / f"n{spheres}_r{ratio:g}_spread_{sp:g}"
-        d.mkdir(exist_ok=True)
         sc = json.loads(json.dumps(base))
         sc["grains"].update(clump_spread=sp, clump_spheres=spheres, clump_sphere_ratio=ratio)
         sc["loading"]["slip_um"] = args.slip_um
+        sc.setdefault("analysis", {})["plateau_from_um"] = args.plateau_from_um
         sc["dem"]["ranks"] = 1
         sc["dem"]["sample_every_um"] = args.slip_um / 3
         sc["dem"]["restart_every_um"] = 25.0
         sc["name"] = f"{base['name']}_n{spheres}_r{ratio:g}_spread_{sp:g}"
+        # a shape has its own step bound (its smallest spheres, its lightest contact) and the
+        # shorter slip its own intervals: every value's scene passes validate before any runs
+        try:
+            validate({k: sc[k] for k in SCHEMA if k in sc},
+                     f"{args.scene} with --spheres {spheres} --sphere-ratio {ratio:g} --values {sp:g} "
+                     f"--slip-um {args.slip_um:g}")
+        except SceneError as e:
+            print(f"calibrate-clumps: {e}", file=sys.stderr)
+            return 2
+        scenes[sp] = sc
+    jobs, done = [], {}
+    for sp, sc in scenes.items():
+        d = args.out / f"n{spheres}_r{ratio:g}_spread_{sp:g}"
+        d.mkdir(exist_ok=True)
         write_json(d / "dem.json", sc)
         jobs.append((f"clump_spread = {sp:g}", d, [sys.executable, "-m", "workflow.calibrate_clumps", "--one", str(d)]))
         done[sp] = d
