@@ -220,9 +220,9 @@ results/inrun_check_step/summary.json: $(foreach s,$(INRUN_STEP_SCENES),results/
 	$(INRUN_STEP_CMD)
 
 # melting on the fly (issue 13, SPEC 7): dry_H45 at 1, 3 and 10 m/s up to 1 mm, heat conducted
-# in the run into the rock chain, grains turned into melt clusters as they melt (each run about
-# 1-1.5 h on one core at the step before melt; they resume from their restart files), gathered with
-# the melting-off check
+# in the run into the rock chain, grains turned into melt clusters as they melt (a run that does
+# not melt about 1 h on one core at the step before melt; V10 about 3 h, its melt cascade slowing it
+# from 500 to 80 steps/s; they resume from their restart files), gathered with the melting-off check
 FLASH_SCENES := flash_H45_V10 flash_H45_V3 flash_H45_V1
 flash: setup
 	$(MAKE) $(foreach s,$(FLASH_SCENES),results/$(s)/summary.json) results/inrun_check_fine/summary.json results/inrun_check_step/summary.json SCENE=$(firstword $(FLASH_SCENES)) SCENES="$(FLASH_SCENES) $(INRUN_FINE_SCENES) $(INRUN_STEP_SCENES)"
