@@ -284,6 +284,11 @@ def test_calibrate_clumps_refuses_a_shape_beyond_the_step_bound_before_it_runs(t
     err = capsys.readouterr().err
     assert rc == 2 and not ran and not list(out.glob("n6_*"))
     assert "--values 0.28" in err and "'dem.timestep_s' = 4e-11" in err and "3.82e-11" in err
+    # a spread not below the sphere ratio (a clump in two pieces) is refused the same way
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
+                                "--sphere-ratio", "0.6", "--values", "0.3,0.6"])
+    assert rc == 2 and not ran and not list(out.glob("n3_*"))
+    assert "'grains.clump_spread' = 0.6" in capsys.readouterr().err
     rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
                                 "--sphere-ratio", "0.6", "--values", "0.55", "--slip-um", "75",
                                 "--plateau-from-um", "35"])

@@ -61,10 +61,6 @@ def main(argv=None) -> int:
     spheres = args.spheres or base["grains"]["clump_spheres"]
     ratio = args.sphere_ratio or base["grains"]["clump_sphere_ratio"]
     values = [float(v) for v in args.values.split(",")]
-    if any(not sp < ratio for sp in values):
-        print(f"--values {args.values}: every spread must be below the sphere ratio {ratio:g} (a clump in one "
-              "piece)", file=sys.stderr)
-        return 2
     scenes = {}
     for sp in values:
         sc = json.loads(json.dumps(base))
@@ -75,8 +71,9 @@ def main(argv=None) -> int:
         sc["dem"]["sample_every_um"] = args.slip_um / 3
         sc["dem"]["restart_every_um"] = 25.0
         sc["name"] = f"{base['name']}_n{spheres}_r{ratio:g}_spread_{sp:g}"
-        # a shape has its own step bound (its smallest spheres, its lightest contact) and the
-        # shorter slip its own intervals: every value's scene passes validate before any runs
+        # a shape has its own step bound (its smallest spheres, its lightest contact), a spread
+        # must stay below the ratio (one piece), the shorter slip has its own intervals: every
+        # value's scene passes validate before any runs
         try:
             validate({k: sc[k] for k in SCHEMA if k in sc},
                      f"{args.scene} with --spheres {spheres} --sphere-ratio {ratio:g} --values {sp:g} "
