@@ -234,12 +234,29 @@ def test_a_run_begun_at_twice_the_step_goes_on_at_the_melt_step_in_one_step_coun
     shutil.copy(r / "dem.json", tmp_path / "twostep2" / "dem.json")
     proc = run_stage("shear", "--scene", tmp_path / "twostep2/dem.json", "--packing", tiny_flash / "packing.h5",
                      "--out", tmp_path / "twostep2/shear")
-    assert f"resuming the interrupted run at step {2 * n1}" in proc.stderr
+    assert f"resuming the interrupted run at step {2 * n1} of {read_json(r / 'shear/manifest.json')['dem_steps']}," in proc.stderr
+    assert f"slip {2 * n1 * dt * v * 1e6:.6g} of" in proc.stderr
     before, after = np.loadtxt(r / "shear/wall.txt"), np.loadtxt(tmp_path / "twostep2/shear/wall.txt")
     assert np.array_equal(after[:, 0], before[:, 0])
     k = int(np.nonzero(after[:, 0] == n1)[0][0])          # part 1's rows as they were
     assert np.array_equal(after[: k + 1], before[: k + 1])
     assert read_json(tmp_path / "twostep2/shear/manifest.json")["step_map"] == phase["map"]
+
+
+def test_a_resume_says_its_part_s_steps_and_its_slip(tmp_path):
+    """Part 1 of a flash run counts steps of k x dem.timestep_s: a resume there says so, and
+    its slip is k dt V x its step (the quartz run of 2026-12-22 said "step 400000 of 4000000"
+    at 200 um, part 1's step against the final grid's count)."""
+    from types import SimpleNamespace
+    from coupling.scene import write_json
+    from workflow.stages.shear import PHASE_FILE, resume_position
+    s = SimpleNamespace(nsteps=4_000_000, dt=2.5e-11, velocity=10.0, slip=1e-3)
+    assert resume_position(tmp_path, 400_000, s) == "step 400000 of 4000000, slip 100 of 1000 um"
+    write_json(tmp_path / PHASE_FILE, {"factor": 2, "part": 1})
+    assert resume_position(tmp_path, 400_000, s) == \
+        "step 400000 of 2000000 at 2 x the step (before the first melt), slip 200 of 1000 um"
+    write_json(tmp_path / PHASE_FILE, {"factor": 2, "part": 2, "map": {"factor": 2, "upto_step": 10}})
+    assert resume_position(tmp_path, 400_000, s) == "step 400000 of 4000000, slip 100 of 1000 um"
 
 
 def test_a_run_that_never_melts_goes_at_the_larger_step_throughout(tiny_flash, tmp_path):

@@ -20,6 +20,11 @@ RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder hol
 #: a run begun at a larger step (flash.timestep_before_melt_s): which part it is in
 PHASE_FILE = "phase.json"
 PATH_VARS = ("datafile", "outdir", "topology", "rigidfile")
+#: how the ranks share the work, not what the run does: not compared when a run resumes (a run
+#: begun on one rank resumes on two, a run begun before the balance existed resumes with it)
+PARALLEL_VARS = ("balance",)
+#: on several ranks, fix balance/slabs looks at the slabs' loads every so many steps
+BALANCE_EVERY_STEPS = 1000
 
 
 def interrupted_run(out: Path, variables: dict):
@@ -27,7 +32,7 @@ def interrupted_run(out: Path, variables: dict):
     restart files, the same LIGGGHTS variables and the copies of the decks it read, which
     the resumed run reads too; folders of versions without those copies, e.g. of the
     sphere-mass runs, are not resumed): (folder, restart file, its step)."""
-    want = {k: str(v) for k, v in variables.items() if k not in PATH_VARS}
+    want = {k: str(v) for k, v in variables.items() if k not in PATH_VARS + PARALLEL_VARS}
     for cand in (out.with_name(out.name + ".failed"), out.with_name(out.name + ".tmp")):
         if not (cand / RUN_FILE).exists() or not (cand / "wall.txt").exists():
             continue
@@ -47,6 +52,15 @@ def step_map(folder: Path) -> dem.StepMap:
     the part of a run at flash.timestep_before_melt_s)."""
     f = folder / PHASE_FILE
     return dem.StepMap.of(read_json(f).get("map")) if f.exists() else dem.StepMap()
+
+
+def resume_position(folder: Path, step: int, s) -> str:
+    """Where an interrupted run resumes, in its own part's steps (part 1 of a flash run counts
+    steps of k x dem.timestep_s) and in slip."""
+    state = read_json(folder / PHASE_FILE) if (folder / PHASE_FILE).exists() else {}
+    k = int(state.get("factor", 1)) if state.get("part") == 1 else 1
+    where = f"step {step} of {s.nsteps // k}" + (f" at {k} x the step (before the first melt)" if k > 1 else "")
+    return f"{where}, slip {step * k * s.dt * s.velocity * 1e6:.6g} of {s.slip * 1e6:.6g} um"
 
 
 def truncate_after(folder: Path, step: int, smap: dem.StepMap = dem.StepMap()) -> np.ndarray:
@@ -122,7 +136,8 @@ def run(args):
                           wall_atom_mass=float(atoms["mass"][atoms["type"] == geo.WALL_TOP].mean()),
                           melt=bool(clusters) or flash)
     v.update(fy_atom=-s.normal_force / n_top, V=s.velocity, nsteps=s.nsteps, nthermo=s.nthermo,
-             nsample=s.nsample, nrestart=s.nrestart, melttype=atomtypes.MELT, melt=int(bool(clusters) or flash))
+             nsample=s.nsample, nrestart=s.nrestart, melttype=atomtypes.MELT, melt=int(bool(clusters) or flash),
+             balance=BALANCE_EVERY_STEPS if d["ranks"] > 1 else 0)
     ir = scene.get("inrun")
     if ir and ir["conduction"]:
         # heat conducted in the run (fix heat/friction 'conduct'): the run at V_DEM stands for
@@ -182,10 +197,10 @@ def run(args):
             v.update(resume_vars(work / "restart" / previous[1].name, row))
             if clumped:     # the bodies as the restart left them (fix rigid wrote them beside it)
                 v.update(rigidfile=work / "restart" / (previous[1].name + ".rigid"))
-            print(f"[shear] resuming the interrupted run at step {previous[2]} of {s.nsteps}",
+            print(f"[shear] resuming the interrupted run at {resume_position(work, previous[2], s)}",
                   file=sys.stderr, flush=True)
         else:
-            write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in PATH_VARS})
+            write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in PATH_VARS + PARALLEL_VARS})
         geo.write_liggghts_data(work / "start.data", ids=atoms["id"], x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
                                 kind=atoms["type"], mass=atoms["mass"], length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
