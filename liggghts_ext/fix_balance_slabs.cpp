@@ -24,11 +24,20 @@ const int NBINS_PER_SLAB = 200;   // histogram resolution: a cut lands within 1/
 }
 
 FixBalanceSlabs::FixBalanceSlabs(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), every_(0), threshold_(0.0), imbalance_(1.0), rebalances_(0), next_(0), comm_ready_(false) {
-  if (narg != 7 || strcmp(arg[3], "every") != 0 || strcmp(arg[5], "threshold") != 0)
-    error->all(FLERR, "fix balance/slabs: syntax is 'fix ID all balance/slabs every N threshold T'");
+    : Fix(lmp, narg, arg), every_(0), threshold_(0.0), imbalance_(1.0), rebalances_(0), next_(0), comm_ready_(false),
+      extra_type_(0), extra_weight_(0.0) {
+  if ((narg != 7 && narg != 10) || strcmp(arg[3], "every") != 0 || strcmp(arg[5], "threshold") != 0 ||
+      (narg == 10 && strcmp(arg[7], "type_weight") != 0))
+    error->all(FLERR, "fix balance/slabs: syntax is 'fix ID all balance/slabs every N threshold T "
+                      "[type_weight <atom type> <extra weight>]'");
   every_ = atoi(arg[4]);
   threshold_ = atof(arg[6]);
+  if (narg == 10) {
+    extra_type_ = atoi(arg[8]);
+    extra_weight_ = atof(arg[9]);
+    if (extra_type_ < 1 || extra_type_ > atom->ntypes || !(extra_weight_ >= 0.0))
+      error->all(FLERR, "fix balance/slabs: type_weight needs an atom type of the run and a weight >= 0");
+  }
   if (every_ <= 0) error->all(FLERR, "fix balance/slabs: 'every' must be a positive number of steps");
   if (!(threshold_ >= 1.0)) error->all(FLERR, "fix balance/slabs: 'threshold' must be at least 1 (max / mean load)");
   if (comm->procgrid[1] != 1 || comm->procgrid[2] != 1)
@@ -90,11 +99,14 @@ void FixBalanceSlabs::rebalance() {
   double **x = atom->x;
   const double lo = domain->boxlo[0], prd = domain->xprd;
   // weights: 1 + the atom's pair neighbours, when the list is this atom set's (the list of
-  // a run's first set-up is not built yet: atoms count alone)
+  // a run's first set-up is not built yet: atoms count alone), + type_weight's extra
   std::vector<double> w(nlocal, 1.0);
   NeighList *list = force->pair ? force->pair->list : NULL;
   if (list && list->inum == nlocal)
     for (int ii = 0; ii < list->inum; ii++) w[list->ilist[ii]] += list->numneigh[list->ilist[ii]];
+  if (extra_type_ > 0)
+    for (int i = 0; i < nlocal; i++)
+      if (atom->type[i] == extra_type_) w[i] += extra_weight_;
   std::vector<double> h(nb, 0.0), all(nb, 0.0);
   double mine = 0.0;
   for (int i = 0; i < nlocal; i++) {

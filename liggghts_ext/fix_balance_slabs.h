@@ -14,7 +14,9 @@
    needs it: the clusters' spheres, about 24 per molten grain, gather where the gouge melts,
    so equal slabs of the box hold unequal work.
 
-   Syntax: fix ID all balance/slabs every N threshold T
+   Syntax: fix ID all balance/slabs every N threshold T [type_weight <atom type> <extra weight>]
+   (type_weight: the work a pair count does not see, e.g. the bonds of a melt cluster's
+   spheres, whose pairs inside their cluster are excluded)
    Output: compute_vector, [0] the imbalance (max over mean of the ranks' weights) measured
    at the last check, [1] the number of rebalances done.  GPL-2.0-or-later, like LIGGGHTS. */
 #ifdef FIX_CLASS
@@ -52,6 +54,8 @@ class FixBalanceSlabs : public Fix {
   int rebalances_;
   bigint next_;                   // the first step of the next check
   bool comm_ready_;               // Comm::setup has run (its cutghost is set)
+  int extra_type_;                // type_weight: atoms of this type (0: none) weigh more
+  double extra_weight_;
   void rebalance();
 };
 
