@@ -29,17 +29,19 @@ def block():
     return np.arange(1, x.size + 1), x.ravel(), y.ravel()
 
 
-def run(tmp_path, ranks, balance, grains=None, nsteps=NSTEPS):
+def run(tmp_path, ranks, balance, grains=None, nsteps=NSTEPS, types=None, extra=""):
     ids, x, y = block() if grains is None else grains
-    rows = "\n".join(f"{k} 1 2e-7 2700 {a!r} {b!r} 0" for k, a, b in zip(ids, x, y))
+    types = np.ones(ids.size, int) if types is None else types
+    rows = "\n".join(f"{k} {c} 2e-7 2700 {a!r} {b!r} 0" for k, c, a, b in zip(ids, types, x, y))
     (tmp_path / "block.data").write_text(
-        f"drifting block\n\n{ids.size} atoms\n1 atom types\n\n{-L / 2} {L / 2} xlo xhi\n-5e-6 5e-6 ylo yhi\n"
+        f"drifting block\n\n{ids.size} atoms\n2 atom types\n\n{-L / 2} {L / 2} xlo xhi\n-5e-6 5e-6 ylo yhi\n"
         f"-5e-7 5e-7 zlo zhi\n\nAtoms\n\n{rows}\n")
     from coupling.liggghts import clean_env, mpirun_prefix
     out = tmp_path / "final.txt"
     cmd = mpirun_prefix(ranks) + [str(EXE), "-in", str(DECK), "-log", str(tmp_path / "log"), "-screen", "none",
                                   "-var", "datafile", str(tmp_path / "block.data"), "-var", "balance", str(balance),
-                                  "-var", "nsteps", str(nsteps), "-var", "outfile", str(out)]
+                                  "-var", "nsteps", str(nsteps), "-var", "outfile", str(out),
+                                  "-var", "extra", extra]
     r = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=clean_env())
     log = (tmp_path / "log").read_text()
     assert r.returncode == 0, log[-2000:]
@@ -85,3 +87,16 @@ def test_a_grain_weighs_one_and_its_neighbours(tmp_path):
     assert mx - mn >= 30, nlocal               # the dense block's grains weigh about 2
     # the rank of more grains has fewer pairs: the weights, grains + pairs, equal to 5 %
     assert abs((mx + nmn) - (mn + nmx)) <= 0.05 * (mx + nmn + mn + nmx) / 2, (nlocal, neighs)
+
+
+def test_type_weight_adds_to_one_type_s_grains(tmp_path):
+    """60 grains of type 2 weighing 1 more (type_weight 2 1) left of 60 of type 1, none
+    neighbours: the weights (180) share 90 and 90, so one rank holds 45 grains of type 2 and
+    the other the 15 left and the 60 of type 1."""
+    ids, x, y = block()
+    x2, y2 = np.r_[x[:60], x[:60] + 5.4e-6], np.r_[y[:60], y[:60]]
+    types = np.r_[np.full(60, 2), np.full(60, 1)]
+    _, nlocal, _, _ = run(tmp_path, 2, balance=20, grains=(np.arange(1, 121), x2, y2), nsteps=0, types=types,
+                          extra="type_weight 2 1.0")
+    (_, mx, mn), _ = nlocal
+    assert mx + mn == 120 and 43 <= mn <= 47, nlocal
