@@ -156,6 +156,9 @@ FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
   for (int k = 0; k < size_vector; k++) extlist[k] = k < 4 ? 1 : 0;
   comm_forward = 5;
   comm_reverse = 4;
+  // on several ranks, Verlet calls Comm::setup (and with it extend_cut_ghost) at every
+  // reneighbouring, so the ghosts follow what the clusters span as they deform and appear
+  if (comm->nprocs > 1) box_change_domain = 1;
   if (convert_) {
     force_reneighbor = 1;
     next_reneighbor = -1;
@@ -359,6 +362,45 @@ void FixMeltCluster::find_members() {
              any[0], any[1], any[2], update->ntimestep);
     error->all(FLERR, msg);
   }
+}
+
+// The ghost cut-off the clusters need (Comm::setup takes the largest of the pair's and the
+// fixes'; called on every rank alike).  Each cluster's rank finds its members among its own
+// atoms and ghosts (find_members), so a member must be a ghost wherever its anchor is local:
+// with LIGGGHTS' granular borders an atom is sent to the next subdomain when it lies within
+// cut / 2 + skin / 2 + its radius of the boundary, so cut >= 2 E, E the farthest member from
+// its anchor, is enough.  E is measured now from the atoms' positions (each anchor's by one
+// sum over the ranks, then each rank its local members): clusters stretch as they flow, far
+// beyond their lattice (V10 at 900 um: 1.4 um against 1.05 um for the largest grain's
+// lattice), and a grain converted at this reneighbouring has its spheres already (map set).
+// One rank: every member is local, nothing to add.
+double FixMeltCluster::extend_cut_ghost() {
+  if (comm->nprocs == 1 || clusters_.empty()) return 0.0;
+  const int nc = clusters_.size(), nlocal = atom->nlocal;
+  double **x = atom->x;
+  std::vector<double> a(2 * nc, 0.0), all(2 * nc, 0.0);
+  for (int c = 0; c < nc; c++) {
+    const int j = atom->map(members_[clusters_[c].first_member]);
+    if (j >= 0 && j < nlocal) {
+      a[2 * c] = x[j][0];
+      a[2 * c + 1] = x[j][1];
+    }
+  }
+  MPI_Allreduce(&a[0], &all[0], 2 * nc, MPI_DOUBLE, MPI_SUM, world);
+  double e = 0.0, e_all = 0.0;
+  for (int c = 0; c < nc; c++) {
+    const Cluster &cl = clusters_[c];
+    for (int m = 1; m < cl.n_members; m++) {
+      const int j = atom->map(members_[cl.first_member + m]);
+      if (j < 0 || j >= nlocal) continue;
+      double dx = x[j][0] - all[2 * c], dy = x[j][1] - all[2 * c + 1], dz = 0.0;
+      domain->minimum_image(dx, dy, dz);
+      const double d = sqrt(dx * dx + dy * dy);
+      if (d > e) e = d;
+    }
+  }
+  MPI_Allreduce(&e, &e_all, 1, MPI_DOUBLE, MPI_MAX, world);
+  return 2.0 * 1.05 * e_all;
 }
 
 // Sum the ghosts' increments in buf_ (width values per atom) into their owners' entries.

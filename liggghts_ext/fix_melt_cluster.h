@@ -37,6 +37,8 @@ class FixMeltCluster : public Fix {
   // the melt type the conversions create (LIGGGHTS sizes its contact tables by the largest
   // type present or declared by a fix, as fix insert does)
   int max_type() { return convert_ ? melt_type_ : 0; }
+  // the ghost cut-off the clusters need on several ranks (Comm::setup asks every fix)
+  double extend_cut_ghost();
   double memory_usage();
   int pack_comm(int, int *, double *, int, int *);
   void unpack_comm(int, int, double *);

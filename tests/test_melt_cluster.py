@@ -21,7 +21,8 @@ SLAB = 1e-6
 
 
 def run(tmp_path, *, x, y, radius, mass, clusters, dt, nsteps, every=1, vx=None, vy=None,
-        length=20e-6, y_low=-10e-6, y_high=10e-6, ybound="p", ranks=1, ghostcut=0.0, kinds=None):
+        length=20e-6, y_low=-10e-6, y_high=10e-6, ybound="p", ranks=1, ghostcut=0.0, kinds=None,
+        far_radius=0.5e-6):
     """Melt spheres (type MELT) with the given clusters; returns (series, atoms) where series
     rows are step, KE, dashpot heat, bond energy, area energy, heat given, p_x, p_y, and
     x_2 - x_1, y_2 - y_1 (atoms 1 and 2)."""
@@ -31,7 +32,7 @@ def run(tmp_path, *, x, y, radius, mass, clusters, dt, nsteps, every=1, vx=None,
     zeros = np.zeros(n)
     far = (x[0] + 0.5 * length, y_low + 0.8 * (y_high - y_low))
     geo.write_liggghts_data(tmp_path / "melt.data", x=np.append(x, far[0]), y=np.append(y, far[1]),
-                            radius=np.append(np.broadcast_to(radius, (n - 1,)), 0.5e-6),
+                            radius=np.append(np.broadcast_to(radius, (n - 1,)), far_radius),
                             kind=np.append(np.full(n - 1, atomtypes.MELT) if kinds is None else kinds,
                                            atomtypes.GRAIN),
                             mass=np.append(np.broadcast_to(mass, (n - 1,)), 1e-15), length=length,
@@ -180,14 +181,15 @@ COEF = melt.coefficients(shear_modulus=1e8, bulk_modulus=1e10, viscosity=10.0, s
 
 
 def free_cluster(tmp_path, *, coef=COEF, dt=5e-12, nsteps=400, ranks=1, scale=1.0, seed=3, v0=1.0,
-                 centre=(10e-6, 0.0), every=10):
+                 centre=(10e-6, 0.0), every=10, ghostcut=2e-6, far_radius=0.5e-6):
     pts, r_sphere, cl = melt.build_cluster(1, 1, centre, GRAIN_R, 2 * GRAIN_R / 5, coef)
     rng = np.random.default_rng(seed)
     vx, vy = v0 * rng.standard_normal(len(pts)), v0 * rng.standard_normal(len(pts))
     x = centre[0] + scale * (pts[:, 0] - centre[0])
     y = centre[1] + scale * (pts[:, 1] - centre[1])
     series, atoms = run(tmp_path, x=x, y=y, radius=r_sphere, mass=GRAIN_M / len(pts), clusters=[cl],
-                        dt=dt, nsteps=nsteps, every=every, vx=vx, vy=vy, ranks=ranks, ghostcut=2e-6)
+                        dt=dt, nsteps=nsteps, every=every, vx=vx, vy=vy, ranks=ranks, ghostcut=ghostcut,
+                        far_radius=far_radius)
     return series, atoms, dict(x=x, y=y, vx=vx, vy=vy, m=GRAIN_M / len(pts), cl=cl)
 
 
@@ -256,6 +258,24 @@ def test_two_ranks_give_the_serial_cluster(tmp_path):
     assert np.allclose(a2[:, 1:3], a1[:, 1:3], rtol=0, atol=1e-9 * GRAIN_R)
     assert s2[-1, 2] == pytest.approx(s1[-1, 2], rel=1e-9)
     assert s2[-1, 5] == pytest.approx(s1[-1, 5], rel=1e-9)
+
+
+def test_a_cluster_wider_than_the_pair_ghost_cut_off_finds_its_members_on_two_ranks(tmp_path):
+    """No 'communicate cutoff' and no atom larger than the cluster's spheres: the ghosts'
+    reach beyond a subdomain is then the pair's, (2 r_s + skin) / 2 (LIGGGHTS' granular
+    borders) + skin / 2 + the atom's radius, 0.25 um here, less than the 0.4 um by which the
+    cluster's far side lies beyond the boundary its anchor is 0.2 um inside of.  Fix
+    melt/cluster asks Comm for what its clusters span (extend_cut_ghost): the members are
+    found and the motion is the serial one.  (V10 on 2 ranks stopped on a missing member at
+    901 um before: clusters stretched to 1.4 um, ghosts reaching 0.87 + 0.14 um.)"""
+    runs = []
+    for ranks in (1, 2):
+        (tmp_path / str(ranks)).mkdir()
+        runs.append(free_cluster(tmp_path / str(ranks), ranks=ranks, nsteps=1000, v0=2.0, ghostcut=0.0,
+                                 far_radius=1e-7))
+    (s1, a1, _), (s2, a2, _) = runs
+    assert np.allclose(a2[:, 1:3], a1[:, 1:3], rtol=0, atol=1e-9 * GRAIN_R)
+    assert s2[-1, 2] == pytest.approx(s1[-1, 2], rel=1e-9)
 
 
 @pytest.mark.parametrize("factor, stable", [(0.9, True), (1.1, False)])
