@@ -80,12 +80,18 @@
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
+inline void FixMeltCluster::min_image(double &dx, double &dy) const {
+  if (domain->xperiodic && fabs(dx) > domain->xprd_half) dx += dx < 0.0 ? domain->xprd : -domain->xprd;
+  if (domain->yperiodic && fabs(dy) > domain->yprd_half) dy += dy < 0.0 ? domain->yprd : -domain->yprd;
+}
+
 FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), max_members_(0), thermal_(false), fix_c_(NULL), heat_(NULL), convert_(false),
       solid_type_(0), melt_type_(0), melt_bit_(0), convert_every_(1), spacing_(0.0), r_sphere_(0.0),
       k_new_(0.0), c_new_(0.0), kappa_new_(0.0), next_tag_(0), pending_(false), n_converted_(0.0),
       e_created_local_(0.0), fix_f_(NULL), vft_(false), vft_a_(0.0), vft_b_(0.0), vft_c_(0.0),
       eta_ref_(1.0), t_floor_(0.0), vft_every_(1), log_eta_sum_local_(0.0), mass_local_(0.0), in_setup_(false),
+      members_stale_(true), geo_valid_(false),
       fix_q_(NULL), nmax_(0), buf_(NULL), dash_(NULL), reverse_mode_(3), comm_mode_(0),
       q_dashpot_local_(0.0), e_bond_local_(0.0), e_area_local_(0.0) {
   static char msg[640];   // static: LIGGGHTS prints it again at exit
@@ -172,7 +178,7 @@ FixMeltCluster::~FixMeltCluster() {
   memory->destroy(extlist);
 }
 int FixMeltCluster::setmask() {
-  int mask = PRE_FORCE | POST_FORCE;
+  int mask = PRE_FORCE | PRE_NEIGHBOR | POST_FORCE;
   if (convert_) mask |= PRE_EXCHANGE | END_OF_STEP;
   return mask;
 }
@@ -259,6 +265,8 @@ void FixMeltCluster::read_topology(const char *path) {
 void FixMeltCluster::init() {
   if (force->newton_pair)
     error->all(FLERR, "fix melt/cluster needs newton off (as fix heat/friction)");
+  if (domain->triclinic)
+    error->all(FLERR, "fix melt/cluster needs an orthogonal box (its minimum image is the orthogonal rule)");
   fix_q_ = static_cast<FixPropertyAtom *>(
       modify->find_fix_property("frictionHeat", "property/atom", "scalar", 0, 0, style, false));
   if (fix_q_ == NULL)
@@ -306,6 +314,8 @@ void FixMeltCluster::setup(int vflag) {
     if (all + 1 > next_tag_) next_tag_ = all + 1;
   }
   find_members();
+  members_stale_ = false;
+  geo_valid_ = false;
   grow();
   for (int i = 0; i < 2 * nmax_; i++) dash_[i] = 0.0;     // no dashpot update before step 1
   in_setup_ = true;
@@ -409,8 +419,13 @@ void FixMeltCluster::send_back(int width) {
   comm->reverse_comm_fix(this);
 }
 
+void FixMeltCluster::pre_neighbor() { members_stale_ = true; }
+
 void FixMeltCluster::pre_force(int) {
-  find_members();
+  if (members_stale_) {
+    find_members();
+    members_stale_ = false;
+  }
   grow();
   // no cluster yet (a run melting on the fly, before its first melt; the same on every
   // rank): nothing to do, no communication; dash_ holds zeros since it was made
@@ -427,6 +442,7 @@ void FixMeltCluster::pre_force(int) {
   }
   const double half = 0.5 * update->dt;
   std::vector<double> vel(2 * max_members_), heat(max_members_);
+  if (geo_.size() < GEO * bonds_.size()) geo_.resize(GEO * bonds_.size());
   for (size_t n = 0; n < mine_.size(); n++) {
     const Cluster &cl = clusters_[mine_[n]];
     const int *idx = &index_[cl.first_member];
@@ -436,18 +452,31 @@ void FixMeltCluster::pre_force(int) {
       heat[m] = 0.0;
     }
     Bond *bonds = &bonds_[cl.first_bond];
+    double *geo = &geo_[GEO * cl.first_bond];
+    for (int k = 0; k < cl.n_bonds; k++) {
+      const int ia = idx[bonds[k].a], ib = idx[bonds[k].b];
+      double dx = x[ia][0] - x[ib][0], dy = x[ia][1] - x[ib][1];
+      min_image(dx, dy);
+      const double r = sqrt(dx * dx + dy * dy), ma = mass[ia], mb = mass[ib];
+      double *gb = geo + GEO * k;
+      gb[0] = dx;
+      gb[1] = dy;
+      gb[2] = r;
+      gb[3] = dx / r;
+      gb[4] = dy / r;
+      gb[5] = ma * mb / (ma + mb);
+    }
     for (int sweep = 0; sweep < 2; sweep++) {
       for (int k = 0; k < cl.n_bonds; k++) {
-        Bond &b = bonds[sweep == 0 ? k : cl.n_bonds - 1 - k];
+        const int kb = sweep == 0 ? k : cl.n_bonds - 1 - k;
+        Bond &b = bonds[kb];
         if (b.c == 0.0) continue;
         const int ia = idx[b.a], ib = idx[b.b];
-        double dx = x[ia][0] - x[ib][0], dy = x[ia][1] - x[ib][1], dz = 0.0;
-        domain->minimum_image(dx, dy, dz);
-        const double r = sqrt(dx * dx + dy * dy);
-        const double ex = dx / r, ey = dy / r;
+        const double *gb = geo + GEO * kb;
+        const double ex = gb[3], ey = gb[4];
         double *va = &vel[2 * b.a], *vb = &vel[2 * b.b];
         const double u = (va[0] - vb[0]) * ex + (va[1] - vb[1]) * ey;
-        const double ma = mass[ia], mb = mass[ib], mu = ma * mb / (ma + mb);
+        const double ma = mass[ia], mb = mass[ib], mu = gb[5];
         if (b.h != half) {
           b.decay = exp(-b.c * half / mu);
           b.h = half;
@@ -489,6 +518,7 @@ void FixMeltCluster::pre_force(int) {
   }
   // the new velocities and the changes to every ghost (the pair and heat/friction read them)
   comm->forward_comm_fix(this);
+  geo_valid_ = true;
 }
 
 void FixMeltCluster::post_force(int) {
@@ -508,9 +538,18 @@ void FixMeltCluster::post_force(int) {
     for (int k = 0; k < cl.n_bonds; k++) {
       const Bond &b = bonds[k];
       const int ia = idx[b.a], ib = idx[b.b];
-      double dx = x[ia][0] - x[ib][0], dy = x[ia][1] - x[ib][1], dz = 0.0;
-      domain->minimum_image(dx, dy, dz);
-      const double r = sqrt(dx * dx + dy * dy);
+      double dx, dy, r;
+      if (geo_valid_) {        // this step's pre_force measured it at these positions
+        const double *gb = &geo_[GEO * (cl.first_bond + k)];
+        dx = gb[0];
+        dy = gb[1];
+        r = gb[2];
+      } else {
+        dx = x[ia][0] - x[ib][0];
+        dy = x[ia][1] - x[ib][1];
+        min_image(dx, dy);
+        r = sqrt(dx * dx + dy * dy);
+      }
       const double stretch = r - b.r0;
       const double g = -b.k * stretch / r;      // F_a = g (x_a - x_b)
       double *fa = buf_ + 4 * ia, *fb = buf_ + 4 * ib;
@@ -525,10 +564,10 @@ void FixMeltCluster::post_force(int) {
       const Triangle &t = tris[k];
       const double *xa = x[idx[t.a]], *xb = x[idx[t.b]], *xc = x[idx[t.c]];
       // edges from a, as the closest images (a periodic cluster may span the box)
-      double e1x = xb[0] - xa[0], e1y = xb[1] - xa[1], e1z = 0.0;
-      double e2x = xc[0] - xa[0], e2y = xc[1] - xa[1], e2z = 0.0;
-      domain->minimum_image(e1x, e1y, e1z);
-      domain->minimum_image(e2x, e2y, e2z);
+      double e1x = xb[0] - xa[0], e1y = xb[1] - xa[1];
+      double e2x = xc[0] - xa[0], e2y = xc[1] - xa[1];
+      min_image(e1x, e1y);
+      min_image(e2x, e2y);
       const double area = 0.5 * (e1x * e2y - e2x * e1y);
       const double excess = area - t.area0;
       // F = -dE/dx, E = kappa excess^2 / (2 A0), with dA/dx_a = (y_b - y_c, x_c - x_b) / 2,
@@ -545,6 +584,7 @@ void FixMeltCluster::post_force(int) {
     }
   }
   e_bond_local_ = e_bond;
+  geo_valid_ = false;         // the next step moves the atoms
   e_area_local_ = e_area;
   send_back(3);
   // The drift of this step used the velocities before the dashpot update (pre_force), so

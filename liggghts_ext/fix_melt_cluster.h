@@ -29,6 +29,7 @@ class FixMeltCluster : public Fix {
   void setup(int);
   void pre_exchange();
   void pre_force(int);
+  void pre_neighbor();
   void post_force(int);
   void end_of_step();
   double compute_vector(int);
@@ -105,6 +106,19 @@ class FixMeltCluster : public Fix {
   std::vector<int> mine_;
   std::vector<int> index_;           // per member of members_, -1 if not mine
   void find_members();
+  // atom indices change only when LIGGGHTS reneighbours (exchange, sort, borders; a
+  // conversion or a rebalance happens then too): pre_neighbor marks them stale, and
+  // pre_force finds the members again only then
+  bool members_stale_;
+  // per bond: dx, dy, r, the unit vector and the reduced mass at this step's positions,
+  // computed once by pre_force for both of its sweeps and for post_force (the positions do
+  // not change between them)
+  static const int GEO = 6;
+  std::vector<double> geo_;
+  bool geo_valid_;
+  // Domain::minimum_image of an in-plane separation, LIGGGHTS' own rule inlined (the bonds and
+  // triangles call it every step; a 2D box is orthogonal, checked in init)
+  inline void min_image(double &dx, double &dy) const;
 
   class FixPropertyAtom *fix_q_;     // per-atom heat received (J), "frictionHeat"
   int nmax_;
