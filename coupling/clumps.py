@@ -87,22 +87,37 @@ class Clump:
 
 
 def make_clump(rng: np.random.Generator, grain_radius: float, mass: float, *, spheres: int, spread: float,
-               sphere_ratio: float) -> Clump:
+               sphere_ratio: float, aspect: float = 1.0) -> Clump:
     """The clump standing for a grain of radius R and mass m: ``spheres`` spheres on the
     vertices of a random convex polygon (sorted random angles) inscribed in a circle of
     radius spread x R, each of radius sphere_ratio x R, scaled so that the union's area is
-    pi R^2; centred on its centroid."""
-    if not (2 <= spheres <= 8 and 0.0 < spread < 1.0 and 0.0 < sphere_ratio <= 1.0):
+    pi R^2; centred on its centroid.  ``aspect`` > 1: the polygon is inscribed instead in
+    the ellipse of the circle's area whose axes are in that ratio (semi-axes spread R
+    sqrt(aspect) and spread R / sqrt(aspect)), turned by a random angle drawn after the
+    vertices' (so aspect 1 gives the clumps of a circle, the same draws)."""
+    if not (2 <= spheres <= 8 and 0.0 < spread < 1.0 and 0.0 < sphere_ratio <= 1.0 and 1.0 <= aspect <= 4.0):
         raise ValueError(f"clump: spheres {spheres} (2..8), spread {spread} (0..1), sphere_ratio "
-                         f"{sphere_ratio} (0..1]")
+                         f"{sphere_ratio} (0..1], aspect {aspect} [1..4]")
     angles = np.sort(rng.uniform(0.0, 2 * math.pi, spheres))
-    return _clump_on(angles, grain_radius, mass, spread=spread, sphere_ratio=sphere_ratio)
+    turn = rng.uniform(0.0, 2 * math.pi) if aspect != 1.0 else 0.0
+    return _clump_on(angles, grain_radius, mass, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect, turn=turn)
 
 
-def _clump_on(angles, grain_radius: float, mass: float, *, spread: float, sphere_ratio: float) -> Clump:
-    """Spheres at these angles on the circle of radius spread x R, each of radius
-    sphere_ratio x R, scaled so that the union's area is pi R^2; centred on its centroid."""
-    pts = spread * grain_radius * np.c_[np.cos(angles), np.sin(angles)]
+def polygon(angles, radius: float, aspect: float = 1.0, turn: float = 0.0) -> np.ndarray:
+    """The vertices at these angles on the circle of this radius (aspect 1) or on the ellipse
+    of its area with axes in the ratio ``aspect``, its long axis at angle ``turn``."""
+    a = math.sqrt(aspect)
+    u = radius * np.c_[a * np.cos(angles), np.sin(angles) / a]
+    c, s = math.cos(turn), math.sin(turn)
+    return u if turn == 0.0 else np.c_[c * u[:, 0] - s * u[:, 1], s * u[:, 0] + c * u[:, 1]]
+
+
+def _clump_on(angles, grain_radius: float, mass: float, *, spread: float, sphere_ratio: float,
+              aspect: float = 1.0, turn: float = 0.0) -> Clump:
+    """Spheres at these angles on the circle of radius spread x R (or its ellipse, ``polygon``),
+    each of radius sphere_ratio x R, scaled so that the union's area is pi R^2; centred on
+    its centroid."""
+    pts = polygon(angles, spread * grain_radius, aspect, turn)
     r = sphere_ratio * grain_radius
     m = union_moments(pts, np.full(len(angles), r))
     scale = math.sqrt(math.pi * grain_radius ** 2 / m["area"])
@@ -112,12 +127,13 @@ def _clump_on(angles, grain_radius: float, mass: float, *, spread: float, sphere
     return Clump(offsets=offsets, radius=r, mass=mass, inertia=mass / m["area"] * m["polar_moment"])
 
 
-def unit_clumps(n: int, *, spheres: int, spread: float, sphere_ratio: float, seed: int) -> list:
+def unit_clumps(n: int, *, spheres: int, spread: float, sphere_ratio: float, seed: int, aspect: float = 1.0) -> list:
     """n clumps of a grain of radius 1 and mass 1 (``make_clump``, one random generator of
     ``seed`` in order): a clump of radius R and mass m is one of these scaled
     (``scaled``), as the shape does not depend on the size."""
     rng = np.random.default_rng(seed)
-    return [make_clump(rng, 1.0, 1.0, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio) for _ in range(n)]
+    return [make_clump(rng, 1.0, 1.0, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect)
+            for _ in range(n)]
 
 
 def scaled(unit: Clump, radius: float, mass: float) -> Clump:
@@ -127,10 +143,12 @@ def scaled(unit: Clump, radius: float, mass: float) -> Clump:
 
 
 @functools.lru_cache(maxsize=64)
-def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int, sample: int = 256) -> dict:
+def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int, sample: int = 256,
+                 aspect: float = 1.0) -> dict:
     """How much shorter a clump's contact times are than its grain's disc (the DEM step's
     bounds, coupling.scene.timestep_bounds): the clumps of a scene's shape (its first
-    ``sample`` clumps of ``seed`` and the regular polygon, whose spheres are the smallest).
+    ``sample`` clumps of ``seed`` and the regular polygon, whose spheres are the smallest on a
+    circle; on an ellipse, the smallest found by ``_smallest_on_ellipse``).
 
     - ``radius``: the smallest sphere's radius / its grain's: the Rayleigh time of the
       spheres the DEM integrates scales with it;
@@ -139,11 +157,42 @@ def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int,
       1/m_eff = 1/M + (c_j x n)^2 / I, at most |c_j|^2 / I;
     - ``hertz``: the Hertz contact time's factor sqrt(mass) x radius^(-1/6) (the time
       sqrt(m* / k_n), k_n growing as R*^(1/3) at a given force)."""
-    units = unit_clumps(sample, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, seed=seed)
-    regular = _clump_on(2 * math.pi * np.arange(spheres) / spheres, 1.0, 1.0, spread=spread, sphere_ratio=sphere_ratio)
-    radius = min(min(u.radius for u in units), regular.radius)
-    mass = min(1.0 / (1.0 + u.mass * float(np.max(np.sum(u.offsets ** 2, axis=1))) / u.inertia) for u in units + [regular])
+    units = unit_clumps(sample, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, seed=seed, aspect=aspect)
+    regular = _clump_on(2 * math.pi * np.arange(spheres) / spheres, 1.0, 1.0, spread=spread, sphere_ratio=sphere_ratio,
+                        aspect=aspect)
+    extremes = [regular]
+    if aspect != 1.0:
+        extremes += _smallest_on_ellipse(spheres, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect, seed=seed,
+                                         sample=sample)
+    radius = min(min(u.radius for u in units), min(u.radius for u in extremes))
+    mass = min(1.0 / (1.0 + u.mass * float(np.max(np.sum(u.offsets ** 2, axis=1))) / u.inertia)
+               for u in units + extremes)
     return {"radius": radius, "mass": mass, "hertz": math.sqrt(mass) * radius ** (-1.0 / 6.0)}
+
+
+def _smallest_on_ellipse(spheres: int, *, spread: float, sphere_ratio: float, aspect: float, seed: int,
+                         sample: int, starts: int = 4) -> list:
+    """The clumps of smallest spheres on an ellipse (aspect > 1), where the regular polygon is
+    not the extreme: the vertex angles that maximise the union's area (so minimise the
+    spheres after the area scaling), by Nelder-Mead from the best ``starts`` of the scene's
+    sample and of the regular polygon turned along the ellipse (the turn of the whole does
+    not change a shape, so it is left at 0)."""
+    from scipy.optimize import minimize
+    radius = lambda angles: _clump_on(np.sort(np.mod(angles, 2 * math.pi)), 1.0, 1.0, spread=spread,
+                                      sphere_ratio=sphere_ratio, aspect=aspect).radius
+    rng = np.random.default_rng(seed)
+    candidates = []
+    for _ in range(sample):                 # make_clump's draws: the angles, then the turn
+        candidates.append(np.sort(rng.uniform(0.0, 2 * math.pi, spheres)))
+        rng.uniform(0.0, 2 * math.pi)
+    candidates += [2 * math.pi * np.arange(spheres) / spheres + ph for ph in np.linspace(0, 2 * math.pi / spheres, 33)]
+    best = sorted(candidates, key=radius)[:starts]
+    out = []
+    for a0 in best:
+        res = minimize(radius, a0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 4000})
+        out.append(_clump_on(np.sort(np.mod(res.x, 2 * math.pi)), 1.0, 1.0, spread=spread, sphere_ratio=sphere_ratio,
+                             aspect=aspect))
+    return out
 
 
 def bounding_radius(c: Clump) -> float:

@@ -196,6 +196,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "clump_spread": Param(F, 0.5, 0.05, 0.95, "radius of the polygon's circle / the grain's radius (before "
                               "the clump is scaled to the disc's area)"),
         "clump_sphere_ratio": Param(F, 0.6, 0.1, 1.0, "radius of the spheres / the grain's radius (likewise)"),
+        "clump_aspect": Param(F, 1.0, 1.0, 4.0, "the polygon inscribed in an ellipse of the circle's area whose axes "
+                              "are in this ratio, turned at random (1: the circle): elongated grains"),
         "clump_seed": Param(I, 1, 0, 2**31 - 1, "random seed of the clumps' shapes"),
     },
     # melting on the fly (SPEC 7), with [inrun] conduction
@@ -265,7 +267,7 @@ def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
         # moves less mass (grains.clump_spheres, clump_spread, clump_sphere_ratio, clump_seed)
         from .clumps import step_factors
         f = step_factors(spheres=gr["clump_spheres"], spread=gr["clump_spread"], sphere_ratio=gr["clump_sphere_ratio"],
-                         seed=gr["clump_seed"])
+                         seed=gr["clump_seed"], aspect=gr.get("clump_aspect", 1.0))
         return [(RAYLEIGH_SHARE, t_r * f["radius"], "the Rayleigh time of the smallest clump's spheres (radius "
                  f"{f['radius']:.3g} x the smallest grain's)"),
                 (HERTZ_SHARE, hz["time_s"] * f["hertz"], "the oscillation time of two smallest clumps' Hertz contact "
@@ -387,10 +389,12 @@ def _cross_checks(s: dict, path: str) -> None:
         if s["material"]["rolling_friction"] != 0.0:
             _fail(path, "material.rolling_friction", s["material"]["rolling_friction"],
                   "must be 0 with grains.model = 'clumps' (a clump resists rolling by its shape)")
-        if not gr["clump_spread"] < gr["clump_sphere_ratio"]:
+        long_axis = gr["clump_spread"] * math.sqrt(gr["clump_aspect"])
+        if not long_axis < gr["clump_sphere_ratio"]:
             _fail(path, "grains.clump_spread", gr["clump_spread"], f"must be below grains.clump_sphere_ratio = "
-                  f"{gr['clump_sphere_ratio']:g}, so that every two spheres of a clump overlap (the polygon's "
-                  "vertices are at most 2 x spread apart): a clump is one piece")
+                  f"{gr['clump_sphere_ratio']:g} / sqrt(grains.clump_aspect = {gr['clump_aspect']:g}), so that every "
+                  "two spheres of a clump overlap (the polygon's vertices are at most 2 x spread x sqrt(aspect) "
+                  "apart): a clump is one piece")
         if fl["melting"]:
             _fail(path, "flash.melting", True, "not with grains.model = 'clumps' yet (melting on the fly converts "
                   "round grains only; clumps take placed melt, conduction in the run and the second thermal pass)")

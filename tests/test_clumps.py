@@ -53,6 +53,58 @@ def test_a_clump_has_the_discs_area_and_mass_and_a_smaller_polar_moment_than_apa
         clumps.make_clump(rng, 1.0, 1.0, spheres=1, spread=0.5, sphere_ratio=0.6)
 
 
+def test_an_elongated_clump_lies_on_its_ellipse_with_the_discs_area():
+    """grains.clump_aspect: the polygon on the ellipse of the circle's area, axes in the ratio
+    aspect, turned by the angle drawn after the vertices; aspect 1 draws nothing more."""
+    # the regular square on the ellipse: second moments of its vertices in the ratio aspect^2,
+    # its principal axis at the turn
+    for aspect, turn in ((2.0, 0.0), (3.0, 0.7)):
+        pts = clumps.polygon(0.5 * math.pi * np.arange(4), 0.5, aspect, turn)
+        c, s_ = math.cos(turn), math.sin(turn)
+        along, across = pts @ np.array([c, s_]), pts @ np.array([-s_, c])
+        assert np.sum(along ** 2) / np.sum(across ** 2) == pytest.approx(aspect ** 2, rel=1e-12)
+        assert np.sum(along * across) == pytest.approx(0.0, abs=1e-15)
+        # on the ellipse (x/a)^2 + (y/b)^2 = 1 with a b = spread^2: the circle's area
+        a_, b_ = 0.5 * math.sqrt(aspect), 0.5 / math.sqrt(aspect)
+        assert np.allclose((along / a_) ** 2 + (across / b_) ** 2, 1.0, rtol=1e-13)
+    rng = np.random.default_rng(6)
+    for n in (2, 3, 4):
+        c = clumps.make_clump(rng, 2.5e-6, 1e-13, spheres=n, spread=0.4, sphere_ratio=0.6, aspect=2.0)
+        m = clumps.union_moments(c.offsets, np.full(n, c.radius))
+        assert m["area"] == pytest.approx(math.pi * 2.5e-6 ** 2, rel=1e-12)
+        assert np.hypot(*m["centroid"]) < 1e-12 * 2.5e-6
+        assert c.inertia == pytest.approx(1e-13 / m["area"] * m["polar_moment"], rel=1e-12)
+        d = np.hypot(*(c.offsets[:, None, :] - c.offsets[None, :, :]).transpose(2, 0, 1))
+        assert d.max() < 2 * c.radius                    # every two spheres overlap: one piece
+    # aspect 1: the clumps of the circle, draw for draw
+    one = clumps.unit_clumps(20, spheres=3, spread=0.5, sphere_ratio=0.6, seed=9, aspect=1.0)
+    old = clumps.unit_clumps(20, spheres=3, spread=0.5, sphere_ratio=0.6, seed=9)
+    assert all(np.array_equal(u.offsets, v.offsets) and u.inertia == v.inertia for u, v in zip(one, old))
+    # elongated clumps are elongated: their spheres' second moments, largest over smallest
+    def elongation(units):
+        out = []
+        for u in units:
+            w = np.linalg.eigvalsh(u.offsets.T @ u.offsets)
+            out.append(w[1] / w[0])
+        return float(np.median(out))
+    long_ = clumps.unit_clumps(200, spheres=4, spread=0.35, sphere_ratio=0.6, seed=9, aspect=2.5)
+    round_ = clumps.unit_clumps(200, spheres=4, spread=0.35, sphere_ratio=0.6, seed=9)
+    assert elongation(long_) > 1.5 * elongation(round_)
+    with pytest.raises(ValueError, match="aspect"):
+        clumps.make_clump(rng, 1.0, 1.0, spheres=3, spread=0.3, sphere_ratio=0.6, aspect=0.5)
+
+
+def test_validate_refuses_an_elongated_clump_in_pieces(tmp_path):
+    from conftest import ROOT
+    from coupling.scene import SceneError, load_scene
+    text = (ROOT / "tests/scenes/tiny_clumps.toml").read_text()
+    (tmp_path / "apart.toml").write_text(text + "clump_spread = 0.5\nclump_sphere_ratio = 0.6\nclump_aspect = 2.0\n")
+    with pytest.raises(SceneError, match="grains.clump_spread.*0.5.*clump_aspect = 2.*one piece"):
+        load_scene(tmp_path / "apart.toml")
+    (tmp_path / "ok.toml").write_text(text + "clump_spread = 0.4\nclump_sphere_ratio = 0.6\nclump_aspect = 2.0\n")
+    assert load_scene(tmp_path / "ok.toml")["grains"]["clump_aspect"] == 2.0
+
+
 # --- clumps as LIGGGHTS rigid bodies (fix rigid, infile) with the heat fix ------------------
 
 def run_clumps(tmp_path, bodies, nsteps, every, dt=5e-11, nrestart=0, resume=None, keep=True):
@@ -399,20 +451,21 @@ Atoms
     assert np.abs(bare[:, 1] + bare[:, 2]).max() == 0.0 and np.all(bare[:, 4] == q0)
 
 
-@pytest.mark.parametrize("spheres, spread, ratio", [(2, 0.55, 0.6), (3, 0.5, 0.6), (4, 0.45, 0.5)])
-def test_the_step_bounds_of_clumps_are_their_smallest_spheres_and_lightest_contacts(spheres, spread, ratio):
+@pytest.mark.parametrize("spheres, spread, ratio, aspect", [(2, 0.55, 0.6, 1.0), (3, 0.5, 0.6, 1.0),
+                                                      (4, 0.45, 0.5, 1.0), (3, 0.4, 0.6, 2.0)])
+def test_the_step_bounds_of_clumps_are_their_smallest_spheres_and_lightest_contacts(spheres, spread, ratio, aspect):
     """validate's DEM step bounds for clumps (clumps.step_factors): the smallest sphere of any
     clump of the shape (the regular polygon's), and the lightest contact: a unit impulse along
     the normal n at a point of sphere j moves that point by 1/M + (c_j x n)^2 / I."""
-    f = clumps.step_factors(spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3)
-    others = clumps.unit_clumps(2000, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=11)
+    f = clumps.step_factors(spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3, aspect=aspect)
+    others = clumps.unit_clumps(2000, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=11, aspect=aspect)
     assert min(u.radius for u in others) >= f["radius"] - 1e-12
     assert f["radius"] < min(u.radius for u in clumps.unit_clumps(256, spheres=spheres, spread=spread,
-                                                                   sphere_ratio=ratio, seed=3)) + 0.02
+                                                                   sphere_ratio=ratio, seed=3, aspect=aspect)) + 0.02
     theta = np.linspace(0.0, 2 * math.pi, 3601)
     normals = np.c_[np.cos(theta), np.sin(theta)]
     worst = 1.0
-    for u in clumps.unit_clumps(256, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3):
+    for u in clumps.unit_clumps(256, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3, aspect=aspect):
         for c in u.offsets:
             point = c + u.radius * normals                          # on sphere j, normal n outwards
             arm = point[:, 0] * normals[:, 1] - point[:, 1] * normals[:, 0]

@@ -43,6 +43,7 @@ def main(argv=None) -> int:
                    "sphere ratio: a clump in one piece)")
     p.add_argument("--spheres", type=int, help="spheres per clump (default: the scene's)")
     p.add_argument("--sphere-ratio", type=float, help="clump_sphere_ratio (default: the scene's)")
+    p.add_argument("--aspect", type=float, help="clump_aspect, the polygon's ellipse (default: the scene's)")
     p.add_argument("--slip-um", type=float, default=150.0)
     p.add_argument("--plateau-from-um", type=float, default=50.0)
     p.add_argument("--target", type=float, default=0.46)
@@ -60,23 +61,25 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     spheres = args.spheres or base["grains"]["clump_spheres"]
     ratio = args.sphere_ratio or base["grains"]["clump_sphere_ratio"]
+    aspect = args.aspect or base["grains"].get("clump_aspect", 1.0)
+    shape = f"n{spheres}_r{ratio:g}" + (f"_a{aspect:g}" if aspect != 1.0 else "")
     values = [float(v) for v in args.values.split(",")]
     scenes = {}
     for sp in values:
         sc = json.loads(json.dumps(base))
-        sc["grains"].update(clump_spread=sp, clump_spheres=spheres, clump_sphere_ratio=ratio)
+        sc["grains"].update(clump_spread=sp, clump_spheres=spheres, clump_sphere_ratio=ratio, clump_aspect=aspect)
         sc["loading"]["slip_um"] = args.slip_um
         sc.setdefault("analysis", {})["plateau_from_um"] = args.plateau_from_um
         sc["dem"]["ranks"] = 1
         sc["dem"]["sample_every_um"] = args.slip_um / 3
         sc["dem"]["restart_every_um"] = 25.0
-        sc["name"] = f"{base['name']}_n{spheres}_r{ratio:g}_spread_{sp:g}"
+        sc["name"] = f"{base['name']}_{shape}_spread_{sp:g}"
         # a shape has its own step bound (its smallest spheres, its lightest contact), a spread
         # must stay below the ratio (one piece), the shorter slip has its own intervals: every
         # value's scene passes validate before any runs
         try:
             validate({k: sc[k] for k in SCHEMA if k in sc},
-                     f"{args.scene} with --spheres {spheres} --sphere-ratio {ratio:g} --values {sp:g} "
+                     f"{args.scene} with --spheres {spheres} --sphere-ratio {ratio:g} --aspect {aspect:g} --values {sp:g} "
                      f"--slip-um {args.slip_um:g}")
         except SceneError as e:
             print(f"calibrate-clumps: {e}", file=sys.stderr)
@@ -84,7 +87,7 @@ def main(argv=None) -> int:
         scenes[sp] = sc
     jobs, done = [], {}
     for sp, sc in scenes.items():
-        d = args.out / f"n{spheres}_r{ratio:g}_spread_{sp:g}"
+        d = args.out / f"{shape}_spread_{sp:g}"
         d.mkdir(exist_ok=True)
         write_json(d / "dem.json", sc)
         jobs.append((f"clump_spread = {sp:g}", d, [sys.executable, "-m", "workflow.calibrate_clumps", "--one", str(d)]))
@@ -94,7 +97,7 @@ def main(argv=None) -> int:
     for sp in sorted(done):
         m, sd = plateaus[sp]
         pk = json.loads((done[sp] / "pack.json").read_text()) if (done[sp] / "pack.json").exists() else {}
-        rows.append({"clump_spread": sp, "clump_spheres": spheres, "clump_sphere_ratio": ratio,
+        rows.append({"clump_spread": sp, "clump_spheres": spheres, "clump_sphere_ratio": ratio, "clump_aspect": aspect,
                      "mu_steady": round(m, 4), "mu_std": round(sd, 4),
                      "solid_fraction_compacted": pk.get("solid_fraction_compacted")})
         print(f"clump_spread = {sp:5.3f}: plateau mu = {m:.4f} +- {sd:.4f}")
@@ -102,9 +105,10 @@ def main(argv=None) -> int:
     best = at_target(x, np.array([r["mu_steady"] for r in rows]), args.target, "clump_spread")
     write_json(args.out / "calibration.json", {"target_mu": args.target, "slip_um": args.slip_um,
                                                "plateau_from_um": args.plateau_from_um, "clump_spheres": spheres,
-                                               "clump_sphere_ratio": ratio,
+                                               "clump_sphere_ratio": ratio, "clump_aspect": aspect,
                                                "runs": rows, "clump_spread_at_target": best})
-    plot(rows, "clump_spread", args.target, f"clump spread ({spheres} spheres of {ratio:g} R)",
+    plot(rows, "clump_spread", args.target, f"clump spread ({spheres} spheres of {ratio:g} R"
+         + (f", aspect {aspect:g})" if aspect != 1.0 else ")"),
          args.out / "calibration.png")
     return 0
 
