@@ -130,7 +130,9 @@ def main(argv=None) -> int:
         return 0
     if digest != reference:
         print(f"[stamp] {a.feature}: the binary does not behave as {ref_file}: if the change is meant, "
-              f"copy {out} there and commit it", file=sys.stderr)
+              f"copy {out} there and commit it (a machine with another CPU can differ in the last digits "
+              f"with the same sources: glibc's libm picks its code by CPU, and a DEM run amplifies them)",
+              file=sys.stderr)
     if old == digest:
         print(f"[stamp] {a.feature}: the binary behaves as before ({time.time() - t0:.1f} s): {out} kept",
               file=sys.stderr)
