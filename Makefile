@@ -49,7 +49,7 @@ help:
 	@echo "make inrun-check           heat conducted inside the DEM run against the second pass (dry_H45, 100 um, 10/1/0.1 m/s)"
 	@echo "make inrun-check-fine      the same over dry_H45's first 10 um sampled every 0.01 um (the pass converged)"
 	@echo "make inrun-check-step      the same at 0.1 m/s over dry_H45's first 2 um stored at every DEM step"
-	@echo "make flash                 melting on the fly: dry_H45 at 1, 3, 10 m/s up to 1 mm (V1, V3 about 1 h each on one core; V10 about 3 h on one core, less on 2 ranks) -> results/flash_H45"
+	@echo "make flash                 melting on the fly: dry_H45 at 1, 3, 10 m/s up to 1 mm (V1, V3 about 1 h each on one core; V10 97 min on its 2 ranks) -> results/flash_H45"
 	@echo "make flash-minerals        melting on the fly at 10 m/s: quartz only against a granite's four minerals -> results/flash_minerals"
 	@echo "make bench-inrun           cost of the in-run conduction against the heat fix alone (dry_H45 packing)"
 	@echo "make bench-scale           weak scaling: L = 100, 200, 400 um on 1 and 2 ranks, DEM and thermal pass, and a 1 mm projection"
