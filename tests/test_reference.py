@@ -41,3 +41,21 @@ def test_tables_go_between_the_markers_only(tmp_path, monkeypatch):
     assert "old table" not in text
     row = [ln for ln in text.splitlines() if ln.startswith("| dry_H45 ")][0]
     assert "| 4751 |" in row and "| 0.457 |" in row and "| 1500 |" in row
+
+
+def test_the_flash_table_has_a_row_per_velocity_with_its_run_s_wall_clock(tmp_path, monkeypatch):
+    for name, summary in {
+        "flash_H45": {"scenes": ["flash_H45_V1", "flash_H45_V10"], "V_m_per_s": [1.0, 10.0],
+                      "slip_first_melt_um": [None, 724.75], "grains_molten_final": [0, 871],
+                      "melt_fraction_final": [0.0, 0.18484], "mu_steady_before_melt": [0.451, 0.4505],
+                      "mu_final": [0.4335, 0.1747], "T_max_K": [1057.87, 1538.5],
+                      "energy_audit_rel_error": [-3e-5, -2e-5], "inrun_vs_second_pass_V_m_per_s": [10.0, 1.0, 0.1],
+                      "inrun_vs_second_pass_rel_error": [8.0e-4, 9.6e-3, 1.6e-3]},
+        "flash_H45_V10": {"wall_clock_s": {"shear": 5809.5}}}.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(summary))
+    monkeypatch.setattr(ref, "REFERENCE", tmp_path)
+    rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]]
+            for ln in ref.tables().splitlines() if ln.startswith("| 1 |") or ln.startswith("| 10 |")}
+    assert rows["1"] == ["no melt", "0", "0.000", "0.451", "0.433", "1057.9", "-3.0e-05", "9.6e-03", "-"]
+    assert rows["10"] == ["724.8", "871", "0.185", "0.451", "0.175", "1538.5", "-2.0e-05", "8.0e-04", "5810"]

@@ -193,6 +193,27 @@ def tables() -> str:
                        f"{_f(rk.get('erf_L2_rate_dt'), '{:.2f}')} in dt; energy balance of the coupled passes within "
                        f"{_f(rk.get('coupled_energy_rel_error'), '{:.1e}')}.")
             out.append("")
+    fl = _load("flash_H45")
+    if fl:
+        inrun = dict(zip(fl.get("inrun_vs_second_pass_V_m_per_s", []), fl.get("inrun_vs_second_pass_rel_error", [])))
+        out += ["Melting on the fly (`reference/flash_H45/summary.json`, `make flash` / `make flash-gather`): dry_H45's "
+                "packing sheared to 1 mm with heat conducted in the run into the rock chain, grains turned into melt "
+                "clusters as they take their latent heat (T_m 1473 K); the melting-off check (in-run against the "
+                "second pass, largest grain difference over the rise) at the velocities it was measured at.", "",
+                _row(["V (m/s)", "slip at the first melt (um)", "molten grains", "melt fraction", "mu_steady before melt",
+                      "mu at 1 mm", "T_max (K)", "energy audit", "melting-off check", "shear wall-clock (s)"]),
+                _row(["---"] * 10)]
+        for k, v in enumerate(fl["V_m_per_s"]):
+            first = fl.get("slip_first_melt_um", [None] * (k + 1))[k]
+            scenes = fl.get("scenes") or []
+            run = (_load(scenes[k]) if k < len(scenes) else None) or {}
+            out.append(_row([f"{v:g}", "no melt" if first is None else _f(first, "{:.1f}"),
+                             _f(fl.get("grains_molten_final", [None] * (k + 1))[k], "{:d}"),
+                             _f(fl["melt_fraction_final"][k], "{:.3f}"), _f(fl["mu_steady_before_melt"][k], "{:.3f}"),
+                             _f(fl["mu_final"][k], "{:.3f}"), _f(fl["T_max_K"][k], "{:.1f}"),
+                             _f(fl["energy_audit_rel_error"][k], "{:+.1e}"), _f(inrun.get(v), "{:.1e}"),
+                             _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))
+        out.append("")
     num = _load("numerics")
     if num:
         out += ["Numerics (`reference/numerics/summary.json`, `make numerics`): the largest error of each setting "
