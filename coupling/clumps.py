@@ -98,9 +98,15 @@ def make_clump(rng: np.random.Generator, grain_radius: float, mass: float, *, sp
     if not (2 <= spheres <= 8 and 0.0 < spread < 1.0 and 0.0 < sphere_ratio <= 1.0 and 1.0 <= aspect <= 4.0):
         raise ValueError(f"clump: spheres {spheres} (2..8), spread {spread} (0..1), sphere_ratio "
                          f"{sphere_ratio} (0..1], aspect {aspect} [1..4]")
-    angles = np.sort(rng.uniform(0.0, 2 * math.pi, spheres))
-    turn = rng.uniform(0.0, 2 * math.pi) if aspect != 1.0 else 0.0
+    angles, turn = _draw(rng, spheres, aspect)
     return _clump_on(angles, grain_radius, mass, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect, turn=turn)
+
+
+def _draw(rng: np.random.Generator, spheres: int, aspect: float) -> tuple[np.ndarray, float]:
+    """One clump's random draws, in order: its vertices' sorted angles, then (aspect > 1 only)
+    the turn of its ellipse."""
+    angles = np.sort(rng.uniform(0.0, 2 * math.pi, spheres))
+    return angles, (rng.uniform(0.0, 2 * math.pi) if aspect != 1.0 else 0.0)
 
 
 def polygon(angles, radius: float, aspect: float = 1.0, turn: float = 0.0) -> np.ndarray:
@@ -181,10 +187,7 @@ def _smallest_on_ellipse(spheres: int, *, spread: float, sphere_ratio: float, as
     radius = lambda angles: _clump_on(np.sort(np.mod(angles, 2 * math.pi)), 1.0, 1.0, spread=spread,
                                       sphere_ratio=sphere_ratio, aspect=aspect).radius
     rng = np.random.default_rng(seed)
-    candidates = []
-    for _ in range(sample):                 # make_clump's draws: the angles, then the turn
-        candidates.append(np.sort(rng.uniform(0.0, 2 * math.pi, spheres)))
-        rng.uniform(0.0, 2 * math.pi)
+    candidates = [_draw(rng, spheres, aspect)[0] for _ in range(sample)]      # the sample's angles
     candidates += [2 * math.pi * np.arange(spheres) / spheres + ph for ph in np.linspace(0, 2 * math.pi / spheres, 33)]
     best = sorted(candidates, key=radius)[:starts]
     out = []

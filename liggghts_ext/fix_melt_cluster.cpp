@@ -403,8 +403,8 @@ double FixMeltCluster::extend_cut_ghost() {
     for (int m = 1; m < cl.n_members; m++) {
       const int j = atom->map(members_[cl.first_member + m]);
       if (j < 0 || j >= nlocal) continue;
-      double dx = x[j][0] - all[2 * c], dy = x[j][1] - all[2 * c + 1], dz = 0.0;
-      domain->minimum_image(dx, dy, dz);
+      double dx = x[j][0] - all[2 * c], dy = x[j][1] - all[2 * c + 1];
+      min_image(dx, dy);
       const double d = sqrt(dx * dx + dy * dy);
       if (d > e) e = d;
     }
@@ -420,6 +420,35 @@ void FixMeltCluster::send_back(int width) {
 }
 
 void FixMeltCluster::pre_neighbor() { members_stale_ = true; }
+
+// Each bond of this rank's clusters at this step's positions (geo_): pre_force's two dashpot
+// sweeps and post_force's springs read it.  Once a step: the atoms do not move between the two;
+// post_force calls it at setup, where no pre_force came first.
+void FixMeltCluster::measure_bonds() {
+  if (geo_.size() < GEO * bonds_.size()) geo_.resize(GEO * bonds_.size());
+  double **x = atom->x;
+  const double *mass = atom->rmass;
+  for (size_t n = 0; n < mine_.size(); n++) {
+    const Cluster &cl = clusters_[mine_[n]];
+    const int *idx = &index_[cl.first_member];
+    const Bond *bonds = &bonds_[cl.first_bond];
+    double *geo = &geo_[GEO * cl.first_bond];
+    for (int k = 0; k < cl.n_bonds; k++) {
+      const int ia = idx[bonds[k].a], ib = idx[bonds[k].b];
+      double dx = x[ia][0] - x[ib][0], dy = x[ia][1] - x[ib][1];
+      min_image(dx, dy);
+      const double r = sqrt(dx * dx + dy * dy), ma = mass[ia], mb = mass[ib];
+      double *gb = geo + GEO * k;
+      gb[0] = dx;
+      gb[1] = dy;
+      gb[2] = r;
+      gb[3] = dx / r;
+      gb[4] = dy / r;
+      gb[5] = ma * mb / (ma + mb);
+    }
+  }
+  geo_valid_ = true;
+}
 
 void FixMeltCluster::pre_force(int) {
   if (members_stale_) {
@@ -442,7 +471,7 @@ void FixMeltCluster::pre_force(int) {
   }
   const double half = 0.5 * update->dt;
   std::vector<double> vel(2 * max_members_), heat(max_members_);
-  if (geo_.size() < GEO * bonds_.size()) geo_.resize(GEO * bonds_.size());
+  measure_bonds();
   for (size_t n = 0; n < mine_.size(); n++) {
     const Cluster &cl = clusters_[mine_[n]];
     const int *idx = &index_[cl.first_member];
@@ -452,20 +481,7 @@ void FixMeltCluster::pre_force(int) {
       heat[m] = 0.0;
     }
     Bond *bonds = &bonds_[cl.first_bond];
-    double *geo = &geo_[GEO * cl.first_bond];
-    for (int k = 0; k < cl.n_bonds; k++) {
-      const int ia = idx[bonds[k].a], ib = idx[bonds[k].b];
-      double dx = x[ia][0] - x[ib][0], dy = x[ia][1] - x[ib][1];
-      min_image(dx, dy);
-      const double r = sqrt(dx * dx + dy * dy), ma = mass[ia], mb = mass[ib];
-      double *gb = geo + GEO * k;
-      gb[0] = dx;
-      gb[1] = dy;
-      gb[2] = r;
-      gb[3] = dx / r;
-      gb[4] = dy / r;
-      gb[5] = ma * mb / (ma + mb);
-    }
+    const double *geo = &geo_[GEO * cl.first_bond];
     for (int sweep = 0; sweep < 2; sweep++) {
       for (int k = 0; k < cl.n_bonds; k++) {
         const int kb = sweep == 0 ? k : cl.n_bonds - 1 - k;
@@ -518,7 +534,6 @@ void FixMeltCluster::pre_force(int) {
   }
   // the new velocities and the changes to every ghost (the pair and heat/friction read them)
   comm->forward_comm_fix(this);
-  geo_valid_ = true;
 }
 
 void FixMeltCluster::post_force(int) {
@@ -527,6 +542,7 @@ void FixMeltCluster::post_force(int) {
     e_bond_local_ = e_area_local_ = 0.0;
     return;
   }
+  if (!geo_valid_) measure_bonds();       // at setup (no pre_force before it)
   const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
   double **x = atom->x, **f = atom->f;
   for (int i = 0; i < 4 * nall; i++) buf_[i] = 0.0;
@@ -538,18 +554,8 @@ void FixMeltCluster::post_force(int) {
     for (int k = 0; k < cl.n_bonds; k++) {
       const Bond &b = bonds[k];
       const int ia = idx[b.a], ib = idx[b.b];
-      double dx, dy, r;
-      if (geo_valid_) {        // this step's pre_force measured it at these positions
-        const double *gb = &geo_[GEO * (cl.first_bond + k)];
-        dx = gb[0];
-        dy = gb[1];
-        r = gb[2];
-      } else {
-        dx = x[ia][0] - x[ib][0];
-        dy = x[ia][1] - x[ib][1];
-        min_image(dx, dy);
-        r = sqrt(dx * dx + dy * dy);
-      }
+      const double *gb = &geo_[GEO * (cl.first_bond + k)];
+      const double dx = gb[0], dy = gb[1], r = gb[2];
       const double stretch = r - b.r0;
       const double g = -b.k * stretch / r;      // F_a = g (x_a - x_b)
       double *fa = buf_ + 4 * ia, *fb = buf_ + 4 * ib;
@@ -584,8 +590,8 @@ void FixMeltCluster::post_force(int) {
     }
   }
   e_bond_local_ = e_bond;
-  geo_valid_ = false;         // the next step moves the atoms
   e_area_local_ = e_area;
+  geo_valid_ = false;         // the next step moves the atoms
   send_back(3);
   // The drift of this step used the velocities before the dashpot update (pre_force), so
   // the springs' and area terms' energy changed by their work at those velocities, not at

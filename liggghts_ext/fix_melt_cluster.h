@@ -116,6 +116,7 @@ class FixMeltCluster : public Fix {
   static const int GEO = 6;
   std::vector<double> geo_;
   bool geo_valid_;
+  void measure_bonds();
   // Domain::minimum_image of an in-plane separation, LIGGGHTS' own rule inlined (the bonds and
   // triangles call it every step; a 2D box is orthogonal, checked in init)
   inline void min_image(double &dx, double &dy) const;

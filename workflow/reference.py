@@ -203,12 +203,12 @@ def tables() -> str:
                 _row(["V (m/s)", "slip at the first melt (um)", "molten grains", "melt fraction", "mu_steady before melt",
                       "mu at 1 mm", "T_max (K)", "energy audit", "melting-off check", "shear wall-clock (s)"]),
                 _row(["---"] * 10)]
-        for k, v in enumerate(fl["V_m_per_s"]):
-            first = fl.get("slip_first_melt_um", [None] * (k + 1))[k]
-            scenes = fl.get("scenes") or []
-            run = (_load(scenes[k]) if k < len(scenes) else None) or {}
+        n = len(fl["V_m_per_s"])
+        col = lambda key: fl.get(key) or [None] * n
+        for k, (v, first, scene) in enumerate(zip(fl["V_m_per_s"], col("slip_first_melt_um"), col("scenes"))):
+            run = (_load(scene) if scene else None) or {}
             out.append(_row([f"{v:g}", "no melt" if first is None else _f(first, "{:.1f}"),
-                             _f(fl.get("grains_molten_final", [None] * (k + 1))[k], "{:d}"),
+                             _f(col("grains_molten_final")[k], "{:d}"),
                              _f(fl["melt_fraction_final"][k], "{:.3f}"), _f(fl["mu_steady_before_melt"][k], "{:.3f}"),
                              _f(fl["mu_final"][k], "{:.3f}"), _f(fl["T_max_K"][k], "{:.1f}"),
                              _f(fl["energy_audit_rel_error"][k], "{:+.1e}"), _f(inrun.get(v), "{:.1e}"),
