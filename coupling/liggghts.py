@@ -2,6 +2,7 @@
 progress while it runs, the log's tail when it fails."""
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -181,21 +182,63 @@ def prepared_command(deck: str, variables: dict, log: Path, cwd: Path, *, ranks:
     return command(deck, variables, log, ranks, project, decks=decks)
 
 
+class RunClock:
+    """The wall-clock a run has cost over all its invocations, kept in a file of its folder.
+
+    A long run killed with its session and resumed from its restart files in the next one
+    spends time in each invocation; the stage's own clock sees only the last.  Each
+    ``run(..., clock=RunClock(file))`` adds an entry and updates it as it goes (at every
+    progress line, so a killed invocation keeps its time up to its last ten seconds):
+    ``total_s`` is what the run cost, the time lost past its last restart included."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+
+    def entries(self) -> list[float]:
+        if not self.path.exists():
+            return []
+        try:
+            return [float(x) for x in json.loads(self.path.read_text())["invocations_s"]]
+        except (ValueError, KeyError, TypeError) as e:
+            raise LiggghtsError(f"{self.path}: not a run clock ({e}); delete it to start the count afresh")
+
+    def total_s(self) -> float:
+        return sum(self.entries())
+
+    def start(self) -> int:
+        """A new entry at 0 s; returns its index for ``set``."""
+        e = self.entries() + [0.0]
+        self._write(e)
+        return len(e) - 1
+
+    def set(self, index: int, seconds: float) -> None:
+        e = self.entries()
+        e[index] = round(seconds, 3)
+        self._write(e)
+
+    def _write(self, entries: list[float]) -> None:
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(json.dumps({"invocations_s": entries}) + "\n")
+        tmp.replace(self.path)
+
+
 def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: int | None = None,
         label: str = "liggghts", cwd: Path | None = None, every_s: float = 10.0,
-        project: bool = False, resume: bool = False) -> float:
+        project: bool = False, resume: bool = False, clock: RunClock | None = None) -> float:
     """Run a deck; print progress (steps, rate, time left); raise with the log tail on failure.
 
     The run's working folder is ``cwd`` (default: the log's folder), never the caller's:
     what LIGGGHTS drops there (``log.liggghts``, ``restart_forced_*`` on a signal) stays
     beside the run's other outputs; ``resume``: the run continues one that started in
-    ``cwd`` and reads the copies of the decks it started with.  Returns the wall-clock
-    time in seconds.
+    ``cwd`` and reads the copies of the decks it started with.  ``clock``: this invocation's
+    time is added to the run's clock as it goes (``RunClock``).  Returns the wall-clock
+    time of this invocation in seconds.
     """
     log = Path(log).resolve()
     cwd = Path(cwd).resolve() if cwd is not None else log.parent
     cmd = prepared_command(deck, variables, log, cwd, ranks=ranks, project=project, resume=resume)
     t0 = time.time()
+    entry = clock.start() if clock is not None else None
     out = log.with_suffix(".stdout")
     with open(out, "w") as fh:
         proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd, env=clean_env())
@@ -204,6 +247,8 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
         while proc.poll() is None:
             time.sleep(0.5)
             now = time.time()
+            if clock is not None and now - last_print >= every_s:
+                clock.set(entry, now - t0)
             if total_steps and now - last_print >= every_s:
                 step = _last_step(log)
                 if step and first is None:
@@ -215,6 +260,8 @@ def run(deck: str, variables: dict, log: Path, *, ranks: int = 1, total_steps: i
                           f"{rate:.0f} steps/s, {left:.0f} s left", file=sys.stderr, flush=True)
                 last_print = now
     wall = time.time() - t0
+    if clock is not None:
+        clock.set(entry, wall)
     text = read_log(log) if log.exists() else ""
     if proc.returncode != 0 or "ERROR" in text:
         raise LiggghtsError(

@@ -26,7 +26,8 @@ def main(stage: str, body, argv=None, description: str = "", add_args=None, metr
     """Parse args, run ``body(args) -> metrics dict``, write ``<out dir>/<stage>.json``
     (not with ``metrics_file=False``: a part of a stage whose metrics another part writes).
 
-    ``metrics`` gets ``wall_clock_s``.  Errors of the project's kinds print one clear
+    ``metrics`` gets ``wall_clock_s`` (with the ``wall_clock_earlier_s`` the body returns
+    added: the earlier invocations of a resumed stage).  Errors of the project's kinds print one clear
     message and return 1.
     """
     p = parser(description or stage)
@@ -42,7 +43,8 @@ def main(stage: str, body, argv=None, description: str = "", add_args=None, metr
     from .network import mpi_rank
     if mpi_rank() != 0:                       # a stage under mpirun: rank 0 writes its files
         return 0
-    metrics["wall_clock_s"] = round(time.time() - t0, 3)
+    # a stage resumed after an interruption (shear) says what its earlier invocations cost
+    metrics["wall_clock_s"] = round(time.time() - t0 + metrics.pop("wall_clock_earlier_s", 0.0), 3)
     if metrics_file:
         write_json(args.scene.parent / f"{stage}.json", metrics)
     print(f"[{stage}] done in {metrics['wall_clock_s']:.1f} s", file=sys.stderr)

@@ -48,3 +48,27 @@ def test_failure_headline_names_the_error_and_what_it_means(tmp_path):
     assert liggghts.explain("ERROR: Illegal fix command (fix.cpp:1)\n", tmp_path / "none") == \
         ": ERROR: Illegal fix command (fix.cpp:1)"
     assert liggghts.explain("all fine\n", out.with_name("missing")) == ""
+
+
+def test_a_run_s_clock_keeps_each_invocation_s_time(tmp_path, monkeypatch):
+    """RunClock: every invocation of run() adds its time to the run's clock file, updated as
+    it goes (a killed invocation keeps what it had spent) and kept when it fails."""
+    import pytest
+    monkeypatch.setattr(liggghts, "prepared_command", lambda *a, **k: ["sleep", "1.2"])
+    clock = liggghts.RunClock(tmp_path / "clock.json")
+    assert clock.entries() == [] and clock.total_s() == 0
+    seen = []
+    real_set = liggghts.RunClock.set
+    monkeypatch.setattr(liggghts.RunClock, "set", lambda self, i, s: (seen.append(s), real_set(self, i, s)))
+    wall = liggghts.run("shear.in", {}, tmp_path / "log", clock=clock, every_s=0.5)
+    assert len(clock.entries()) == 1 and clock.entries()[0] == pytest.approx(wall, abs=1e-3) and wall >= 1.2
+    assert len(seen) >= 2 and 0.5 <= seen[0] < wall              # updated while it ran, then at its end
+    monkeypatch.setattr(liggghts, "prepared_command", lambda *a, **k: ["sh", "-c", "sleep 0.3; exit 3"])
+    with pytest.raises(liggghts.LiggghtsError):
+        liggghts.run("shear.in", {}, tmp_path / "log", clock=clock)
+    e = clock.entries()
+    assert len(e) == 2 and e[0] == pytest.approx(wall, abs=1e-3) and e[1] >= 0.3
+    assert clock.total_s() == pytest.approx(sum(e))
+    (tmp_path / "clock.json").write_text("{}")
+    with pytest.raises(liggghts.LiggghtsError, match="clock.json: not a run clock"):
+        clock.total_s()

@@ -1,6 +1,7 @@
 """The tiny scene end to end through LIGGGHTS: stress, conservation, outputs, failures."""
 import json
 import os
+import re
 import shutil
 
 import h5py
@@ -254,6 +255,12 @@ def test_interrupted_shear_resumes_from_its_last_restart(tiny, tmp_path):
     proc = run_stage("shear", "--scene", tiny / "scene.json", "--packing", tiny / "packing.h5",
                      "--out", tmp_path / "shear")
     assert "resuming the interrupted run at step 12000" in proc.stderr
+    # the stage's wall-clock counts the interrupted invocation's time too (its clock went with it)
+    first = json.loads((tiny / "shear/clock.json").read_text())["invocations_s"]
+    clock = json.loads((tmp_path / "shear/clock.json").read_text())["invocations_s"]
+    assert len(first) == 1 and len(clock) == 2 and clock[0] == first[0] > 0 and clock[1] > 0
+    done = float(re.search(r"\[shear\] done in ([0-9.]+) s", proc.stderr).group(1))
+    assert done >= clock[0] + clock[1] - 0.05
     assert (tmp_path / "shear/manifest.json").exists() and not (tmp_path / "shear.failed").exists()
     after = np.loadtxt(tmp_path / "shear/wall.txt")
     assert np.array_equal(after[:, 0], before[:, 0])                     # every row once, in order

@@ -174,6 +174,9 @@ def run(args):
     previous = interrupted_run(out, v) if args.resume else None
     with stage.atomic_dir(out, resume_from=previous[0] if previous else None) as work:
         (work / "restart").mkdir(exist_ok=True)
+        # the run's wall-clock over its invocations (a run resumed in a later session)
+        clock = liggghts.RunClock(work / CLOCK_FILE)
+        earlier_s, clock_known = clock.total_s(), previous is None or (work / CLOCK_FILE).exists()
         v.update(datafile=work / "start.data", outdir=work)
         if grain_minerals is not None:
             ids_m, index_m, table_m = grain_minerals
@@ -212,12 +215,13 @@ def run(args):
         if k > 1:
             if previous:
                 v.update(restartstep=previous[2])
-            wall, native_steps, smap = run_phases(work, v, s, d["ranks"], logs, k)
+            wall, native_steps, smap = run_phases(work, v, s, d["ranks"], logs, k, clock)
         else:
             wall = liggghts.run("shear.in", v, logs / "shear.log", ranks=d["ranks"],
                                 total_steps=s.nsteps, label="shear", project=True, cwd=work,
-                                resume=previous is not None)
+                                resume=previous is not None, clock=clock)
             native_steps, smap = s.nsteps, dem.StepMap()
+        wall, invocations = clock.total_s(), len(clock.entries())
         write_json(work / "manifest.json", {
             "dem_steps": s.nsteps, "sample_every_steps": s.nsample, "thermo_every_steps": s.nthermo,
             "restart_every_steps": s.nrestart, "timestep_s": s.dt, "velocity_m_per_s": s.velocity,
@@ -227,14 +231,18 @@ def run(args):
             "step_map": smap.record(), "liggghts_steps": native_steps})
     rate = (atoms["id"].size * native_steps) / wall
     info = {"dem_steps": s.nsteps, "dem_timestep_s": s.dt, "rayleigh_time_s": dem.rayleigh_time(scene),
-            "particle_steps_per_s": round(rate)}
+            "particle_steps_per_s": round(rate), "wall_clock_earlier_s": earlier_s,
+            "liggghts_invocations": invocations}
+    if not clock_known:
+        info["wall_clock_incomplete"] = ("the run was resumed from one begun before the shear stage kept its clock: "
+                                         "wall_clock_s and particle_steps_per_s count the invocations since")
     if smap.factor > 1:
         info.update(steps_before_melt_step=smap.upto, timestep_before_melt_s=s.dt * smap.factor,
                     slip_at_melt_step_um=round(smap(smap.upto) * s.dt * s.velocity * 1e6, 4), liggghts_steps=native_steps)
     return info
 
 
-def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int):
+def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int, clock=None):
     """A flash run begun at k x the step (flash.timestep_before_melt_s, the solid grains' step).
 
     Part 1 goes at k x dem.timestep_s, without conversions, in chunks of one restart interval
@@ -255,7 +263,7 @@ def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int):
                   nrestart=n_chunk, meltopts="thermal")
         seconds += liggghts.run("shear.in", v1, logs / "shear_part1.log", ranks=ranks, total_steps=n_all,
                                 label=f"shear at {k} x the step until a grain melts", project=True, cwd=work,
-                                resume=v.get("resume") == 1)
+                                resume=v.get("resume") == 1, clock=clock)
         last = int(np.loadtxt(work / "wall.txt", ndmin=2)[-1, 0])
         if last >= n_all:                 # no grain melted: the whole run at the larger step
             state = {"factor": k, "part": "done", "map": dem.StepMap(k, n_all).record()}
@@ -290,7 +298,7 @@ def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int):
         for prefix in ("grains", "contacts"):
             (work / f"{prefix}.{n1}.dump").unlink(missing_ok=True)
     seconds += liggghts.run("shear.in", v2, logs / "shear.log", ranks=ranks, total_steps=s.nsteps,
-                            label="shear", project=True, cwd=work, resume=True)
+                            label="shear", project=True, cwd=work, resume=True, clock=clock)
     return seconds, n1 + (s.nsteps - smap(n1)), smap
 
 
@@ -319,6 +327,7 @@ def write_clumps(work: Path, atoms: dict, bodies: dict, length: float) -> None:
 
 #: the wall rock's chain (inrun.rock = "chain"), written in the run's folder
 CHAIN_FILE = "chain.txt"
+CLOCK_FILE = "clock.json"  # the run's wall-clock over its invocations (liggghts.RunClock)
 #: the grains' minerals (flash.minerals), likewise
 MINERALS_FILE = "minerals.txt"
 
