@@ -59,3 +59,26 @@ def test_the_flash_table_has_a_row_per_velocity_with_its_run_s_wall_clock(tmp_pa
             for ln in ref.tables().splitlines() if ln.startswith("| 1 |") or ln.startswith("| 10 |")}
     assert rows["1"] == ["no melt", "0", "0.000", "0.451", "0.433", "1057.9", "-3.0e-05", "9.6e-03", "-"]
     assert rows["10"] == ["724.8", "871", "0.185", "0.451", "0.175", "1538.5", "-2.0e-05", "8.0e-04", "5810"]
+
+
+def test_the_minerals_table_has_a_row_per_run_with_its_minerals_and_heat(tmp_path, monkeypatch):
+    for name, summary in {
+        "flash_minerals": {"scenes": ["flash_minerals_quartz", "flash_minerals_granite"], "V_m_per_s": [10.0, 10.0],
+                           "slip_first_melt_um": [None, 362.5], "grains_molten_final": [0, 900],
+                           "melt_fraction_final": [0.0, 0.2], "mu_steady_before_melt": [0.4395, 0.44],
+                           "mu_final": [0.4466, 0.2], "T_max_K": [1337.51, 1500.0],
+                           "energy_audit_rel_error": [-2.4e-5, -3e-5],
+                           "melt_fraction_final_by_mineral": [{"quartz": 0.0},
+                                                              {"quartz": 0.0, "biotite": 0.9, "plagioclase": 0.31}]},
+        "flash_minerals_quartz": {"heat_latent_final_J": 0.0, "heat_rock_final_J": 1.06105e-06,
+                                  "wall_clock_s": {"shear": 1526.5}},
+        "flash_minerals_granite": {"heat_latent_final_J": 6.1e-7, "heat_rock_final_J": 1.0e-06}}.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(summary))
+    monkeypatch.setattr(ref, "REFERENCE", tmp_path)
+    rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]]
+            for ln in ref.tables().splitlines() if ln.startswith("| flash_minerals_")}
+    assert rows["flash_minerals_quartz"] == ["no melt", "0", "0.000", "quartz 0.000", "0.440", "0.447", "1337.5",
+                                             "0.00e+00", "1.06e-06", "-2.4e-05", "1526"]
+    assert rows["flash_minerals_granite"] == ["362.5", "900", "0.200", "quartz 0.000, biotite 0.900, plagioclase 0.310",
+                                              "0.440", "0.200", "1500.0", "6.10e-07", "1.00e-06", "-3.0e-05", "-"]

@@ -214,6 +214,29 @@ def tables() -> str:
                              _f(fl["energy_audit_rel_error"][k], "{:+.1e}"), _f(inrun.get(v), "{:.1e}"),
                              _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))
         out.append("")
+    fm = _load("flash_minerals")
+    if fm:
+        out += ["The gouge's minerals at 10 m/s (`reference/flash_minerals/summary.json`, `make flash-minerals` / "
+                "`make flash-gather`): quartz only against a granite's four minerals, each grain melting at its own "
+                "mineral's point (no eutectic), the same packing, loading and slip; the melt fraction by mass, of "
+                "the gouge and of each mineral's grains; the heat by the run's end.", "",
+                _row(["run", "slip at the first melt (um)", "molten grains", "melt fraction", "by mineral",
+                      "mu_steady before melt", "mu at the end", "T_max (K)", "latent heat (J)", "heat into the rock (J)",
+                      "energy audit", "shear wall-clock (s)"]),
+                _row(["---"] * 12)]
+        n = len(fm["scenes"])
+        col = lambda key: fm.get(key) or [None] * n
+        for k, scene in enumerate(fm["scenes"]):
+            run = _load(scene) or {}
+            first, by = col("slip_first_melt_um")[k], col("melt_fraction_final_by_mineral")[k] or {}
+            out.append(_row([scene, "no melt" if first is None else _f(first, "{:.1f}"),
+                             _f(col("grains_molten_final")[k], "{:d}"), _f(col("melt_fraction_final")[k], "{:.3f}"),
+                             ", ".join(f"{m} {f:.3f}" for m, f in by.items()) or "-",
+                             _f(col("mu_steady_before_melt")[k], "{:.3f}"), _f(col("mu_final")[k], "{:.3f}"),
+                             _f(col("T_max_K")[k], "{:.1f}"), _f(run.get("heat_latent_final_J"), "{:.2e}"),
+                             _f(run.get("heat_rock_final_J"), "{:.2e}"), _f(col("energy_audit_rel_error")[k], "{:+.1e}"),
+                             _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))
+        out.append("")
     num = _load("numerics")
     if num:
         out += ["Numerics (`reference/numerics/summary.json`, `make numerics`): the largest error of each setting "
