@@ -71,7 +71,8 @@ def test_the_minerals_table_has_a_row_per_run_with_its_minerals_and_heat(tmp_pat
                            "melt_fraction_final_by_mineral": [{"quartz": 0.0},
                                                               {"quartz": 0.0, "biotite": 0.9, "plagioclase": 0.31}]},
         "flash_minerals_quartz": {"heat_latent_final_J": 0.0, "heat_rock_final_J": 1.06105e-06,
-                                  "wall_clock_s": {"shear": 1526.5}},
+                                  "wall_clock_s": {"shear": 1526.5},
+                                  "wall_clock_shear_all_invocations_estimate_s": 2246.5},
         "flash_minerals_granite": {"heat_latent_final_J": 6.1e-7, "heat_rock_final_J": 1.0e-06}}.items():
         (tmp_path / name).mkdir()
         (tmp_path / name / "summary.json").write_text(json.dumps(summary))
@@ -79,6 +80,6 @@ def test_the_minerals_table_has_a_row_per_run_with_its_minerals_and_heat(tmp_pat
     rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]]
             for ln in ref.tables().splitlines() if ln.startswith("| flash_minerals_")}
     assert rows["flash_minerals_quartz"] == ["no melt", "0", "0.000", "quartz 0.000", "0.440", "0.447", "1337.5",
-                                             "0.00e+00", "1.06e-06", "-2.4e-05", "1526"]
+                                             "0.00e+00", "1.06e-06", "-2.4e-05", "about 2246"]
     assert rows["flash_minerals_granite"] == ["362.5", "900", "0.200", "quartz 0.000, biotite 0.900, plagioclase 0.310",
                                               "0.440", "0.200", "1500.0", "6.10e-07", "1.00e-06", "-3.0e-05", "-"]

@@ -136,6 +136,15 @@ def _row(cells) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
 
+def _shear_clock(run: dict) -> str:
+    """A run's shear wall-clock (s); for a run resumed before the stage kept its clock over
+    its invocations, the total its summary estimates from the logs, marked so."""
+    est = run.get("wall_clock_shear_all_invocations_estimate_s")
+    if est is not None:
+        return f"about {est:.0f}"
+    return _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")
+
+
 def tables() -> str:
     out = []
     dry = [(s, _load(s)) for s in ("dry_H9", "dry_H22", "dry_H45", "dry_H90")]
@@ -212,7 +221,7 @@ def tables() -> str:
                              _f(fl["melt_fraction_final"][k], "{:.3f}"), _f(fl["mu_steady_before_melt"][k], "{:.3f}"),
                              _f(fl["mu_final"][k], "{:.3f}"), _f(fl["T_max_K"][k], "{:.1f}"),
                              _f(fl["energy_audit_rel_error"][k], "{:+.1e}"), _f(inrun.get(v), "{:.1e}"),
-                             _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))
+                             _shear_clock(run)]))
         out.append("")
     fm = _load("flash_minerals")
     if fm:
@@ -235,7 +244,7 @@ def tables() -> str:
                              _f(col("mu_steady_before_melt")[k], "{:.3f}"), _f(col("mu_final")[k], "{:.3f}"),
                              _f(col("T_max_K")[k], "{:.1f}"), _f(run.get("heat_latent_final_J"), "{:.2e}"),
                              _f(run.get("heat_rock_final_J"), "{:.2e}"), _f(col("energy_audit_rel_error")[k], "{:+.1e}"),
-                             _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))
+                             _shear_clock(run)]))
         out.append("")
     num = _load("numerics")
     if num:
