@@ -143,7 +143,7 @@ calibrate-angularity: setup
 # clumped grains (issue 14): the clumps' shape for mu_steady 0.46 on dryc_H45 (a packing per value)
 calibrate-clumps: setup
 	$(MAKE) results/dryc_H45/dem.json SCENE=dryc_H45
-	$(PY) -m workflow.calibrate_clumps --scene results/dryc_H45/dem.json --out results/clump_calibration $(if $(VALUES),--values $(VALUES)) $(if $(RATIO),--sphere-ratio $(RATIO)) $(if $(SPHERES),--spheres $(SPHERES)) $(if $(ASPECT),--aspect $(ASPECT))
+	$(PY) -m workflow.calibrate_clumps --scene results/dryc_H45/dem.json --out results/clump_calibration $(if $(VALUES),--values $(VALUES)) $(if $(RATIO),--sphere-ratio $(RATIO)) $(if $(SPHERES),--spheres $(SPHERES)) $(if $(ASPECT),--aspect $(ASPECT)) $(if $(LAYOUT),--layout $(LAYOUT)) $(if $(BEND),--bend $(BEND))
 
 # the clumped reference scenes (issue 14) and the comparison with the round grains' proxy
 CLUMP_SCENES := dryc_H9 dryc_H22 dryc_H45 dryc_H90

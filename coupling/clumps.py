@@ -86,18 +86,32 @@ class Clump:
     inertia: float            # about the centroid, z axis (kg m^2): the union of uniform density
 
 
+LAYOUTS = ("polygon", "chain")
+
+
 def make_clump(rng: np.random.Generator, grain_radius: float, mass: float, *, spheres: int, spread: float,
-               sphere_ratio: float, aspect: float = 1.0) -> Clump:
+               sphere_ratio: float, aspect: float = 1.0, layout: str = "polygon", bend_deg: float = 0.0) -> Clump:
     """The clump standing for a grain of radius R and mass m: ``spheres`` spheres on the
     vertices of a random convex polygon (sorted random angles) inscribed in a circle of
     radius spread x R, each of radius sphere_ratio x R, scaled so that the union's area is
     pi R^2; centred on its centroid.  ``aspect`` > 1: the polygon is inscribed instead in
     the ellipse of the circle's area whose axes are in that ratio (semi-axes spread R
     sqrt(aspect) and spread R / sqrt(aspect)), turned by a random angle drawn after the
-    vertices' (so aspect 1 gives the clumps of a circle, the same draws)."""
-    if not (2 <= spheres <= 8 and 0.0 < spread < 1.0 and 0.0 < sphere_ratio <= 1.0 and 1.0 <= aspect <= 4.0):
-        raise ValueError(f"clump: spheres {spheres} (2..8), spread {spread} (0..1), sphere_ratio "
-                         f"{sphere_ratio} (0..1], aspect {aspect} [1..4]")
+    vertices' (so aspect 1 gives the clumps of a circle, the same draws).
+
+    ``layout = "chain"``: the spheres in a row instead (rods, elongated beyond what a polygon
+    whose every two spheres overlap can be), each spread x R from the one before, the row
+    turned at random and each link turned from the one before by a random angle within
+    +-``bend_deg`` (``_draw_chain``); only consecutive spheres need to overlap (spread below
+    twice the sphere ratio), and ``aspect`` must be 1."""
+    if not (2 <= spheres <= 8 and 0.0 < spread < 2.0 and 0.0 < sphere_ratio <= 1.0 and 1.0 <= aspect <= 4.0
+            and layout in LAYOUTS and 0.0 <= bend_deg <= 90.0 and (layout == "polygon" or aspect == 1.0)):
+        raise ValueError(f"clump: spheres {spheres} (2..8), spread {spread} (0..2), sphere_ratio "
+                         f"{sphere_ratio} (0..1], aspect {aspect} [1..4, 1 with a chain], layout {layout!r} "
+                         f"{LAYOUTS}, bend_deg {bend_deg} [0..90]")
+    if layout == "chain":
+        return _clump_of(chain(_draw_chain(rng, spheres, bend_deg), spread * grain_radius), grain_radius, mass,
+                         sphere_ratio=sphere_ratio)
     angles, turn = _draw(rng, spheres, aspect)
     return _clump_on(angles, grain_radius, mass, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect, turn=turn)
 
@@ -107,6 +121,22 @@ def _draw(rng: np.random.Generator, spheres: int, aspect: float) -> tuple[np.nda
     the turn of its ellipse."""
     angles = np.sort(rng.uniform(0.0, 2 * math.pi, spheres))
     return angles, (rng.uniform(0.0, 2 * math.pi) if aspect != 1.0 else 0.0)
+
+
+def _draw_chain(rng: np.random.Generator, spheres: int, bend_deg: float) -> np.ndarray:
+    """A chain's random draws: the direction of each of its spheres - 1 links (radians), the
+    first uniform, each next one the one before turned by a uniform angle in +-bend_deg."""
+    first = rng.uniform(0.0, 2 * math.pi)
+    turns = rng.uniform(-1.0, 1.0, spheres - 2) * math.radians(bend_deg) if spheres > 2 else np.zeros(0)
+    return first + np.concatenate([[0.0], np.cumsum(turns)])
+
+
+def chain(directions, spacing: float) -> np.ndarray:
+    """The centres of a chain of spheres whose links, ``spacing`` long, point in these
+    directions (radians), the first at the origin."""
+    d = np.asarray(directions, dtype=float)
+    steps = spacing * np.c_[np.cos(d), np.sin(d)]
+    return np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
 
 
 def polygon(angles, radius: float, aspect: float = 1.0, turn: float = 0.0) -> np.ndarray:
@@ -123,23 +153,30 @@ def _clump_on(angles, grain_radius: float, mass: float, *, spread: float, sphere
     """Spheres at these angles on the circle of radius spread x R (or its ellipse, ``polygon``),
     each of radius sphere_ratio x R, scaled so that the union's area is pi R^2; centred on
     its centroid."""
-    pts = polygon(angles, spread * grain_radius, aspect, turn)
+    return _clump_of(polygon(angles, spread * grain_radius, aspect, turn), grain_radius, mass,
+                     sphere_ratio=sphere_ratio)
+
+
+def _clump_of(pts: np.ndarray, grain_radius: float, mass: float, *, sphere_ratio: float) -> Clump:
+    """Spheres of radius sphere_ratio x R at these centres, scaled so that the union's area
+    is pi R^2; centred on its centroid."""
     r = sphere_ratio * grain_radius
-    m = union_moments(pts, np.full(len(angles), r))
+    m = union_moments(pts, np.full(len(pts), r))
     scale = math.sqrt(math.pi * grain_radius ** 2 / m["area"])
     pts, r = pts * scale, r * scale
-    m = union_moments(pts, np.full(len(angles), r))
+    m = union_moments(pts, np.full(len(pts), r))
     offsets = pts - np.array(m["centroid"])
     return Clump(offsets=offsets, radius=r, mass=mass, inertia=mass / m["area"] * m["polar_moment"])
 
 
-def unit_clumps(n: int, *, spheres: int, spread: float, sphere_ratio: float, seed: int, aspect: float = 1.0) -> list:
+def unit_clumps(n: int, *, spheres: int, spread: float, sphere_ratio: float, seed: int, aspect: float = 1.0,
+                layout: str = "polygon", bend_deg: float = 0.0) -> list:
     """n clumps of a grain of radius 1 and mass 1 (``make_clump``, one random generator of
     ``seed`` in order): a clump of radius R and mass m is one of these scaled
     (``scaled``), as the shape does not depend on the size."""
     rng = np.random.default_rng(seed)
-    return [make_clump(rng, 1.0, 1.0, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect)
-            for _ in range(n)]
+    return [make_clump(rng, 1.0, 1.0, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect,
+                       layout=layout, bend_deg=bend_deg) for _ in range(n)]
 
 
 def scaled(unit: Clump, radius: float, mass: float) -> Clump:
@@ -150,11 +187,12 @@ def scaled(unit: Clump, radius: float, mass: float) -> Clump:
 
 @functools.lru_cache(maxsize=64)
 def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int, sample: int = 256,
-                 aspect: float = 1.0) -> dict:
+                 aspect: float = 1.0, layout: str = "polygon", bend_deg: float = 0.0) -> dict:
     """How much shorter a clump's contact times are than its grain's disc (the DEM step's
     bounds, coupling.scene.timestep_bounds): the clumps of a scene's shape (its first
     ``sample`` clumps of ``seed`` and the regular polygon, whose spheres are the smallest on a
-    circle; on an ellipse, the smallest found by ``_smallest_on_ellipse``).
+    circle; on an ellipse, the smallest found by ``_smallest_on_ellipse``; of a chain, the
+    straight one, whose spheres overlap least, so are the smallest after the area scaling).
 
     - ``radius``: the smallest sphere's radius / its grain's: the Rayleigh time of the
       spheres the DEM integrates scales with it;
@@ -163,13 +201,21 @@ def step_factors(*, spheres: int, spread: float, sphere_ratio: float, seed: int,
       1/m_eff = 1/M + (c_j x n)^2 / I, at most |c_j|^2 / I;
     - ``hertz``: the Hertz contact time's factor sqrt(mass) x radius^(-1/6) (the time
       sqrt(m* / k_n), k_n growing as R*^(1/3) at a given force)."""
-    units = unit_clumps(sample, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, seed=seed, aspect=aspect)
+    units = unit_clumps(sample, spheres=spheres, spread=spread, sphere_ratio=sphere_ratio, seed=seed, aspect=aspect,
+                        layout=layout, bend_deg=bend_deg)
+    if layout == "chain":
+        extremes = [_clump_of(chain(np.zeros(spheres - 1), spread), 1.0, 1.0, sphere_ratio=sphere_ratio)]
+        return _factors(units, extremes)
     regular = _clump_on(2 * math.pi * np.arange(spheres) / spheres, 1.0, 1.0, spread=spread, sphere_ratio=sphere_ratio,
                         aspect=aspect)
     extremes = [regular]
     if aspect != 1.0:
         extremes += _smallest_on_ellipse(spheres, spread=spread, sphere_ratio=sphere_ratio, aspect=aspect, seed=seed,
                                          sample=sample)
+    return _factors(units, extremes)
+
+
+def _factors(units: list, extremes: list) -> dict:
     radius = min(min(u.radius for u in units), min(u.radius for u in extremes))
     mass = min(1.0 / (1.0 + u.mass * float(np.max(np.sum(u.offsets ** 2, axis=1))) / u.inertia)
                for u in units + extremes)

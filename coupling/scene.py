@@ -193,11 +193,18 @@ SCHEMA: dict[str, dict[str, Param]] = {
                        "convex polygon, the disc's area and mass, no rolling resistance: LIGGGHTS' fix rigid)",
                        choices=("round", "clumps")),
         "clump_spheres": Param(I, 3, 2, 8, "spheres per clump (the polygon's vertices)"),
-        "clump_spread": Param(F, 0.5, 0.05, 0.95, "radius of the polygon's circle / the grain's radius (before "
-                              "the clump is scaled to the disc's area)"),
+        "clump_spread": Param(F, 0.5, 0.05, 1.9, "radius of the polygon's circle / the grain's radius (before "
+                              "the clump is scaled to the disc's area); of a chain, the distance between "
+                              "consecutive spheres / the grain's radius"),
         "clump_sphere_ratio": Param(F, 0.6, 0.1, 1.0, "radius of the spheres / the grain's radius (likewise)"),
         "clump_aspect": Param(F, 1.0, 1.0, 4.0, "the polygon inscribed in an ellipse of the circle's area whose axes "
                               "are in this ratio, turned at random (1: the circle): elongated grains"),
+        "clump_layout": Param(S, "polygon", doc="'polygon' (the spheres on a random convex polygon, every two "
+                              "overlapping) or 'chain' (the spheres in a row, each clump_spread x R from the one before, "
+                              "consecutive ones overlapping: rods, bent at random by up to clump_bend_deg per link)",
+                              choices=("polygon", "chain")),
+        "clump_bend_deg": Param(F, 0.0, 0.0, 90.0, "chain: each link turned from the one before by a random angle "
+                                "within +- this"),
         "clump_seed": Param(I, 1, 0, 2**31 - 1, "random seed of the clumps' shapes"),
     },
     # melting on the fly (SPEC 7), with [inrun] conduction
@@ -267,7 +274,8 @@ def timestep_bounds(s: dict) -> list[tuple[float, float, str]]:
         # moves less mass (grains.clump_spheres, clump_spread, clump_sphere_ratio, clump_seed)
         from .clumps import step_factors
         f = step_factors(spheres=gr["clump_spheres"], spread=gr["clump_spread"], sphere_ratio=gr["clump_sphere_ratio"],
-                         seed=gr["clump_seed"], aspect=gr.get("clump_aspect", 1.0))
+                         seed=gr["clump_seed"], aspect=gr.get("clump_aspect", 1.0),
+                         layout=gr.get("clump_layout", "polygon"), bend_deg=gr.get("clump_bend_deg", 0.0))
         return [(RAYLEIGH_SHARE, t_r * f["radius"], "the Rayleigh time of the smallest clump's spheres (radius "
                  f"{f['radius']:.3g} x the smallest grain's)"),
                 (HERTZ_SHARE, hz["time_s"] * f["hertz"], "the oscillation time of two smallest clumps' Hertz contact "
@@ -389,8 +397,15 @@ def _cross_checks(s: dict, path: str) -> None:
         if s["material"]["rolling_friction"] != 0.0:
             _fail(path, "material.rolling_friction", s["material"]["rolling_friction"],
                   "must be 0 with grains.model = 'clumps' (a clump resists rolling by its shape)")
-        long_axis = gr["clump_spread"] * math.sqrt(gr["clump_aspect"])
-        if not long_axis < gr["clump_sphere_ratio"]:
+        if gr["clump_layout"] == "chain":
+            if gr["clump_aspect"] != 1.0:
+                _fail(path, "grains.clump_aspect", gr["clump_aspect"], "must be 1 with grains.clump_layout = 'chain' "
+                      "(a chain's elongation is its spheres' count and spacing)")
+            if not gr["clump_spread"] < 2 * gr["clump_sphere_ratio"]:
+                _fail(path, "grains.clump_spread", gr["clump_spread"], f"must be below 2 x grains.clump_sphere_ratio = "
+                      f"{2 * gr['clump_sphere_ratio']:g} with grains.clump_layout = 'chain', so that consecutive "
+                      "spheres overlap: a clump is one piece")
+        elif not gr["clump_spread"] * math.sqrt(gr["clump_aspect"]) < gr["clump_sphere_ratio"]:
             _fail(path, "grains.clump_spread", gr["clump_spread"], f"must be below grains.clump_sphere_ratio = "
                   f"{gr['clump_sphere_ratio']:g} / sqrt(grains.clump_aspect = {gr['clump_aspect']:g}), so that every "
                   "two spheres of a clump overlap (the polygon's vertices are at most 2 x spread x sqrt(aspect) "

@@ -105,6 +105,56 @@ def test_validate_refuses_an_elongated_clump_in_pieces(tmp_path):
     assert load_scene(tmp_path / "ok.toml")["grains"]["clump_aspect"] == 2.0
 
 
+def test_a_chain_clump_is_a_row_of_overlapping_spheres_with_the_discs_area():
+    """grains.clump_layout = 'chain': the spheres in a row, each link spread x R (before the
+    area scaling) long and turned from the one before by at most clump_bend_deg; only
+    consecutive spheres overlap; the straight chain is as long as its formula."""
+    rng = np.random.default_rng(4)
+    R, m = 2.0e-6, 3e-13
+    for n, spread, ratio, bend in ((2, 0.9, 0.6, 0.0), (3, 0.8, 0.5, 0.0), (3, 0.8, 0.5, 25.0), (5, 0.6, 0.4, 40.0)):
+        for _ in range(20):
+            c = clumps.make_clump(rng, R, m, spheres=n, spread=spread, sphere_ratio=ratio, layout="chain", bend_deg=bend)
+            u = clumps.union_moments(c.offsets, np.full(n, c.radius))
+            assert u["area"] == pytest.approx(math.pi * R ** 2, rel=1e-12)
+            assert np.hypot(*u["centroid"]) < 1e-12 * R
+            assert c.inertia == pytest.approx(m / u["area"] * u["polar_moment"], rel=1e-12)
+            links = np.diff(c.offsets, axis=0)
+            length = np.hypot(links[:, 0], links[:, 1])
+            scale = c.radius / (ratio * R)                       # the area scaling of both
+            assert np.allclose(length, spread * R * scale, rtol=1e-12)
+            assert np.all(length < 2 * c.radius)                 # consecutive spheres overlap: one piece
+            turns = np.diff(np.unwrap(np.arctan2(links[:, 1], links[:, 0])))
+            assert np.all(np.abs(turns) <= math.radians(bend) + 1e-12)
+        if bend == 0.0:                                          # straight: along one line, its length
+            along = c.offsets @ (links[0] / length[0])
+            assert np.ptp(along) + 2 * c.radius == pytest.approx((n - 1) * spread * R * scale + 2 * c.radius, rel=1e-12)
+            across = c.offsets @ np.array([-links[0][1], links[0][0]]) / length[0]
+            assert np.ptp(across) < 1e-12 * R
+    # bent chains are shorter on average, and not all turned alike
+    def span(units):
+        return np.median([np.ptp(np.hypot(*(u.offsets - u.offsets[0]).T)) / u.radius for u in units])
+    straight = clumps.unit_clumps(200, spheres=4, spread=0.8, sphere_ratio=0.5, seed=5, layout="chain")
+    bent = clumps.unit_clumps(200, spheres=4, spread=0.8, sphere_ratio=0.5, seed=5, layout="chain", bend_deg=45.0)
+    assert span(bent) < span(straight)
+    with pytest.raises(ValueError, match="layout"):
+        clumps.make_clump(rng, 1.0, 1.0, spheres=3, spread=0.8, sphere_ratio=0.5, layout="chain", aspect=2.0)
+
+
+def test_validate_refuses_a_chain_in_pieces_or_elongated_twice(tmp_path):
+    from conftest import ROOT
+    from coupling.scene import SceneError, load_scene
+    text = (ROOT / "tests/scenes/tiny_clumps.toml").read_text() + 'clump_layout = "chain"\nclump_sphere_ratio = 0.5\n'
+    (tmp_path / "apart.toml").write_text(text + "clump_spread = 1.0\n")
+    with pytest.raises(SceneError, match="grains.clump_spread.*1.*2 x grains.clump_sphere_ratio = 1.*one piece"):
+        load_scene(tmp_path / "apart.toml")
+    (tmp_path / "twice.toml").write_text(text + "clump_spread = 0.8\nclump_aspect = 2.0\n")
+    with pytest.raises(SceneError, match="grains.clump_aspect.*must be 1 with grains.clump_layout = 'chain'"):
+        load_scene(tmp_path / "twice.toml")
+    (tmp_path / "ok.toml").write_text(text + "clump_spread = 0.8\nclump_bend_deg = 20.0\n")
+    g = load_scene(tmp_path / "ok.toml")["grains"]
+    assert (g["clump_layout"], g["clump_spread"], g["clump_bend_deg"]) == ("chain", 0.8, 20.0)
+
+
 # --- clumps as LIGGGHTS rigid bodies (fix rigid, infile) with the heat fix ------------------
 
 def run_clumps(tmp_path, bodies, nsteps, every, dt=5e-11, nrestart=0, resume=None, keep=True):
@@ -451,27 +501,34 @@ Atoms
     assert np.abs(bare[:, 1] + bare[:, 2]).max() == 0.0 and np.all(bare[:, 4] == q0)
 
 
-@pytest.mark.parametrize("spheres, spread, ratio, aspect", [(2, 0.55, 0.6, 1.0), (3, 0.5, 0.6, 1.0),
-                                                      (4, 0.45, 0.5, 1.0), (3, 0.4, 0.6, 2.0)])
-def test_the_step_bounds_of_clumps_are_their_smallest_spheres_and_lightest_contacts(spheres, spread, ratio, aspect):
+@pytest.mark.parametrize("spheres, spread, ratio, aspect, shape", [
+    (2, 0.55, 0.6, 1.0, {}), (3, 0.5, 0.6, 1.0, {}), (4, 0.45, 0.5, 1.0, {}), (3, 0.4, 0.6, 2.0, {}),
+    (3, 0.8, 0.5, 1.0, {"layout": "chain", "bend_deg": 20.0}), (4, 0.6, 0.5, 1.0, {"layout": "chain", "bend_deg": 90.0})])
+def test_the_step_bounds_of_clumps_are_their_smallest_spheres_and_lightest_contacts(spheres, spread, ratio, aspect,
+                                                                                     shape):
     """validate's DEM step bounds for clumps (clumps.step_factors): the smallest sphere of any
     clump of the shape (the regular polygon's), and the lightest contact: a unit impulse along
     the normal n at a point of sphere j moves that point by 1/M + (c_j x n)^2 / I."""
-    f = clumps.step_factors(spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3, aspect=aspect)
-    others = clumps.unit_clumps(2000, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=11, aspect=aspect)
+    f = clumps.step_factors(spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3, aspect=aspect, **shape)
+    others = clumps.unit_clumps(2000, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=11, aspect=aspect, **shape)
     assert min(u.radius for u in others) >= f["radius"] - 1e-12
     assert f["radius"] < min(u.radius for u in clumps.unit_clumps(256, spheres=spheres, spread=spread,
-                                                                   sphere_ratio=ratio, seed=3, aspect=aspect)) + 0.02
+                                                                   sphere_ratio=ratio, seed=3, aspect=aspect, **shape)) + 0.02
     theta = np.linspace(0.0, 2 * math.pi, 3601)
     normals = np.c_[np.cos(theta), np.sin(theta)]
     worst = 1.0
-    for u in clumps.unit_clumps(256, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3, aspect=aspect):
+    for u in clumps.unit_clumps(256, spheres=spheres, spread=spread, sphere_ratio=ratio, seed=3, aspect=aspect, **shape):
         for c in u.offsets:
             point = c + u.radius * normals                          # on sphere j, normal n outwards
             arm = point[:, 0] * normals[:, 1] - point[:, 1] * normals[:, 0]
             worst = min(worst, float(np.min(1.0 / (1.0 / u.mass + arm ** 2 / u.inertia))) / u.mass)
     assert worst >= f["mass"] - 1e-9 and worst == pytest.approx(f["mass"], abs=2e-3)
     assert f["hertz"] == pytest.approx(math.sqrt(f["mass"]) * f["radius"] ** (-1 / 6), rel=1e-14)
+    if shape.get("layout") == "chain" and spread >= ratio:
+        # the straight chain's spheres, from the lens formula (no two but consecutive ones
+        # overlap): scaled by s so that s^2 (n pi r^2 - (n - 1) lens) = pi
+        s = math.sqrt(math.pi / (spheres * math.pi * ratio ** 2 - (spheres - 1) * lens(ratio, ratio, spread)))
+        assert f["radius"] == pytest.approx(s * ratio, rel=1e-12)
 
 
 def test_validate_refuses_a_step_that_the_clumps_spheres_do_not_resolve(tmp_path):

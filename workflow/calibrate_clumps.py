@@ -44,6 +44,8 @@ def main(argv=None) -> int:
     p.add_argument("--spheres", type=int, help="spheres per clump (default: the scene's)")
     p.add_argument("--sphere-ratio", type=float, help="clump_sphere_ratio (default: the scene's)")
     p.add_argument("--aspect", type=float, help="clump_aspect, the polygon's ellipse (default: the scene's)")
+    p.add_argument("--layout", choices=("polygon", "chain"), help="clump_layout (default: the scene's)")
+    p.add_argument("--bend", type=float, help="clump_bend_deg of a chain (default: the scene's)")
     p.add_argument("--slip-um", type=float, default=150.0)
     p.add_argument("--plateau-from-um", type=float, default=50.0)
     p.add_argument("--target", type=float, default=0.46)
@@ -62,12 +64,16 @@ def main(argv=None) -> int:
     spheres = args.spheres or base["grains"]["clump_spheres"]
     ratio = args.sphere_ratio or base["grains"]["clump_sphere_ratio"]
     aspect = args.aspect or base["grains"].get("clump_aspect", 1.0)
-    shape = f"n{spheres}_r{ratio:g}" + (f"_a{aspect:g}" if aspect != 1.0 else "")
+    layout = args.layout or base["grains"].get("clump_layout", "polygon")
+    bend = args.bend if args.bend is not None else base["grains"].get("clump_bend_deg", 0.0)
+    shape = (f"n{spheres}_r{ratio:g}" + (f"_a{aspect:g}" if aspect != 1.0 else "")
+             + (f"_chain_b{bend:g}" if layout == "chain" else ""))
     values = [float(v) for v in args.values.split(",")]
     scenes = {}
     for sp in values:
         sc = json.loads(json.dumps(base))
-        sc["grains"].update(clump_spread=sp, clump_spheres=spheres, clump_sphere_ratio=ratio, clump_aspect=aspect)
+        sc["grains"].update(clump_spread=sp, clump_spheres=spheres, clump_sphere_ratio=ratio, clump_aspect=aspect,
+                            clump_layout=layout, clump_bend_deg=bend)
         sc["loading"]["slip_um"] = args.slip_um
         sc.setdefault("analysis", {})["plateau_from_um"] = args.plateau_from_um
         sc["dem"]["ranks"] = 1
@@ -79,7 +85,8 @@ def main(argv=None) -> int:
         # value's scene passes validate before any runs
         try:
             validate({k: sc[k] for k in SCHEMA if k in sc},
-                     f"{args.scene} with --spheres {spheres} --sphere-ratio {ratio:g} --aspect {aspect:g} --values {sp:g} "
+                     f"{args.scene} with --spheres {spheres} --sphere-ratio {ratio:g} --aspect {aspect:g} "
+                     f"--layout {layout} --bend {bend:g} --values {sp:g} "
                      f"--slip-um {args.slip_um:g}")
         except SceneError as e:
             print(f"calibrate-clumps: {e}", file=sys.stderr)
@@ -98,6 +105,7 @@ def main(argv=None) -> int:
         m, sd = plateaus[sp]
         pk = json.loads((done[sp] / "pack.json").read_text()) if (done[sp] / "pack.json").exists() else {}
         rows.append({"clump_spread": sp, "clump_spheres": spheres, "clump_sphere_ratio": ratio, "clump_aspect": aspect,
+                     "clump_layout": layout, "clump_bend_deg": bend,
                      "mu_steady": round(m, 4), "mu_std": round(sd, 4),
                      "solid_fraction_compacted": pk.get("solid_fraction_compacted")})
         print(f"clump_spread = {sp:5.3f}: plateau mu = {m:.4f} +- {sd:.4f}")
@@ -106,9 +114,11 @@ def main(argv=None) -> int:
     write_json(args.out / "calibration.json", {"target_mu": args.target, "slip_um": args.slip_um,
                                                "plateau_from_um": args.plateau_from_um, "clump_spheres": spheres,
                                                "clump_sphere_ratio": ratio, "clump_aspect": aspect,
+                                               "clump_layout": layout, "clump_bend_deg": bend,
                                                "runs": rows, "clump_spread_at_target": best})
-    plot(rows, "clump_spread", args.target, f"clump spread ({spheres} spheres of {ratio:g} R"
-         + (f", aspect {aspect:g})" if aspect != 1.0 else ")"),
+    plot(rows, "clump_spread", args.target, ("chain spacing" if layout == "chain" else "clump spread")
+         + f" ({spheres} spheres of {ratio:g} R" + (f", aspect {aspect:g}" if aspect != 1.0 else "")
+         + (f", bends up to {bend:g} deg)" if layout == "chain" else ")"),
          args.out / "calibration.png")
     return 0
 

@@ -43,7 +43,8 @@ def run(args):
         # clumped grains (issue 14): each grain's clump from the start, placed clear of the others
         units = clumps.unit_clumps(s.n_grains, spheres=gr["clump_spheres"], spread=gr["clump_spread"],
                                    sphere_ratio=gr["clump_sphere_ratio"], seed=gr["clump_seed"],
-                                   aspect=gr.get("clump_aspect", 1.0))
+                                   aspect=gr.get("clump_aspect", 1.0), layout=gr.get("clump_layout", "polygon"),
+                                   bend_deg=gr.get("clump_bend_deg", 0.0))
     lay = geo.initial_layout(
         n_grains=s.n_grains, length=s.length, d50=s.d50, ratio=g["dmax_over_dmin"],
         wall_diameter=g["wall_grain_diameter_um"] * um, wall_spacing=g["wall_spacing_um"] * um,
