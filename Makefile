@@ -13,7 +13,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry flash flash-minerals campaign campaign-graph report paraview test-cluster bench-scale inrun-check inrun-check-fine inrun-check-step bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison flash-gather bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison proxy-gather flash-gather bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -32,6 +32,7 @@ help:
 	@echo "make calibrate-clumps      the clumps' shape for mu_steady 0.46 on dryc_H45 (a packing per value)"
 	@echo "make dry-clumps            the four dry scenes with clumped grains (dryc_H9 .. dryc_H90); make -j 2 runs two at once"
 	@echo "make proxy-comparison      round grains + rolling resistance against clumps, output by output -> results/proxy_comparison"
+	@echo "make proxy-gather          the same from the runs here, the others by their saved summaries (reference/<run>/)"
 	@echo "make calibrate-melt        bond damping of the melt clusters for 10 Pa s (SPEC 6)"
 	@echo "make -j 2 melt             the melt campaign, phi_m = 0..100 % (SPEC 6), results/melt/"
 	@echo "make melt-convergence      melt cluster resolution (3 levels) and the density scaling halved"
@@ -154,6 +155,9 @@ PROXY_CLUMPS := results/dryc_H45 results/dryc_H90 results/thermalc_H45
 proxy-comparison: setup
 	$(MAKE) $(addsuffix /summary.json,$(PROXY_ROUND) $(PROXY_CLUMPS)) SCENE=dry_H45 SCENES="dry_H45 dry_H90 kc_calibration thermal_H45 dryc_H45 dryc_H90 thermalc_H45"
 	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison
+# the same from what results/ holds, a run not here counting by its saved summary (reference/<run>/)
+proxy-gather: setup
+	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison --saved
 
 # SPEC 6 melt campaign: phi_m = 0..100 % of the central 8 um of dry_H45, 300 um each
 # (make -j 2 melt runs two scenes side by side; each resumes from its restart files)

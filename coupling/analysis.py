@@ -142,6 +142,15 @@ def dilation(y_top: np.ndarray) -> np.ndarray:
     return y_top - y_top[0]
 
 
+def coordination(id1: np.ndarray, id2: np.ndarray, n_grains: int) -> float:
+    """Mean coordination number 2 N_pairs / N_grains of one sample's grain-grain contacts
+    (``id1``, ``id2``: the two grains' ids of each contact; walls left out, rattlers counted).
+    A pair counts once: two clumps touching at two places are one neighbour each."""
+    a, b = np.minimum(id1, id2).astype(np.int64), np.maximum(id1, id2).astype(np.int64)
+    span = int(b.max()) + 1 if b.size else 1
+    return 2.0 * np.unique(a * span + b).size / n_grains
+
+
 # -- profiles bounded by the walls, and the accommodation zone (issue 8) ------------------
 #
 # Every profile is on horizontal slices of width ``analysis.slice_thickness_d50`` x d50

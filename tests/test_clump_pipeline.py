@@ -168,13 +168,25 @@ def test_the_network_stages_take_a_clumped_store(tiny_clumps, tmp_path):
 
 def test_coordination_counts_distinct_grain_pairs(tmp_path):
     """On the square lattice store of test_network_stages: sample 0 links every grain to its
-    right and upper neighbours, sample 1 drops the vertical links of every other column."""
+    right and upper neighbours, sample 1 drops the vertical links of every other column.  A
+    pair touching at two places (a clump's two spheres) counts once."""
     from test_network_stages import NX, NY, _lattice_store
-    from workflow.proxy_comparison import coordination
+    from coupling import analysis as an
+    from coupling.geometry import CONTACT_GRAINS
+    from coupling.store import Store
     _lattice_store(tmp_path / "lattice.h5")
-    z0, z1 = coordination(tmp_path / "lattice.h5", plateau_from_um=0.75)
-    assert z0 == pytest.approx(2 * (NX * NY + NX * (NY - 1)) / (NX * NY), rel=1e-14)
-    assert z1 == pytest.approx(2 * (NX * NY + NX // 2 * (NY - 1)) / (NX * NY), rel=1e-14)
+    with Store(tmp_path / "lattice.h5") as st:
+        z = []
+        for k in range(2):
+            c = st.contacts(k)
+            gg = c["kind"] == CONTACT_GRAINS
+            z.append(an.coordination(c["id1"][gg], c["id2"][gg], int(st.grains.sum())))
+            # the same pairs again, reversed: a second contact of each pair adds nothing
+            twice = an.coordination(np.r_[c["id1"][gg], c["id2"][gg]], np.r_[c["id2"][gg], c["id1"][gg]],
+                                    int(st.grains.sum()))
+            assert twice == z[-1]
+    assert z[0] == pytest.approx(2 * (NX * NY + NX * (NY - 1)) / (NX * NY), rel=1e-14)
+    assert z[1] == pytest.approx(2 * (NX * NY + NX // 2 * (NY - 1)) / (NX * NY), rel=1e-14)
 
 
 def test_the_proxy_comparison_reads_both_models(tiny, tiny_clumps, tmp_path, monkeypatch):
@@ -200,6 +212,31 @@ def test_the_proxy_comparison_reads_both_models(tiny, tiny_clumps, tmp_path, mon
     assert r["mu_steady"] == json.loads((tiny / "summary.json").read_text())["mu_steady"]
     assert c["heat_share_rolling"] == 0.0 and r["heat_share_rolling"] > 0
     assert 0 < r["coordination_sheared"] < 6 and 0 < c["coordination_sheared"] < 6
+    # the analyse stage's figures, as its summary has them (the store's samples, by hand)
+    from coupling import analysis as an
+    from coupling.geometry import CONTACT_GRAINS
+    from coupling.store import Store
+    with Store(tiny_clumps / "store.h5") as st:
+        c0 = st.contacts(0)
+        gg = c0["kind"] == CONTACT_GRAINS
+        assert c["coordination_compacted"] == round(an.coordination(c0["id1"][gg], c0["id2"][gg],
+                                                                    int(st.grains.sum())), 3)
+    with h5py.File(tiny / "analysis.h5") as f:
+        assert r["T_adiabatic_profile_max_K"] == round(float(np.nanmax(f["profiles/T_adiabatic_K"][-1])), 2)
+    # a run not here counts by its saved summary (reference/<run>/summary.json), and says so
+    saved = tmp_path / "saved"
+    (saved / tiny.name).mkdir(parents=True)
+    (saved / tiny.name / "summary.json").write_text((tiny / "summary.json").read_text())
+    gone = tmp_path / "elsewhere" / tiny.name
+    proxy_comparison.main(["--round", str(gone), str(gone), str(runs["tiny_network"]), str(runs["tiny_network"]),
+                           "--clumps", str(tiny_clumps), str(tiny_clumps), str(runs["tiny_network_clumps"]),
+                           "--out", str(tmp_path / "cmp2"), "--saved", str(saved)])
+    s2 = json.loads((tmp_path / "cmp2" / "summary.json").read_text())
+    assert s2["from_saved_summary"] == [tiny.name] and s2["round"]["mu_steady"] == r["mu_steady"]
+    with pytest.raises(SystemExit, match="no .*summary.json"):
+        proxy_comparison.main(["--round", str(gone), str(gone), str(runs["tiny_network"]),
+                               str(runs["tiny_network"]), "--clumps", str(tiny_clumps), str(tiny_clumps),
+                               str(runs["tiny_network_clumps"]), "--out", str(tmp_path / "cmp3")])
     assert c["k_c_W_per_K"] == json.loads((runs["tiny_network_clumps"] / "kc_calibration.json").read_text())["k_c_W_per_K"]
     assert "| mu_steady |" in (tmp_path / "cmp" / "table.md").read_text()
 

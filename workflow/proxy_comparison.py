@@ -25,51 +25,56 @@ import argparse
 import sys
 from pathlib import Path
 
-import h5py
-import numpy as np
-
-from coupling.geometry import CONTACT_GRAINS
 from coupling.scene import read_json, write_json
-from coupling.store import Store
+
+#: where a run's saved summary is kept (make save-reference SCENE=<run>)
+REFERENCE = Path(__file__).resolve().parent.parent / "reference"
 
 DRY_KEYS = ("mu_peak", "mu_steady", "mu_steady_std", "mu_steady_std_moving_average", "dilation_final_um",
             "accommodation_zone_um", "undeformed_fraction", "T_adiabatic_max_K", "W_c_J_per_m",
             "W_c_sliding_J_per_m", "W_c_rolling_J_per_m", "solid_fraction_compacted")
+#: the analyse stage's figures for this comparison (coordination: 2 N_pairs / N_grains, distinct
+#: grain pairs, at the first sample and over the plateau's samples; the adiabatic profile's
+#: largest slice mean at the end)
+DRY_EXTRA = ("coordination_compacted", "coordination_sheared", "T_adiabatic_profile_max_K")
 H90_KEYS = ("accommodation_zone_um", "undeformed_fraction")
 KC_KEYS = ("k_eff_kc1_W_per_mK", "k_c_W_per_K", "conductivity_ratio_sheared")
 VELOCITIES = (0.1, 10.0)
 
 
-def coordination(store: Path, plateau_from_um: float) -> tuple[float, float]:
-    """(at the first sample, mean over the plateau's samples) of 2 N_pairs / N_grains."""
-    with Store(store) as st:
-        n_grains = int(st.grains.sum())
-        slip = np.interp(st.steps, st.f["wall/step"][()], st.f["wall/slip_m"][()])
-        per_sample = []
-        for k in range(st.steps.size):
-            c = st.contacts(k)
-            gg = c["kind"] == CONTACT_GRAINS
-            a, b = np.minimum(c["id1"][gg], c["id2"][gg]), np.maximum(c["id1"][gg], c["id2"][gg])
-            pairs = np.unique(a.astype(np.int64) * (int(st.ids.max()) + 1) + b)
-            per_sample.append(2.0 * pairs.size / n_grains)
-    per_sample = np.array(per_sample)
-    plateau = slip >= plateau_from_um * 1e-6
-    return float(per_sample[0]), float(per_sample[plateau].mean())
+def summary_of(folder: Path, saved: Path | None, used: list) -> dict:
+    """The run's summary.json; with ``saved`` (reference/), a run whose results are not here
+    (another session's machine) counts by its saved summary <saved>/<run>/summary.json."""
+    if (folder / "summary.json").exists():
+        return read_json(folder / "summary.json")
+    if saved is not None and (saved / folder.name / "summary.json").exists():
+        used.append(folder.name)
+        return read_json(saved / folder.name / "summary.json")
+    raise SystemExit(f"proxy-comparison: no {folder / 'summary.json'}"
+                     + ("" if saved is None else f", and no saved {saved / folder.name / 'summary.json'}"))
 
 
-def model_figures(dry45: Path, dry90: Path, kc: dict, thermal: dict) -> dict:
-    s45, s90 = read_json(dry45 / "summary.json"), read_json(dry90 / "summary.json")
-    out = {k: s45.get(k) for k in DRY_KEYS}
+def need(s: dict, keys, where: str) -> None:
+    """A summary of an older analyse stage lacks the figures the comparison needs: say which."""
+    missing = [k for k in keys if k not in s]
+    if missing:
+        raise SystemExit(f"proxy-comparison: {where} has no {', '.join(missing)}: it comes from an older analyse "
+                         "stage; run it again (make clean-scene SCENE=<scene> STAGE=analyse, then the scene)")
+
+
+def model_figures(dry45: Path, dry90: Path, kc_dir: Path, thermal_dir: Path, saved: Path | None = None,
+                  used: list | None = None) -> dict:
+    used = [] if used is None else used
+    s45, s90 = summary_of(dry45, saved, used), summary_of(dry90, saved, used)
+    kc, thermal = summary_of(kc_dir, saved, used), summary_of(thermal_dir, saved, used)
+    need(s45, DRY_KEYS + DRY_EXTRA, f"{dry45.name}'s summary")
+    need(s90, H90_KEYS, f"{dry90.name}'s summary")
+    out = {k: s45.get(k) for k in DRY_KEYS + DRY_EXTRA}
     out.update({f"{k}_H90": s90.get(k) for k in H90_KEYS})
     out.update({k: kc.get(k) for k in KC_KEYS})
     w = s45["W_c_J_per_m"]
     out["heat_share_sliding"] = round(s45["W_c_sliding_J_per_m"] / w, 4)
     out["heat_share_rolling"] = round(s45["W_c_rolling_J_per_m"] / w, 4)
-    with h5py.File(dry45 / "analysis.h5") as f:
-        out["T_adiabatic_profile_max_K"] = round(float(np.nanmax(f["profiles/T_adiabatic_K"][-1])), 2)
-    sc = read_json(dry45 / "scene.json")
-    zc, zs = coordination(dry45 / "store.h5", sc["analysis"]["plateau_from_um"])
-    out["coordination_compacted"], out["coordination_sheared"] = round(zc, 3), round(zs, 3)
     V = list(thermal["V_m_per_s"])
     for v in VELOCITIES:
         i = V.index(v)
@@ -119,11 +124,17 @@ def main(argv=None) -> int:
     p.add_argument("--round", nargs=4, type=Path, required=True, metavar=("DRY_H45", "DRY_H90", "KC", "THERMAL"))
     p.add_argument("--clumps", nargs=3, type=Path, required=True, metavar=("DRYC_H45", "DRYC_H90", "THERMALC"))
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--saved", nargs="?", const=str(REFERENCE), default=None, metavar="DIR",
+                   help="a run without results here counts by its saved summary DIR/<run>/summary.json "
+                        f"(default {REFERENCE})")
     a = p.parse_args(argv)
+    saved = Path(a.saved) if a.saved else None
     r45, r90, rkc, rth = a.round
     c45, c90, cth = a.clumps
-    summary = {"round": model_figures(r45, r90, read_json(rkc / "summary.json"), read_json(rth / "summary.json")),
-               "clumps": model_figures(c45, c90, read_json(cth / "summary.json"), read_json(cth / "summary.json"))}
+    used: list = []
+    summary = {"round": model_figures(r45, r90, rkc, rth, saved, used),
+               "clumps": model_figures(c45, c90, cth, cth, saved, used)}
+    summary["from_saved_summary"] = sorted(set(used))
     text = table(summary)
     a.out.mkdir(parents=True, exist_ok=True)
     write_json(a.out / "summary.json", summary)

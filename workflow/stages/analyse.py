@@ -12,7 +12,7 @@ import h5py
 import numpy as np
 
 from coupling import analysis as an, energy as en, flash, material, melt, stage
-from coupling.geometry import GRAIN, WALL_BOTTOM, WALL_TOP
+from coupling.geometry import CONTACT_GRAINS, GRAIN, WALL_BOTTOM, WALL_TOP
 from coupling.store import Store
 
 UM = 1e-6
@@ -112,6 +112,14 @@ def run(args):
         plateau = sample_slip >= A["plateau_from_um"] * UM
         if not plateau.any():
             raise stage.StageError(f"no sample at slip >= analysis.plateau_from_um = {A['plateau_from_um']}")
+        # coordination: distinct grain pairs in contact per sample (one node per grain: a
+        # clump's spheres, a cluster's spheres are their grain's); compacted = the first sample
+        n_grains = int(g.sum())
+        coord = np.empty(ns)
+        for k in range(ns):
+            c = st.contacts(k)
+            gg_ = c["kind"] == CONTACT_GRAINS
+            coord[k] = an.coordination(c["id1"][gg_], c["id2"][gg_], n_grains)
         y_bot_p, y_top_p = float(y_bot[plateau].mean()), float(y_top[plateau].mean())
         inside = an.in_gouge(centres, y_bot_p, y_top_p)             # gouge of the plateau mean
         with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -256,6 +264,9 @@ def run(args):
             gg.create_dataset("is_grain", data=g)
             gg.create_dataset("T_adiabatic_K", data=t_ad, compression="gzip")
             pg.create_dataset("T_adiabatic_K", data=t_prof)
+            pg.create_dataset("coordination", data=coord)
+            pg["coordination"].attrs["definition"] = ("2 N_pairs / N_grains per sample: distinct grain pairs in "
+                                                      "contact, walls left out, rattlers counted")
             eg = f.create_group("energy")
             for k_, v_ in aud.items():
                 eg.attrs[k_] = v_
@@ -311,6 +322,9 @@ def run(args):
         "W_c_rolling_J_per_m": float(f"{w['W_roll_J'][-1] / t:.6g}"),
         "T_adiabatic_max_K": round(float(t_ad[-1].max()), 2),
         "T_adiabatic_mean_K": round(float(t_ad[-1].mean()), 2),
+        "T_adiabatic_profile_max_K": round(float(np.nanmax(t_prof[-1])), 2),
+        "coordination_compacted": round(float(coord[0]), 3),
+        "coordination_sheared": round(float(coord[plateau].mean()), 3),
         "c_p_J_per_kgK": round(cp, 2),
         "phi_m": scene["melt"]["fraction"],
         "molten_grains": int(np.count_nonzero(st.molten)),
