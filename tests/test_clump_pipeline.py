@@ -316,27 +316,27 @@ def test_calibrate_clumps_refuses_a_shape_beyond_the_step_bound_before_it_runs(t
     ran = []
     monkeypatch.setattr(calibrate_clumps, "run_and_measure", lambda jobs, done, *a: ran.append(jobs) or {k: (0.4, 0.02) for k in done})
     out = tmp_path / "cal"
-    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "6",
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--layout", "polygon", "--spheres", "6",
                                 "--sphere-ratio", "0.3", "--values", "0.2,0.28"])
     err = capsys.readouterr().err
     assert rc == 2 and not ran and not list(out.glob("n6_*"))
     assert "--values 0.28" in err and "'dem.timestep_s' = 4e-11" in err and "3.82e-11" in err
     # a spread not below the sphere ratio (a clump in two pieces) is refused the same way
-    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--layout", "polygon", "--spheres", "3",
                                 "--sphere-ratio", "0.6", "--values", "0.3,0.6"])
     assert rc == 2 and not ran and not list(out.glob("n3_*"))
     assert "'grains.clump_spread' = 0.6" in capsys.readouterr().err
-    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--layout", "polygon", "--spheres", "3",
                                 "--sphere-ratio", "0.6", "--values", "0.55", "--slip-um", "75",
                                 "--plateau-from-um", "35"])
     assert len(ran) == 1 and (out / "n3_r0.6_spread_0.55" / "dem.json").exists()
     # elongated: spread 0.45 overlaps on a circle but not on an ellipse of aspect 2 (0.64 > 0.6);
     # 0.4 does (0.57), its folder and scene named by the aspect
-    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--layout", "polygon", "--spheres", "3",
                                 "--sphere-ratio", "0.6", "--aspect", "2", "--values", "0.4,0.45"])
     assert rc == 2 and len(ran) == 1 and not list(out.glob("n3_r0.6_a2_*"))
     assert "'grains.clump_spread' = 0.45" in (e := capsys.readouterr().err) and "clump_aspect = 2" in e
-    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--spheres", "3",
+    rc = calibrate_clumps.main(["--scene", str(tmp_path / "v" / "dem.json"), "--out", str(out), "--layout", "polygon", "--spheres", "3",
                                 "--sphere-ratio", "0.6", "--aspect", "2", "--values", "0.4"])
     dem = json.loads((out / "n3_r0.6_a2_spread_0.4" / "dem.json").read_text())
     assert rc == 0 and len(ran) == 2 and dem["grains"]["clump_aspect"] == 2.0 and dem["grains"]["clump_spread"] == 0.4
