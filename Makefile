@@ -157,7 +157,7 @@ proxy-comparison: setup
 	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison
 # the same from what results/ holds, a run not here counting by its saved summary (reference/<run>/)
 proxy-gather: setup
-	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison --saved
+	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison --saved --partial
 
 # SPEC 6 melt campaign: phi_m = 0..100 % of the central 8 um of dry_H45, 300 um each
 # (make -j 2 melt runs two scenes side by side; each resumes from its restart files)

@@ -237,6 +237,14 @@ def test_the_proxy_comparison_reads_both_models(tiny, tiny_clumps, tmp_path, mon
         proxy_comparison.main(["--round", str(gone), str(gone), str(runs["tiny_network"]),
                                str(runs["tiny_network"]), "--clumps", str(tiny_clumps), str(tiny_clumps),
                                str(runs["tiny_network_clumps"]), "--out", str(tmp_path / "cmp3")])
+    # partial (make proxy-gather): a run found nowhere is listed, its figures n/a, the others kept
+    proxy_comparison.main(["--round", str(tiny), str(gone), str(runs["tiny_network"]), str(runs["tiny_network"]),
+                           "--clumps", str(tiny_clumps), str(tiny_clumps), str(runs["tiny_network_clumps"]),
+                           "--out", str(tmp_path / "cmp4"), "--partial"])
+    s4 = json.loads((tmp_path / "cmp4" / "summary.json").read_text())
+    assert s4["missing"] == [tiny.name] and s4["round"]["accommodation_zone_um_H90"] is None
+    assert s4["round"]["mu_steady"] == r["mu_steady"] and s4["clumps"] == c
+    assert "| accommodation zone H90 (um) | n/a |" in (tmp_path / "cmp4" / "table.md").read_text()
     assert c["k_c_W_per_K"] == json.loads((runs["tiny_network_clumps"] / "kc_calibration.json").read_text())["k_c_W_per_K"]
     assert "| mu_steady |" in (tmp_path / "cmp" / "table.md").read_text()
 

@@ -42,14 +42,18 @@ KC_KEYS = ("k_eff_kc1_W_per_mK", "k_c_W_per_K", "conductivity_ratio_sheared")
 VELOCITIES = (0.1, 10.0)
 
 
-def summary_of(folder: Path, saved: Path | None, used: list) -> dict:
+def summary_of(folder: Path, saved: Path | None, used: list, missing: list | None = None) -> dict:
     """The run's summary.json; with ``saved`` (reference/), a run whose results are not here
-    (another session's machine) counts by its saved summary <saved>/<run>/summary.json."""
+    (another session's machine) counts by its saved summary <saved>/<run>/summary.json.  With
+    ``missing`` (a list), a run found nowhere is added to it and its figures are None."""
     if (folder / "summary.json").exists():
         return read_json(folder / "summary.json")
     if saved is not None and (saved / folder.name / "summary.json").exists():
         used.append(folder.name)
         return read_json(saved / folder.name / "summary.json")
+    if missing is not None:
+        missing.append(folder.name)
+        return {}
     raise SystemExit(f"proxy-comparison: no {folder / 'summary.json'}"
                      + ("" if saved is None else f", and no saved {saved / folder.name / 'summary.json'}"))
 
@@ -63,26 +67,33 @@ def need(s: dict, keys, where: str) -> None:
 
 
 def model_figures(dry45: Path, dry90: Path, kc_dir: Path, thermal_dir: Path, saved: Path | None = None,
-                  used: list | None = None) -> dict:
+                  used: list | None = None, missing: list | None = None) -> dict:
+    """One model's figures; with ``missing`` (a list: a partial comparison), a run found
+    nowhere leaves its figures None and is listed there."""
     used = [] if used is None else used
-    s45, s90 = summary_of(dry45, saved, used), summary_of(dry90, saved, used)
-    kc, thermal = summary_of(kc_dir, saved, used), summary_of(thermal_dir, saved, used)
-    need(s45, DRY_KEYS + DRY_EXTRA, f"{dry45.name}'s summary")
-    need(s90, H90_KEYS, f"{dry90.name}'s summary")
+    s45, s90 = summary_of(dry45, saved, used, missing), summary_of(dry90, saved, used, missing)
+    kc, thermal = summary_of(kc_dir, saved, used, missing), summary_of(thermal_dir, saved, used, missing)
+    if s45:
+        need(s45, DRY_KEYS + DRY_EXTRA, f"{dry45.name}'s summary")
+    if s90:
+        need(s90, H90_KEYS, f"{dry90.name}'s summary")
     out = {k: s45.get(k) for k in DRY_KEYS + DRY_EXTRA}
     out.update({f"{k}_H90": s90.get(k) for k in H90_KEYS})
     out.update({k: kc.get(k) for k in KC_KEYS})
-    w = s45["W_c_J_per_m"]
-    out["heat_share_sliding"] = round(s45["W_c_sliding_J_per_m"] / w, 4)
-    out["heat_share_rolling"] = round(s45["W_c_rolling_J_per_m"] / w, 4)
-    V = list(thermal["V_m_per_s"])
+    w = s45.get("W_c_J_per_m")
+    out["heat_share_sliding"] = round(s45["W_c_sliding_J_per_m"] / w, 4) if w else None
+    out["heat_share_rolling"] = round(s45["W_c_rolling_J_per_m"] / w, 4) if w else None
+    V = list(thermal.get("V_m_per_s", []))
     for v in VELOCITIES:
-        i = V.index(v)
-        out[f"T_max_K_V{v:g}"] = thermal["T_max_K"][i]
-        out[f"T_std_K_V{v:g}"] = thermal["T_std_K"][i]
-    out["wall_clock_s"] = {"dry_H45": s45["wall_clock_s"], "dry_H90": s90["wall_clock_s"],
+        i = V.index(v) if v in V else None
+        out[f"T_max_K_V{v:g}"] = None if i is None else thermal["T_max_K"][i]
+        out[f"T_std_K_V{v:g}"] = None if i is None else thermal["T_std_K"][i]
+    if thermal and not V.count(VELOCITIES[0]) + V.count(VELOCITIES[1]) == 2:
+        raise SystemExit(f"proxy-comparison: {thermal_dir.name}'s summary has V_m_per_s {V}, not {list(VELOCITIES)}")
+    out["wall_clock_s"] = {"dry_H45": s45.get("wall_clock_s", {}), "dry_H90": s90.get("wall_clock_s", {}),
                            "kc_calibration": kc.get("wall_clock_s"), "thermal": thermal.get("wall_clock_s")}
-    out["scenes"] = [s45["scene"], s90["scene"], kc.get("scene"), thermal.get("scene")]
+    out["scenes"] = [s45.get("scene", dry45.name), s90.get("scene", dry90.name), kc.get("scene", kc_dir.name),
+                     thermal.get("scene", thermal_dir.name)]
     return out
 
 
@@ -127,14 +138,22 @@ def main(argv=None) -> int:
     p.add_argument("--saved", nargs="?", const=str(REFERENCE), default=None, metavar="DIR",
                    help="a run without results here counts by its saved summary DIR/<run>/summary.json "
                         f"(default {REFERENCE})")
+    p.add_argument("--partial", action="store_true",
+                   help="a run found nowhere leaves its figures n/a (listed under 'missing') instead of an error")
     a = p.parse_args(argv)
     saved = Path(a.saved) if a.saved else None
     r45, r90, rkc, rth = a.round
     c45, c90, cth = a.clumps
     used: list = []
-    summary = {"round": model_figures(r45, r90, rkc, rth, saved, used),
-               "clumps": model_figures(c45, c90, cth, cth, saved, used)}
+    missing = [] if a.partial else None
+    summary = {"round": model_figures(r45, r90, rkc, rth, saved, used, missing),
+               "clumps": model_figures(c45, c90, cth, cth, saved, used, missing)}
     summary["from_saved_summary"] = sorted(set(used))
+    if a.partial:
+        summary["missing"] = sorted(set(missing))
+        if missing:
+            print(f"proxy-comparison: partial, without {', '.join(sorted(set(missing)))} (n/a in the table)",
+                  file=sys.stderr)
     text = table(summary)
     a.out.mkdir(parents=True, exist_ok=True)
     write_json(a.out / "summary.json", summary)
