@@ -83,3 +83,17 @@ def test_the_minerals_table_has_a_row_per_run_with_its_minerals_and_heat(tmp_pat
                                              "0.00e+00", "1.06e-06", "-2.4e-05", "about 2246"]
     assert rows["flash_minerals_granite"] == ["362.5", "900", "0.200", "quartz 0.000, biotite 0.900, plagioclase 0.310",
                                               "0.440", "0.200", "1500.0", "6.10e-07", "1.00e-06", "-3.0e-05", "-"]
+
+
+def test_the_clumped_dry_scenes_have_their_own_table(tmp_path, monkeypatch):
+    for name, mu in (("dry_H45", 0.4567), ("dryc_H9", 0.4711)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(
+            {"grains": 950 if name == "dryc_H9" else 4751, "mu_steady": mu, "mass_convention": "disc",
+             "wall_clock_s": {"shear": 900.0}}))
+    monkeypatch.setattr(ref, "REFERENCE", tmp_path)
+    text = ref.tables()
+    round_at, clumps_at = text.index("Dry gouge ("), text.index("Dry gouge of clumped grains")
+    assert round_at < text.index("| dry_H45 ") < clumps_at < text.index("| dryc_H9 ")
+    row = [ln for ln in text.splitlines() if ln.startswith("| dryc_H9 ")][0]
+    assert "| 950 |" in row and "| 0.471 |" in row and "dryc_H9" not in text[:clumps_at]

@@ -145,14 +145,13 @@ def _shear_clock(run: dict) -> str:
     return _f(run.get("wall_clock_s", {}).get("shear"), "{:.0f}")
 
 
-def tables() -> str:
+def _dry_table(names, title) -> list:
+    """The dry scenes' table (those of ``names`` with a reference summary)."""
     out = []
-    dry = [(s, _load(s)) for s in ("dry_H9", "dry_H22", "dry_H45", "dry_H90")]
+    dry = [(s, _load(s)) for s in names]
     dry = [(s, d) for s, d in dry if d]
     if dry:
-        out += ["Dry gouge (`reference/dry_*/summary.json`): L = 100 um, 200 MPa, V = 10 m/s, 500 um of slip, "
-                "grain friction 0.8, epsd2 rolling resistance; mass convention "
-                + ", ".join(sorted({d.get('mass_convention', 'sphere') for _, d in dry})) + ".", "",
+        out += [title + ", ".join(sorted({d.get('mass_convention', 'sphere') for _, d in dry})) + ".", "",
                 _row(["scene", "grains", "H compacted / sheared (um)", "solid fraction", "mu_peak", "mu_steady",
                       "std raw / moving avg", "band width (um)", "accommodation zone (um)",
                       "instantaneous band (um)", "max shear rate (1/s)", "undeformed fraction (lower / upper wall)", "inertial number",
@@ -172,6 +171,18 @@ def tables() -> str:
                              _f(d.get("energy_audit_rel_error"), "{:+.1e}"),
                              _f(d.get("wall_clock_s", {}).get("shear"), "{:.0f}")]))
         out.append("")
+    return out
+
+
+def tables() -> str:
+    out = []
+    for names, title in ((("dry_H9", "dry_H22", "dry_H45", "dry_H90"),
+                          "Dry gouge (`reference/dry_*/summary.json`): L = 100 um, 200 MPa, V = 10 m/s, 500 um of slip, "
+                          "grain friction 0.8, epsd2 rolling resistance; mass convention "),
+                         (("dryc_H9", "dryc_H22", "dryc_H45", "dryc_H90"),
+                          "Dry gouge of clumped grains (`reference/dryc_*/summary.json`, issue 14): the same loading, "
+                          "each grain a rigid clump of 3 spheres (bent chains), no rolling resistance; mass convention ")):
+        out += _dry_table(names, title)
     kc = _load("kc_calibration")
     if kc:
         out += [f"k_c calibration (`reference/kc_calibration`): k_eff(k_c = 1 W/K) = {_f(kc.get('k_eff_kc1_W_per_mK'), '{:.4g}')} "
