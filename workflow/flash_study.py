@@ -35,16 +35,16 @@ KEYS = ("V_m_per_s", "slip_first_melt_um", "time_first_melt_s", "melt_fraction_f
 REFERENCE = Path(__file__).resolve().parent.parent / "reference"
 
 
-def run_summary(folder: Path, saved: Path | None = None) -> dict:
-    """The run's summary.json (or analyse.json); with ``saved`` (a folder of saved summaries,
-    e.g. reference/), when the run's folder has neither, its saved summary
-    <saved>/<run>/summary.json."""
-    for name in ("summary.json", "analyse.json"):
+def run_summary(folder: Path, saved: Path | None = None, names=("summary.json", "analyse.json")) -> dict:
+    """The run's summary.json (or analyse.json: the first of ``names`` it has); with ``saved``
+    (a folder of saved summaries, e.g. reference/), when the run's folder has none of them,
+    its saved summary <saved>/<run>/summary.json."""
+    for name in names:
         if (folder / name).exists():
             return read_json(folder / name)
     if saved is not None and (saved / folder.name / "summary.json").exists():
         return read_json(saved / folder.name / "summary.json")
-    raise FileNotFoundError(f"{folder}: no summary.json or analyse.json (run its analyse stage first)"
+    raise FileNotFoundError(f"{folder}: no {' or '.join(names)} (run its stages first)"
                             + ("" if saved is None else f", and no saved {saved / folder.name / 'summary.json'}"))
 
 

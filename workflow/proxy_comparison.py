@@ -25,10 +25,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from coupling.scene import read_json, write_json
-
-#: where a run's saved summary is kept (make save-reference SCENE=<run>)
-REFERENCE = Path(__file__).resolve().parent.parent / "reference"
+from coupling.scene import write_json
+from workflow.flash_study import run_summary
+from workflow.reference import REFERENCE
 
 DRY_KEYS = ("mu_peak", "mu_steady", "mu_steady_std", "mu_steady_std_moving_average", "dilation_final_um",
             "accommodation_zone_um", "undeformed_fraction", "T_adiabatic_max_K", "W_c_J_per_m",
@@ -44,18 +43,19 @@ VELOCITIES = (0.1, 10.0)
 
 def summary_of(folder: Path, saved: Path | None, used: list, missing: list | None = None) -> dict:
     """The run's summary.json; with ``saved`` (reference/), a run whose results are not here
-    (another session's machine) counts by its saved summary <saved>/<run>/summary.json.  With
-    ``missing`` (a list), a run found nowhere is added to it and its figures are None."""
-    if (folder / "summary.json").exists():
-        return read_json(folder / "summary.json")
-    if saved is not None and (saved / folder.name / "summary.json").exists():
-        used.append(folder.name)
-        return read_json(saved / folder.name / "summary.json")
-    if missing is not None:
+    (another session's machine) counts by its saved summary <saved>/<run>/summary.json, and is
+    added to ``used``.  With ``missing`` (a list), a run found nowhere is added to it and its
+    figures are None."""
+    try:
+        s = run_summary(folder, saved, names=("summary.json",))
+    except FileNotFoundError as e:
+        if missing is None:
+            raise SystemExit(f"proxy-comparison: {e}")
         missing.append(folder.name)
         return {}
-    raise SystemExit(f"proxy-comparison: no {folder / 'summary.json'}"
-                     + ("" if saved is None else f", and no saved {saved / folder.name / 'summary.json'}"))
+    if not (folder / "summary.json").exists():
+        used.append(folder.name)
+    return s
 
 
 def need(s: dict, keys, where: str) -> None:
@@ -63,7 +63,7 @@ def need(s: dict, keys, where: str) -> None:
     missing = [k for k in keys if k not in s]
     if missing:
         raise SystemExit(f"proxy-comparison: {where} has no {', '.join(missing)}: it comes from an older analyse "
-                         "stage; run it again (make clean-scene SCENE=<scene> STAGE=analyse, then the scene)")
+                         "stage; remove its analysis.h5 and run the scene again (make scene SCENE=<scene>)")
 
 
 def model_figures(dry45: Path, dry90: Path, kc_dir: Path, thermal_dir: Path, saved: Path | None = None,
@@ -85,11 +85,10 @@ def model_figures(dry45: Path, dry90: Path, kc_dir: Path, thermal_dir: Path, sav
     out["heat_share_rolling"] = round(s45["W_c_rolling_J_per_m"] / w, 4) if w else None
     V = list(thermal.get("V_m_per_s", []))
     for v in VELOCITIES:
-        i = V.index(v) if v in V else None
-        out[f"T_max_K_V{v:g}"] = None if i is None else thermal["T_max_K"][i]
-        out[f"T_std_K_V{v:g}"] = None if i is None else thermal["T_std_K"][i]
-    if thermal and not V.count(VELOCITIES[0]) + V.count(VELOCITIES[1]) == 2:
-        raise SystemExit(f"proxy-comparison: {thermal_dir.name}'s summary has V_m_per_s {V}, not {list(VELOCITIES)}")
+        if thermal and v not in V:
+            raise SystemExit(f"proxy-comparison: {thermal_dir.name}'s summary has V_m_per_s {V}, not {list(VELOCITIES)}")
+        out[f"T_max_K_V{v:g}"] = thermal["T_max_K"][V.index(v)] if thermal else None
+        out[f"T_std_K_V{v:g}"] = thermal["T_std_K"][V.index(v)] if thermal else None
     out["wall_clock_s"] = {"dry_H45": s45.get("wall_clock_s", {}), "dry_H90": s90.get("wall_clock_s", {}),
                            "kc_calibration": kc.get("wall_clock_s"), "thermal": thermal.get("wall_clock_s")}
     out["scenes"] = [s45.get("scene", dry45.name), s90.get("scene", dry90.name), kc.get("scene", kc_dir.name),

@@ -92,7 +92,13 @@ def run(args):
         solid = g & ~st.molten if spheres is not None else g
         if spheres is not None:
             triangles, ring_area = spheres["triangles"][()], spheres["ring_area_m2"][()]
+        # coordination: distinct grain pairs in contact per sample (one node per grain: a
+        # clump's spheres, a cluster's spheres are their grain's); compacted = the first sample
+        coord, n_grains = np.empty(ns), int(g.sum())
         for k in range(ns):
+            c = st.contacts(k)
+            on = c["kind"] == CONTACT_GRAINS
+            coord[k] = an.coordination(c["id1"][on], c["id2"][on], n_grains)
             vxp[k] = np.where(gouge[k], an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges), np.nan)
             phi_k = an.solid_fraction_profile(y[k, solid], r[solid], edges, L)
             if spheres is not None:
@@ -112,14 +118,6 @@ def run(args):
         plateau = sample_slip >= A["plateau_from_um"] * UM
         if not plateau.any():
             raise stage.StageError(f"no sample at slip >= analysis.plateau_from_um = {A['plateau_from_um']}")
-        # coordination: distinct grain pairs in contact per sample (one node per grain: a
-        # clump's spheres, a cluster's spheres are their grain's); compacted = the first sample
-        n_grains = int(g.sum())
-        coord = np.empty(ns)
-        for k in range(ns):
-            c = st.contacts(k)
-            gg_ = c["kind"] == CONTACT_GRAINS
-            coord[k] = an.coordination(c["id1"][gg_], c["id2"][gg_], n_grains)
         y_bot_p, y_top_p = float(y_bot[plateau].mean()), float(y_top[plateau].mean())
         inside = an.in_gouge(centres, y_bot_p, y_top_p)             # gouge of the plateau mean
         with np.errstate(all="ignore"), warnings.catch_warnings():
