@@ -129,6 +129,38 @@ def test_a_resumed_clumped_shear_stage_ends_as_the_uninterrupted_one(tiny_clumps
     assert np.allclose(w1[-1, [8, 10, 14, 15]], w0[-1, [8, 10, 14, 15]], rtol=1e-6)
 
 
+def test_a_compaction_stopped_at_its_cap_goes_on_from_its_restart_as_the_uninterrupted_one(tiny_clumps, tmp_path):
+    """A pack of clumps that reaches dem.pack_max_chunks keeps its work folder; run again with
+    the cap raised it continues from its last restart (every RESTART_CHUNKS chunks: fix
+    clump/resume, the .rigid file) and ends where the uninterrupted compaction ends: the same
+    chunk, step and positions (seen: to 5e-21 m)."""
+    from conftest import run_stage
+    from workflow.stages.pack import RESTART_CHUNKS
+    dem = json.loads((tiny_clumps / "dem.json").read_text())
+    dem["dem"]["pack_chunk_steps"] = 100          # tiny_clumps then takes 64 chunks: restarts at 25 and 50
+    scenes = {}
+    for name, cap in (("whole", 200), ("capped", RESTART_CHUNKS + 5), ("raised", 200)):
+        dem["dem"]["pack_max_chunks"] = cap
+        scenes[name] = tmp_path / name / "dem.json"
+        scenes[name].parent.mkdir()
+        scenes[name].write_text(json.dumps(dem))
+    run_stage("pack", "--scene", scenes["whole"], "--out", tmp_path / "whole" / "packing.h5")
+    p = run_stage("pack", "--scene", scenes["capped"], "--out", tmp_path / "res" / "packing.h5", check=False)
+    assert p.returncode != 0 and "Raised, the cap" in p.stderr
+    assert not (tmp_path / "res" / "packing.h5").exists()
+    assert (tmp_path / "res" / "pack_work.failed" / "restart" / f"pack.{RESTART_CHUNKS * 100}.restart.rigid").exists()
+    p = run_stage("pack", "--scene", scenes["raised"], "--out", tmp_path / "res" / "packing.h5")
+    assert f"resuming the interrupted compaction at chunk {RESTART_CHUNKS + 1}" in p.stderr
+    whole = json.loads((tmp_path / "whole" / "pack.json").read_text())
+    resumed = json.loads((tmp_path / "raised" / "pack.json").read_text())
+    assert whole["pack_chunks"] > 2 * RESTART_CHUNKS and resumed["pack_invocations"] == 2
+    assert resumed["pack_chunks"] == whole["pack_chunks"] and resumed["pack_steps"] == whole["pack_steps"]
+    with h5py.File(tmp_path / "whole" / "packing.h5") as a, h5py.File(tmp_path / "res" / "packing.h5") as b:
+        for key in ("x", "y"):
+            assert np.abs(a[key][()] - b[key][()]).max() < 1e-12 * dem["geometry"]["length_um"] * 1e-6
+    assert not (tmp_path / "res" / "pack_work" / "restart").exists()    # converged: restarts removed
+
+
 def test_clumps_on_two_ranks_are_the_serial_run(tmp_path):
     """fix rigid's bodies across the split of 2 MPI ranks: tiny_clumps made 30 um long, so
     that the ranks split it along x, through the gouge (the tiny box splits above it), its

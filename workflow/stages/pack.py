@@ -3,6 +3,7 @@ under the normal stress (SPEC 1).  scene.json -> packing.h5 (+ pack.json, logs/p
 from __future__ import annotations
 
 import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -10,6 +11,34 @@ import h5py
 import numpy as np
 
 from coupling import clumps, dem, geometry as geo, liggghts, material, stage
+from coupling.scene import read_json, write_json
+
+#: chunks between two restart files of the compaction: a pack of clumps runs for hours
+#: (dryc_H90: several hundred chunks) and continues from its last restart when run again
+RESTART_CHUNKS = 25
+RUN_FILE = "run.json"           # the deck variables of the compaction a work folder holds
+#: variables that may differ in a resumed compaction: paths, the chunk cap (a compaction
+#: stopped at its cap continues when the cap is raised) and the resume's own
+FREE_VARS = ("datafile", "dumpfile", "rigidfile", "restartdir", "maxchunks", "resume", "restartfile", "firstchunk")
+
+
+def interrupted_pack(work: Path, variables: dict):
+    """An interrupted compaction of the same variables (``<work>.tmp`` or ``<work>.failed``
+    holding restart files, its run.json and the copies of the decks it read):
+    (folder, last restart file, its step), or None."""
+    want = {k: str(v) for k, v in variables.items() if k not in FREE_VARS}
+    for cand in (work.with_name(work.name + ".failed"), work.with_name(work.name + ".tmp")):
+        if not (cand / RUN_FILE).exists() or not (cand / "decks" / "pack.in").exists():
+            continue
+        if {k: v for k, v in read_json(cand / RUN_FILE).items() if k not in FREE_VARS} != want:
+            continue
+        clumped = variables.get("clumps") == 1
+        restarts = [r for r in cand.glob("restart/pack.*.restart")
+                    if r.stat().st_size > 0 and (not clumped or r.with_name(r.name + ".rigid").exists())]
+        if restarts:
+            last = max(restarts, key=lambda r: int(r.name.split(".")[1]))
+            return cand, last, int(last.name.split(".")[1])
+    return None
 
 
 def atom_masses(lay: geo.Layout, density: float, slab: float, wall_mass_ratio: float) -> np.ndarray:
@@ -54,44 +83,73 @@ def run(args):
     out = Path(args.out)
     logs = out.parent / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    with stage.atomic_dir(out.parent / "pack_work") as work:
+    work_path = out.parent / "pack_work"
+    work = work_path.with_name(work_path.name + ".tmp")        # the folder stage.atomic_dir yields
+    n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
+    m_mean = float(np.mean(mass[lay.kind == geo.GRAIN]))
+    vtol = d["pack_strain_rate_tol_per_s"] * g["thickness_um"] * um
+    v = dem.material_vars(scene, friction=0.0, rolling=0.0,
+                          wall_atom_mass=float(np.mean(mass[lay.kind == geo.WALL_TOP])), melt=units is not None)
+    if units is not None:
+        v.update(clumps.deck_vars(work / "bodies.txt"))
+    # the grains' viscous damping controls the compaction: the wall is not damped
+    chunk = d["pack_chunk_steps"]
+    v.update(gamma_wall=0.0, datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
+             gamma=m_mean / d["pack_damping_time_s"], chunk=chunk,
+             maxchunks=d["pack_max_chunks"], vtol=vtol, nrestart=RESTART_CHUNKS * chunk,
+             restartdir=work / "restart", dumpfile=work / "packed.dump")
+    previous = interrupted_pack(work_path, v)
+    log = logs / "pack.log"
+    with stage.atomic_dir(work_path, resume_from=previous[0] if previous else None) as work:
         body = None
-        if units is None:
-            geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
-                                    mass=mass, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
-                                    depth=s.slab, title=f"{scene['name']} initial")
-        else:
+        if units is not None:
             grain_atoms = {"id": np.arange(1, lay.x.size + 1), "type": lay.kind, "x": lay.x, "y": lay.y,
                            "radius": lay.radius, "mass": mass}
             body, bodies = clumps.clump_packing(grain_atoms, units=units)
-            geo.write_liggghts_data(work / "init.data", ids=body["id"], x=body["x"], y=body["y"], radius=body["radius"],
-                                    kind=body["type"], mass=body["mass"], length=s.length, y_low=lay.y_low,
-                                    y_high=lay.y_high, depth=s.slab, title=f"{scene['name']} initial, clumps",
-                                    atom_style=dem.MELT_ATOM_STYLE, molecule=body["molecule"])
-            (work / "bodies.txt").write_text(clumps.infile_text(bodies))
-        n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
-        m_mean = float(np.mean(mass[lay.kind == geo.GRAIN]))
-        vtol = d["pack_strain_rate_tol_per_s"] * g["thickness_um"] * um
-        v = dem.material_vars(scene, friction=0.0, rolling=0.0,
-                              wall_atom_mass=float(np.mean(mass[lay.kind == geo.WALL_TOP])), melt=units is not None)
-        if units is not None:
-            v.update(clumps.deck_vars(work / "bodies.txt"))
-        # the grains' viscous damping controls the compaction: the wall is not damped
-        v.update(gamma_wall=0.0, datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
-                 gamma=m_mean / d["pack_damping_time_s"], chunk=d["pack_chunk_steps"],
-                 maxchunks=d["pack_max_chunks"], vtol=vtol,
-                 dumpfile=work / "packed.dump")
-        log = logs / "pack.log"
-        wall = liggghts.run("pack.in", v, log, ranks=d["ranks"],
-                            total_steps=d["pack_chunk_steps"] * d["pack_max_chunks"], label="pack", cwd=work)
+        if previous:
+            first = previous[2] // chunk + 1
+            if first > d["pack_max_chunks"]:
+                raise stage.StageError(
+                    f"the interrupted compaction in {previous[0]} is at chunk {first - 1}, the cap dem.pack_max_chunks "
+                    f"= {d['pack_max_chunks']}: raise the cap (above {first - 1}) to continue it")
+            restart = work / "restart" / previous[1].name        # the folder is now the work folder
+            v.update(resume=1, restartfile=restart, firstchunk=first)
+            if units is not None:        # the bodies as the restart left them (fix rigid wrote them beside it)
+                v.update(rigidfile=restart.with_name(restart.name + ".rigid"))
+            if log.exists():             # the earlier invocations' logs are kept beside
+                n = len(list(logs.glob("pack.until*.log")))
+                log.rename(logs / f"pack.until{previous[2]}{f'.{n}' if n else ''}.log")
+            print(f"[pack] resuming the interrupted compaction at chunk {first} (step {previous[2]})",
+                  file=sys.stderr, flush=True)
+        else:
+            (work / "restart").mkdir()
+            write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in FREE_VARS})
+            if units is None:
+                geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
+                                        mass=mass, length=s.length, y_low=lay.y_low, y_high=lay.y_high,
+                                        depth=s.slab, title=f"{scene['name']} initial")
+            else:
+                geo.write_liggghts_data(work / "init.data", ids=body["id"], x=body["x"], y=body["y"],
+                                        radius=body["radius"], kind=body["type"], mass=body["mass"],
+                                        length=s.length, y_low=lay.y_low, y_high=lay.y_high, depth=s.slab,
+                                        title=f"{scene['name']} initial, clumps",
+                                        atom_style=dem.MELT_ATOM_STYLE, molecule=body["molecule"])
+                (work / "bodies.txt").write_text(clumps.infile_text(bodies))
+        clock = liggghts.RunClock(work / "clock.json")        # the compaction's time over its invocations
+        # (a resumed compaction of clumps takes the project's fix clump/resume: build/gouge-liggghts)
+        liggghts.run("pack.in", v, log, ranks=d["ranks"], total_steps=chunk * d["pack_max_chunks"], label="pack",
+                     cwd=work, resume=previous is not None, clock=clock, project=bool(previous) and units is not None)
         done = re.search(r"^PACK converged after chunk (\d+)", liggghts.read_log(log), re.M)
         if done is None:
             raise stage.StageError(
                 f"compaction did not converge in dem.pack_max_chunks = {d['pack_max_chunks']} chunks of "
                 f"{d['pack_chunk_steps']} steps (|v_y| / H of the upper wall above "
-                f"dem.pack_strain_rate_tol_per_s = {d['pack_strain_rate_tol_per_s']:g}); see {log}\n"
+                f"dem.pack_strain_rate_tol_per_s = {d['pack_strain_rate_tol_per_s']:g}); see {log}. Raised, the cap "
+                f"lets the compaction go on from its last restart (every {RESTART_CHUNKS} chunks)\n"
                 + liggghts.tail(log, 12))
         chunks = int(done.group(1))
+        liggghts_s, invocations = clock.total_s(), len(clock.entries())
+        shutil.rmtree(work / "restart")             # converged: its restart files are of no more use
         step, cols, a = dem.read_text_dump(work / "packed.dump")
         a = a[np.argsort(a[:, cols.index("id")])]
         col = {c: a[:, i] for i, c in enumerate(cols)}
@@ -135,7 +193,8 @@ def run(args):
                            units="SI", mass_convention=material.MASS_CONVENTION,
                            convention=material.MASS_CONVENTION_DOC)
     return {"grains": s.n_grains, "solid_fraction_compacted": round(float(phi), 4),
-            "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks}
+            "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks,
+            "pack_liggghts_s": round(liggghts_s, 3), "pack_invocations": invocations}
 
 
 def add_args(p):
