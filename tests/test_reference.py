@@ -97,3 +97,22 @@ def test_the_clumped_dry_scenes_have_their_own_table(tmp_path, monkeypatch):
     assert round_at < text.index("| dry_H45 ") < clumps_at < text.index("| dryc_H9 ")
     row = [ln for ln in text.splitlines() if ln.startswith("| dryc_H9 ")][0]
     assert "| 950 |" in row and "| 0.471 |" in row and "dryc_H9" not in text[:clumps_at]
+
+
+def test_the_proxy_comparison_has_its_table_with_what_is_not_yet_run(tmp_path, monkeypatch):
+    from workflow.proxy_comparison import ROWS
+    figures = lambda mu, scenes: {**{key: None for key, _, _ in ROWS}, "mu_steady": mu, "scenes": scenes,
+                                  "wall_clock_s": {"dry_H45": {"shear": 1969.0}, "dry_H90": {},
+                                                   "kc_calibration": None, "thermal": None}}
+    (tmp_path / "proxy_comparison").mkdir()
+    (tmp_path / "proxy_comparison" / "summary.json").write_text(json.dumps(
+        {"round": figures(0.4501, ["dry_H45", "dry_H90", "kc_calibration", "thermal_H45"]),
+         "clumps": figures(0.4672, ["dryc_H45", "dryc_H90", "thermalc_H45", "thermalc_H45"]),
+         "missing": ["dryc_H90"]}))
+    monkeypatch.setattr(ref, "REFERENCE", tmp_path)
+    text = ref.tables()
+    assert "not yet run: dryc_H90 (n/a)" in text
+    rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]] for ln in text.splitlines()
+            if ln.startswith("| ")}
+    assert rows["mu_steady"] == ["0.450", "0.467"]
+    assert rows["shear stage of H45 (s)"] == ["1969", "1969"] and rows["coordination, sheared"] == ["n/a", "n/a"]

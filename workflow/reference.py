@@ -183,6 +183,15 @@ def tables() -> str:
                           "Dry gouge of clumped grains (`reference/dryc_*/summary.json`, issue 14): the same loading, "
                           "each grain a rigid clump of 3 spheres (bent chains), no rolling resistance; mass convention ")):
         out += _dry_table(names, title)
+    pc = _load("proxy_comparison")
+    if pc:
+        from workflow.proxy_comparison import table as proxy_table
+        gone = pc.get("missing") or []
+        out += ["Round grains with rolling resistance against clumps (`reference/proxy_comparison/summary.json`, "
+                "`make proxy-gather`, issue 14): the same packing seed, loading and slip; the round runs "
+                + ", ".join(pc["round"]["scenes"]) + ", the clumped " + ", ".join(pc["clumps"]["scenes"])
+                + (f"; not yet run: {', '.join(gone)} (n/a)" if gone else "") + ".", "",
+                proxy_table(pc).rstrip("\n"), ""]
     kc = _load("kc_calibration")
     if kc:
         out += [f"k_c calibration (`reference/kc_calibration`): k_eff(k_c = 1 W/K) = {_f(kc.get('k_eff_kc1_W_per_mK'), '{:.4g}')} "
