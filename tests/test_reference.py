@@ -108,10 +108,11 @@ def test_the_proxy_comparison_has_its_table_with_what_is_not_yet_run(tmp_path, m
     (tmp_path / "proxy_comparison" / "summary.json").write_text(json.dumps(
         {"round": figures(0.4501, ["dry_H45", "dry_H90", "kc_calibration", "thermal_H45"]),
          "clumps": figures(0.4672, ["dryc_H45", "dryc_H90", "thermalc_H45", "thermalc_H45"]),
-         "missing": ["dryc_H90"]}))
+         "missing": ["dryc_H90"], "from_saved_summary": ["dry_H90"]}))
     monkeypatch.setattr(ref, "REFERENCE", tmp_path)
     text = ref.tables()
-    assert "not yet run: dryc_H90 (n/a)" in text
+    assert "not yet run: dryc_H90 (n/a)" in text and "earlier machine): dry_H90;" in text
+    assert "the clumped dryc_H45, dryc_H90, thermalc_H45;" in text
     rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]] for ln in text.splitlines()
             if ln.startswith("| ")}
     assert rows["mu_steady"] == ["0.450", "0.467"]

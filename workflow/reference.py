@@ -186,10 +186,12 @@ def tables() -> str:
     pc = _load("proxy_comparison")
     if pc:
         from workflow.proxy_comparison import table as proxy_table
-        gone = pc.get("missing") or []
+        gone, saved = pc.get("missing") or [], pc.get("from_saved_summary") or []
+        runs = lambda model: ", ".join(dict.fromkeys(pc[model]["scenes"]))
         out += ["Round grains with rolling resistance against clumps (`reference/proxy_comparison/summary.json`, "
                 "`make proxy-gather`, issue 14): the same packing seed, loading and slip; the round runs "
-                + ", ".join(pc["round"]["scenes"]) + ", the clumped " + ", ".join(pc["clumps"]["scenes"])
+                + runs("round") + ", the clumped " + runs("clumps")
+                + (f"; taken from their saved summaries (run on an earlier machine): {', '.join(saved)}" if saved else "")
                 + (f"; not yet run: {', '.join(gone)} (n/a)" if gone else "") + ".", "",
                 proxy_table(pc).rstrip("\n"), ""]
     kc = _load("kc_calibration")
