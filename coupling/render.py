@@ -1,6 +1,7 @@
 """Figures as files, rendered off-screen: pyvista for grain maps, matplotlib for curves."""
 from __future__ import annotations
 
+import ctypes.util
 import os
 from pathlib import Path
 
@@ -10,8 +11,13 @@ UM = 1e-6
 
 
 def _pyvista():
+    headless = not os.environ.get("DISPLAY") or os.environ.get("CI")
+    if headless and ctypes.util.find_library("EGL"):
+        # without an X server VTK's wheel tries X first, warns "bad X server connection" in
+        # every figure stage's log, then falls back to EGL: go there directly (the same pixels)
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     import pyvista as pv
-    if not os.environ.get("DISPLAY") or os.environ.get("CI"):
+    if headless:
         pv.OFF_SCREEN = True
     return pv
 
