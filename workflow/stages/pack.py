@@ -149,7 +149,6 @@ def run(args):
                 + liggghts.tail(log, 12))
         chunks = int(done.group(1))
         liggghts_s, invocations = clock.total_s(), len(clock.entries())
-        shutil.rmtree(work / "restart")             # converged: its restart files are of no more use
         step, cols, a = dem.read_text_dump(work / "packed.dump")
         a = a[np.argsort(a[:, cols.index("id")])]
         col = {c: a[:, i] for i, c in enumerate(cols)}
@@ -192,6 +191,7 @@ def run(args):
                            y_wall_bottom_m=y_bot, y_wall_top_m=y_top, steps=step,
                            units="SI", mass_convention=material.MASS_CONVENTION,
                            convention=material.MASS_CONVENTION_DOC)
+        shutil.rmtree(work / "restart")             # the packing written: its restart files are of no more use
     return {"grains": s.n_grains, "solid_fraction_compacted": round(float(phi), 4),
             "thickness_um": round(h / um, 3), "pack_steps": int(step), "pack_chunks": chunks,
             "pack_liggghts_s": round(liggghts_s, 3), "pack_invocations": invocations}
