@@ -73,6 +73,28 @@ def atomic_file(path: Path):
     tmp.replace(path)
 
 
+#: the deck variables of the run a work folder holds (an interrupted run resumes only on the same)
+RUN_FILE = "run.json"
+
+
+def run_record(variables: dict, ignore=()) -> dict:
+    """The deck variables as a work folder's run.json keeps them (strings), without ``ignore``
+    (paths, and what may change between a run and its resumption)."""
+    return {k: str(v) for k, v in variables.items() if k not in ignore}
+
+
+def interrupted_folders(path: Path, variables: dict, ignore=(), needs=()):
+    """The work folders ``atomic_dir(path)`` left of interrupted runs (``<path>.failed``, then
+    ``<path>.tmp``) that hold the files ``needs`` and whose run.json has the same ``variables``
+    (those named in ``ignore`` aside): the runs the stage may continue."""
+    path = Path(path)
+    want = run_record(variables, ignore)
+    for cand in (path.with_name(path.name + ".failed"), path.with_name(path.name + ".tmp")):
+        if all((cand / name).exists() for name in (RUN_FILE, *needs)) and \
+                run_record(read_json(cand / RUN_FILE), ignore) == want:
+            yield cand
+
+
 @contextmanager
 def atomic_dir(path: Path, resume_from: Path | None = None):
     """Yield a work folder ``<path>.tmp``; on success it replaces ``path``.

@@ -11,28 +11,21 @@ import h5py
 import numpy as np
 
 from coupling import clumps, dem, geometry as geo, liggghts, material, stage
-from coupling.scene import read_json, write_json
+from coupling.scene import write_json
 
 #: chunks between two restart files of the compaction: a pack of clumps runs for hours
 #: (dryc_H90: several hundred chunks) and continues from its last restart when run again
 RESTART_CHUNKS = 25
-RUN_FILE = "run.json"           # the deck variables of the compaction a work folder holds
 #: variables that may differ in a resumed compaction: paths, the chunk cap (a compaction
 #: stopped at its cap continues when the cap is raised) and the resume's own
 FREE_VARS = ("datafile", "dumpfile", "rigidfile", "restartdir", "maxchunks", "resume", "restartfile", "firstchunk")
 
 
-def interrupted_pack(work: Path, variables: dict):
+def interrupted_pack(work: Path, variables: dict, clumped: bool):
     """An interrupted compaction of the same variables (``<work>.tmp`` or ``<work>.failed``
-    holding restart files, its run.json and the copies of the decks it read):
-    (folder, last restart file, its step), or None."""
-    want = {k: str(v) for k, v in variables.items() if k not in FREE_VARS}
-    for cand in (work.with_name(work.name + ".failed"), work.with_name(work.name + ".tmp")):
-        if not (cand / RUN_FILE).exists() or not (cand / "decks" / "pack.in").exists():
-            continue
-        if {k: v for k, v in read_json(cand / RUN_FILE).items() if k not in FREE_VARS} != want:
-            continue
-        clumped = variables.get("clumps") == 1
+    holding restart files (with clumps, fix rigid's .rigid beside each), its run.json and the
+    copies of the decks it read): (folder, last restart file, its step), or None."""
+    for cand in stage.interrupted_folders(work, variables, FREE_VARS, needs=("decks/pack.in",)):
         restarts = [r for r in cand.glob("restart/pack.*.restart")
                     if r.stat().st_size > 0 and (not clumped or r.with_name(r.name + ".rigid").exists())]
         if restarts:
@@ -84,23 +77,23 @@ def run(args):
     logs = out.parent / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     work_path = out.parent / "pack_work"
-    work = work_path.with_name(work_path.name + ".tmp")        # the folder stage.atomic_dir yields
     n_top = int(np.count_nonzero(lay.kind == geo.WALL_TOP))
     m_mean = float(np.mean(mass[lay.kind == geo.GRAIN]))
     vtol = d["pack_strain_rate_tol_per_s"] * g["thickness_um"] * um
     v = dem.material_vars(scene, friction=0.0, rolling=0.0,
                           wall_atom_mass=float(np.mean(mass[lay.kind == geo.WALL_TOP])), melt=units is not None)
     if units is not None:
-        v.update(clumps.deck_vars(work / "bodies.txt"))
+        v.update(clumps.deck_vars("bodies.txt"))       # rigidfile: the work folder's, below
     # the grains' viscous damping controls the compaction: the wall is not damped
     chunk = d["pack_chunk_steps"]
-    v.update(gamma_wall=0.0, datafile=work / "init.data", fy_atom=-s.normal_force / n_top,
-             gamma=m_mean / d["pack_damping_time_s"], chunk=chunk,
-             maxchunks=d["pack_max_chunks"], vtol=vtol, nrestart=RESTART_CHUNKS * chunk,
-             restartdir=work / "restart", dumpfile=work / "packed.dump")
-    previous = interrupted_pack(work_path, v)
+    v.update(gamma_wall=0.0, fy_atom=-s.normal_force / n_top, gamma=m_mean / d["pack_damping_time_s"],
+             chunk=chunk, maxchunks=d["pack_max_chunks"], vtol=vtol, nrestart=RESTART_CHUNKS * chunk)
+    previous = interrupted_pack(work_path, v, clumped=units is not None)
     log = logs / "pack.log"
     with stage.atomic_dir(work_path, resume_from=previous[0] if previous else None) as work:
+        v.update(datafile=work / "init.data", restartdir=work / "restart", dumpfile=work / "packed.dump")
+        if units is not None:
+            v.update(rigidfile=work / "bodies.txt")
         body = None
         if units is not None:
             grain_atoms = {"id": np.arange(1, lay.x.size + 1), "type": lay.kind, "x": lay.x, "y": lay.y,
@@ -123,7 +116,7 @@ def run(args):
                   file=sys.stderr, flush=True)
         else:
             (work / "restart").mkdir()
-            write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in FREE_VARS})
+            write_json(work / stage.RUN_FILE, stage.run_record(v, FREE_VARS))
             if units is None:
                 geo.write_liggghts_data(work / "init.data", x=lay.x, y=lay.y, radius=lay.radius, kind=lay.kind,
                                         mass=mass, length=s.length, y_low=lay.y_low, y_high=lay.y_high,

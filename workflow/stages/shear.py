@@ -16,7 +16,6 @@ from coupling.scene import read_json, step_factor, write_json
 from coupling.store import WALL_COLUMNS
 
 
-RUN_FILE = "run.json"      # the LIGGGHTS variables of the run a work folder holds
 #: a run begun at a larger step (flash.timestep_before_melt_s): which part it is in
 PHASE_FILE = "phase.json"
 PATH_VARS = ("datafile", "outdir", "topology", "rigidfile")
@@ -32,14 +31,8 @@ def interrupted_run(out: Path, variables: dict):
     restart files, the same LIGGGHTS variables and the copies of the decks it read, which
     the resumed run reads too; folders of versions without those copies, e.g. of the
     sphere-mass runs, are not resumed): (folder, restart file, its step)."""
-    want = {k: str(v) for k, v in variables.items() if k not in PATH_VARS + PARALLEL_VARS}
-    for cand in (out.with_name(out.name + ".failed"), out.with_name(out.name + ".tmp")):
-        if not (cand / RUN_FILE).exists() or not (cand / "wall.txt").exists():
-            continue
-        if not all((cand / "decks" / name).exists() for name in ("shear.in", "common.in")):
-            continue
-        if read_json(cand / RUN_FILE) != want:
-            continue
+    for cand in stage.interrupted_folders(out, variables, PATH_VARS + PARALLEL_VARS,
+                                          needs=("wall.txt", "decks/shear.in", "decks/common.in")):
         smap = step_map(cand)
         restarts = sorted(cand.glob("restart/shear.*.restart"), key=lambda p: smap(int(p.name.split(".")[1])))
         if restarts:
@@ -203,7 +196,7 @@ def run(args):
             print(f"[shear] resuming the interrupted run at {resume_position(work, previous[2], s)}",
                   file=sys.stderr, flush=True)
         else:
-            write_json(work / RUN_FILE, {k: str(val) for k, val in v.items() if k not in PATH_VARS + PARALLEL_VARS})
+            write_json(work / stage.RUN_FILE, stage.run_record(v, PATH_VARS + PARALLEL_VARS))
         geo.write_liggghts_data(work / "start.data", ids=atoms["id"], x=atoms["x"], y=atoms["y"], radius=atoms["radius"],
                                 kind=atoms["type"], mass=atoms["mass"], length=s.length,
                                 y_low=attrs["y_low_m"], y_high=y_high, depth=s.slab,
