@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -462,6 +463,15 @@ def centroid_weights(offsets) -> np.ndarray:
     d = np.asarray(offsets, float).reshape(-1, 2)
     a = np.vstack([np.ones(len(d)), d.T])
     return np.linalg.pinv(a) @ np.array([1.0, 0.0, 0.0])
+
+
+def rigid_file_bodies(path) -> int:
+    """The count of bodies of a fix rigid infile (or of the .rigid file a restart wrote): its
+    first line that is not blank or a comment."""
+    for line in Path(path).read_text().splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            return int(line.split()[0])
+    raise ValueError(f"{path}: no body count (not a fix rigid file)")
 
 
 def kinetic_energy_factor(n_bodies: int) -> float:

@@ -410,9 +410,10 @@ def _cross_checks(s: dict, path: str) -> None:
                   f"{gr['clump_sphere_ratio']:g} / sqrt(grains.clump_aspect = {gr['clump_aspect']:g}), so that every "
                   "two spheres of a clump overlap (the polygon's vertices are at most 2 x spread x sqrt(aspect) "
                   "apart): a clump is one piece")
-        if fl["melting"]:
-            _fail(path, "flash.melting", True, "not with grains.model = 'clumps' yet (melting on the fly converts "
-                  "round grains only; clumps take placed melt, conduction in the run and the second thermal pass)")
+        if fl["melting"] and fl["minerals"]:
+            _fail(path, "flash.minerals", fl["minerals"], "must be empty with grains.model = 'clumps' (a clump melts "
+                  "whole, as one thermal node of the material's c_p, melting point and latent heat; minerals are "
+                  "given sphere by sphere)")
     if fl["minerals"]:
         from .minerals import load_table
         try:

@@ -150,6 +150,76 @@ class Clusters:
         return out
 
 
+class FlashClumps:
+    """Melting on the fly with clumped grains: each sample put back together to the first
+    sample's grains in two steps, as a clumped run with placed melt is (``ClumpMap``, then
+    ``Clusters``): the clumps still solid from their spheres, the molten ones from their melt
+    spheres (molecule id: the grain's).  The maps are made again when a sample's atoms change
+    (clumps converted); every grain's unwrapped position is followed through them."""
+
+    def __init__(self, table: dict, length: float):
+        self.table, self.length = table, length
+        self.sphere_of = dict(zip(table["sphere_id"], range(len(table["sphere_id"]))))
+        self.radius_of = dict(zip(table["body_grain_id"], table["grain_radius_m"]))
+        self.clumps = self.clusters = None
+        self._last = None                   # the last sample's (x, xu) of every grain
+
+    def rebuild(self, gid, kinds, radius, mass, mol):
+        from .clumps import ClumpMap
+        t = self.table
+        keep = [self.sphere_of[i] for i in gid.tolist() if i in self.sphere_of]
+        alive = sorted({t["grain_id"][k] for k in keep})
+        body = {g: k for k, g in enumerate(t["body_grain_id"])}
+        sub = {"sphere_id": [t["sphere_id"][k] for k in keep], "grain_id": [t["grain_id"][k] for k in keep],
+               "weight": [t["weight"][k] for k in keep], "body_grain_id": alive,
+               "grain_radius_m": [t["grain_radius_m"][body[g]] for g in alive],
+               "grain_mass_kg": [t["grain_mass_kg"][body[g]] for g in alive]}
+        cm = ClumpMap(sub, gid, kinds, self.length)
+        cm.constants(radius, mass)
+        if self.clumps is not None and self.clumps._prev is not None:
+            old = self.clumps
+            where = np.searchsorted(old.node_ids, cm.node_ids)
+            where = np.minimum(where, old.n - 1)
+            same = old.node_ids[where] == cm.node_ids
+            x, xu = np.zeros(cm.n), np.zeros(cm.n)
+            x[same], xu[same] = old._prev[0][where[same]], old._prev[1][where[same]]
+            cm._prev = (x, xu)
+        sph = kinds == MELT
+        molten = np.unique(mol[sph])
+        self.clumps = cm
+        self.clusters = Clusters({"sphere_id": gid[sph].tolist(), "grain_id": mol[sph].tolist(),
+                                  "molten_grains": molten.tolist(),
+                                  "grain_radius_m": [self.radius_of[int(i)] for i in molten]},
+                                 cm.node_ids, cm.type, cm.radius, cm.mass, self.length)
+        self.clump_index = np.full(int(cm.node_ids.max()) + 1, -1, dtype=np.int64)
+        self.clump_index[cm.node_ids] = np.arange(cm.n)
+        return self.clusters
+
+    def fields(self, g: np.ndarray, col: dict):
+        """The grains' GRAIN_COLUMNS, their conducted heat and their melt fractions (a molten
+        grain's: 1; a solid clump's: its first sphere's, the body's own)."""
+        nf = self.clumps.fields(g, col)
+        g2 = np.column_stack([nf[c] for c in GRAIN_COLUMNS])
+        out = self.clusters.fields(g2, {DUMP_NAME.get(c, c): i for i, c in enumerate(GRAIN_COLUMNS)})
+        cl = self.clusters
+        cond = np.bincount(cl.node, weights=np.bincount(self.clumps.node, weights=g[:, col["f_conductedHeat"]],
+                                                        minlength=self.clumps.n), minlength=cl.n)
+        frac = np.ones(cl.n)
+        solo = ~cl.molten
+        frac[solo] = g[self.clumps.first[cl.first[solo]], col["f_meltFraction"]]
+        # every grain's unwrapped position followed from sample to sample by the minimum image:
+        # a cluster's spheres are unwrapped by the image flags fix rigid kept for its body,
+        # not by the clump's path the store followed
+        if self._last is not None:
+            step = out["x"] - self._last[0]
+            out["xu"] = self._last[1] + step - self.length * np.rint(step / self.length)
+        self._last = (out["x"].copy(), out["xu"].copy())
+        return out, cond, frac
+
+    def contacts(self, index_of: np.ndarray, cc: np.ndarray) -> np.ndarray:
+        return self.clusters.contacts(self.clump_index, self.clumps.contacts(index_of, cc), merge_all=False)
+
+
 def _numbered(folder: Path, prefix: str) -> list[tuple[int, Path]]:
     pat = re.compile(rf"^{prefix}\.(\d+)\.dump$")
     found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := pat.match(p.name))]
@@ -307,7 +377,7 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                                         compression="gzip", compression_opts=1)
             s_fraction = s.create_dataset("melt_fraction", shape=(len(steps), n), dtype="f8", chunks=(1, n),
                                           compression="gzip", compression_opts=1)
-            flash_map, flash_ids = None, None
+            flash_map, flash_ids, flash_clumps = None, None, None
         # normal elastic energy of the contacts of the atoms (melt spheres included), for the audit
         e_contacts = s.create_dataset("contact_elastic_J", shape=(len(steps),), dtype="f8")
         c = f.create_group("contacts")
@@ -327,7 +397,24 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
                       f"{(len(steps) - k) / rate:.0f} s left", file=sys.stderr, flush=True)
             _, gcols, g = read_text_dump(gpath)
             gid = g[:, gcols.index("id")].astype(np.int64)
-            if flash:
+            if flash and clumpmap:
+                col = {c: i for i, c in enumerate(gcols)}
+                if flash_ids is None or not np.array_equal(gid, flash_ids):
+                    # the atoms changed (clumps converted): this sample's maps of atoms to grains
+                    if flash_clumps is None:
+                        flash_clumps = FlashClumps(json.loads((shear_dir / "clumps.json").read_text()), length)
+                    flash_map = flash_clumps.rebuild(gid, g[:, col["type"]].astype(np.int32), g[:, col["radius"]],
+                                                     g[:, col["mass"]], g[:, col["mol"]].astype(np.int64))
+                    if not np.array_equal(flash_map.node_ids, ids):
+                        raise ValueError(f"{gpath}: its atoms do not make the first sample's grains again")
+                    flash_ids = gid
+                    index_of = np.full(max(int(gid.max()), int(atom_ids.max())) + 1, -1, dtype=np.int64)
+                    index_of[gid] = np.arange(gid.size)
+                node_fields, conducted[k], s_fraction[k] = flash_clumps.fields(g, col)
+                for col_name in GRAIN_COLUMNS:
+                    ds[col_name][k] = node_fields[col_name]
+                s_molten[k] = flash_map.molten
+            elif flash:
                 col = {c: i for i, c in enumerate(gcols)}
                 if flash_ids is None or not np.array_equal(gid, flash_ids):
                     # the atoms changed (grains converted): this sample's map of atoms to grains
@@ -388,7 +475,9 @@ def build(shear_dir, out, *, friction: float, length: float, slab: float, normal
             e_contacts[k] = 0.4 * float(np.sum(fn_atoms * cc[:, 9]))     # Hertz: 2/5 F_n delta
             if cc.shape[0]:
                 max_overlap = max(max_overlap, float(cc[:, 9].max()))
-            if flash:
+            if flash and clumpmap:
+                cc = flash_clumps.contacts(index_of, cc)
+            elif flash:
                 cc = flash_map.contacts(index_of, cc)
             elif clumpmap:
                 cc = clumpmap.contacts(index_of, cc)

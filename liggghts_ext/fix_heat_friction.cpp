@@ -177,9 +177,9 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   if (!chains_.empty() && !conduct_) error->all(FLERR, "fix heat/friction: 'chain' needs 'conduct'");
   if (!minerals_.empty() && !conduct_) error->all(FLERR, "fix heat/friction: 'minerals' needs 'conduct'");
   if (bodybit_ && !conduct_) error->all(FLERR, "fix heat/friction: 'bodies' needs 'conduct'");
-  if (bodybit_ && (!minerals_.empty() || melting_))
-    error->all(FLERR, "fix heat/friction: 'bodies' does not take 'minerals' or 'melt_at' (a body's spheres "
-                      "would melt one by one)");
+  if (bodybit_ && !minerals_.empty())
+    error->all(FLERR, "fix heat/friction: 'bodies' does not take 'minerals' (a body's spheres are one grain "
+                      "of one mineral; the minerals file assigns them atom by atom)");
   if (bodybit_ && !atom->molecule_flag) error->all(FLERR, "fix heat/friction: 'bodies' needs molecule ids");
   if (!chains_.empty()) restart_global = 1;     // the chains' temperatures
   if (melting_ && !(t_melt_ > t0_)) error->all(FLERR, "fix heat/friction: 'melt_at': T_m must exceed the conduction's T0");
@@ -339,6 +339,23 @@ void FixHeatFriction::share_body_heat() {
     if (mask_[i] & bodybit_) c_[i] = rmass[i] / body_mass_[mol[i]] * body_heat_all_[mol[i]] - q_[i];
 }
 
+// 'bodies' with 'melt_at': each body's melt fraction from its heat (created and conducted,
+// summed over its spheres and the ranks) and its mass, set on every sphere of it
+void FixHeatFriction::body_melt_fraction(double *f) {
+  const int *mol = atom->molecule;
+  for (int m = 0; m <= maxmol_; m++) body_heat_[m] = 0.0;
+  for (int i = 0; i < nlocal_; i++)
+    if (mask_[i] & bodybit_) body_heat_[mol[i]] += q_[i] + c_[i];
+  MPI_Allreduce(body_heat_.data(), body_heat_all_.data(), maxmol_ + 1, MPI_DOUBLE, MPI_SUM, world);
+  for (int i = 0; i < nlocal_; i++)
+    if (mask_[i] & bodybit_) {
+      const double m = body_mass_[mol[i]], h1 = m * cp_ * (t_melt_ - t0_);
+      const double x = latent_ > 0.0 ? (body_heat_all_[mol[i]] - h1) / (m * latent_)
+                                     : (body_heat_all_[mol[i]] >= h1 ? 1.0 : 0.0);
+      f[i] = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
+    }
+}
+
 void FixHeatFriction::setup(int) {
   if (bodybit_) setup_bodies();
   // no heat at setup: the forces of step 0 have not moved anything yet (and the pair
@@ -492,10 +509,13 @@ void FixHeatFriction::end_of_step() {
   }
   if (melting_) {
     // the share of its latent heat each atom has taken, after this step's heat and conduction
+    // ('bodies': each body's, from its heat and mass, the same for all its spheres: a body
+    // melts whole)
     const double *rmass = atom->rmass;
     double *f = fix_f_->vector_atom;
+    if (bodybit_) body_melt_fraction(f);
     for (int i = 0; i < nlocal_; i++)
-      if (mask_[i] & cbit_) {
+      if ((mask_[i] & cbit_) && !(mask_[i] & bodybit_)) {
         const double m = rmass[i];
         const Mineral *mn = mineral_ ? mineral_at((int)mineral_[i]) : NULL;
         const double cp = mn ? mn->cp : cp_, tm = mn ? mn->t_melt : t_melt_, lat = mn ? mn->latent : latent_;

@@ -173,6 +173,7 @@ class FixHeatFriction : public Fix {
   int maxmol_;
   std::vector<double> body_mass_, body_heat_, body_heat_all_;
   void share_body_heat();
+  void body_melt_fraction(double *f);
   void setup_bodies();
 
   double to_walls_local_;          // heat conducted into atoms outside the group (J)

@@ -59,7 +59,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <algorithm>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 
@@ -69,6 +71,7 @@
 #include "error.h"
 #include "atom_vec.h"
 #include "fix_heat_friction.h"
+#include "fix_rigid_clumps.h"
 #include "fix_property_atom.h"
 #include "fix_property_global.h"
 #include "force.h"
@@ -89,7 +92,7 @@ FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), max_members_(0), thermal_(false), fix_c_(NULL), heat_(NULL), convert_(false),
       solid_type_(0), melt_type_(0), melt_bit_(0), convert_every_(1), spacing_(0.0), r_sphere_(0.0),
       k_new_(0.0), c_new_(0.0), kappa_new_(0.0), next_tag_(0), pending_(false), n_converted_(0.0),
-      e_created_local_(0.0), fix_f_(NULL), vft_(false), vft_a_(0.0), vft_b_(0.0), vft_c_(0.0),
+      e_created_local_(0.0), fix_f_(NULL), rigid_(NULL), integ_bit_(0), vft_(false), vft_a_(0.0), vft_b_(0.0), vft_c_(0.0),
       eta_ref_(1.0), t_floor_(0.0), vft_every_(1), log_eta_sum_local_(0.0), mass_local_(0.0), in_setup_(false),
       members_stale_(true), geo_valid_(false),
       fix_q_(NULL), nmax_(0), buf_(NULL), dash_(NULL), reverse_mode_(3), comm_mode_(0),
@@ -131,6 +134,16 @@ FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
         error->all(FLERR, "fix melt/cluster: 'convert' gives the new spheres their grain's molecule id: "
                           "use atom_style hybrid granular molecular");
       iarg += 11;
+    } else if (strcmp(arg[iarg], "clumps") == 0 && iarg + 2 < narg) {
+      rigid_id_ = arg[iarg + 1];
+      const int g = group->find(arg[iarg + 2]);
+      if (g < 0) {
+        snprintf(msg, sizeof msg, "fix melt/cluster: 'clumps <fix rigid/clumps id> <group>': no group '%s' "
+                 "(the group that integrates the new spheres)", arg[iarg + 2]);
+        error->all(FLERR, msg);
+      }
+      integ_bit_ = group->bitmask[g];
+      iarg += 3;
     } else if (strcmp(arg[iarg], "vft") == 0 && iarg + 6 < narg && strcmp(arg[iarg + 5], "every") == 0) {
       vft_ = true;
       vft_a_ = atof(arg[iarg + 1]);
@@ -145,10 +158,13 @@ FixMeltCluster::FixMeltCluster(LAMMPS *lmp, int narg, char **arg)
     } else {
       snprintf(msg, sizeof msg, "fix melt/cluster: unknown keyword '%s'; allowed after 'file <topology>': "
                "'thermal', 'convert <solid type> <melt type> <melt group> <spacing> <sphere radius> <k> <c> "
-               "<kappa> every <N>', 'vft <A> <B> <C> <eta_ref> every <N>'", arg[iarg]);
+               "<kappa> every <N>', 'clumps <fix rigid/clumps id> <group>', 'vft <A> <B> <C> <eta_ref> every <N>'",
+               arg[iarg]);
       error->all(FLERR, msg);
     }
   }
+  if (!rigid_id_.empty() && !convert_)
+    error->all(FLERR, "fix melt/cluster: 'clumps' goes with 'convert' (it names the bodies that melt)");
   if (vft_ && !thermal_)
     error->all(FLERR, "fix melt/cluster: 'vft' needs the clusters' temperatures: add 'thermal' (or 'convert')");
   read_topology(arg[4]);
@@ -297,6 +313,16 @@ void FixMeltCluster::init() {
         modify->find_fix_property("youngsModulus", "property/global", "peratomtype", nt, 0, style));
     FixPropertyGlobal *pr = static_cast<FixPropertyGlobal *>(
         modify->find_fix_property("poissonsRatio", "property/global", "peratomtype", nt, 0, style));
+    if (!rigid_id_.empty()) {
+      const int r = modify->find_fix(rigid_id_.c_str());
+      rigid_ = r >= 0 ? dynamic_cast<FixRigidClumps *>(modify->fix[r]) : NULL;
+      if (rigid_ == NULL) {
+        static char m2[400];
+        snprintf(m2, sizeof m2, "fix melt/cluster: 'clumps %s': no fix rigid/clumps of that id (a clumped grain "
+                 "that melts needs a body that can be retired: fix rigid/clumps, not fix rigid)", rigid_id_.c_str());
+        error->all(FLERR, m2);
+      }
+    }
     young_.assign(nt + 1, 0.0);
     poisson_.assign(nt + 1, 0.0);
     for (int t = 1; t <= nt; t++) {
@@ -811,6 +837,10 @@ struct Site { double x, y; };
 void FixMeltCluster::pre_exchange() {
   if (!pending_ || next_reneighbor != update->ntimestep) return;
   pending_ = false;
+  if (rigid_) {
+    convert_clumps();
+    return;
+  }
   const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
   int *type = atom->type, *tag = atom->tag, *mask = atom->mask;
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
@@ -994,6 +1024,244 @@ void FixMeltCluster::pre_exchange() {
   atom->map_set();
 }
 
+// 'clumps': the bodies whose melt fraction reached 1 become clusters, in place.  Each is
+// the lattice of spacing s within its outline (the union of its spheres' discs as they lie
+// now, each less the melt spheres' radius r_s; lattice_in_disc with discs), the sites' mean
+// on the body's centre of mass; each sphere the body's mass / n, velocity V + w' x r and spin
+// w' = L / I_cluster (V and L, the angular momentum about the centre, fix rigid's: the
+// body's, not its spheres'); the heat of all its spheres shared equally, melt fraction 1;
+// molecule id the body's.  Mass, momentum, angular momentum and heat are the body's to
+// rounding; the kinetic energy changes by L^2 (1/I_cluster - 1/I_body) / 2 and the contacts'
+// normal elastic energy by what the spheres' overlaps held against what the new ones hold
+// (vector [4]).  A body's spheres may lie on several ranks: every rank learns every
+// converting body's spheres (one gather); each site is created, and its new contacts
+// counted, by the rank owning the sphere whose disc holds it (a sphere's ghosts cover the
+// site's contacts); each sphere's old contacts are counted by its owner; the pairs among
+// converting bodies once, on rank 0.  The owners delete the spheres, and every rank retires
+// the bodies in fix rigid/clumps.
+void FixMeltCluster::convert_clumps() {
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost, me = comm->me, nprocs = comm->nprocs;
+  int *type = atom->type, *tag = atom->tag, *mol = atom->molecule;
+  double **x = atom->x, *radius = atom->radius, *rmass = atom->rmass;
+  const double *f = fix_f_->vector_atom, *q = fix_q_->vector_atom;
+  const double *c = fix_c_ ? fix_c_->vector_atom : NULL;
+  // the bodies to convert: every rank's molecule ids of molten spheres, the same list everywhere
+  std::vector<int> mine_mol;
+  for (int i = 0; i < nlocal; i++)
+    if (type[i] == solid_type_ && f[i] >= 1.0 && rigid_->body_of(mol[i]) >= 0) mine_mol.push_back(mol[i]);
+  std::vector<int> counts(nprocs), displs(nprocs);
+  int n_mine = mine_mol.size(), total = 0;
+  MPI_Allgather(&n_mine, 1, MPI_INT, &counts[0], 1, MPI_INT, world);
+  for (int p = 0; p < nprocs; p++) {
+    displs[p] = total;
+    total += counts[p];
+  }
+  if (total == 0) return;
+  std::vector<int> mols(total);
+  MPI_Allgatherv(n_mine ? &mine_mol[0] : NULL, n_mine, MPI_INT, &mols[0], &counts[0], &displs[0], MPI_INT, world);
+  std::sort(mols.begin(), mols.end());
+  mols.erase(std::unique(mols.begin(), mols.end()), mols.end());
+  const int nb = mols.size();
+  std::map<int, int> slot;                      // molecule id -> index in mols
+  for (int k = 0; k < nb; k++) slot[mols[k]] = k;
+  std::vector<FixRigidClumps::Motion> mo(nb);
+  for (int k = 0; k < nb; k++) mo[k] = rigid_->motion(rigid_->body_of(mols[k]));
+  // every sphere of those bodies: tag, body slot, offset from the centre, radius, heat, mask, rank
+  enum { TAG, SLOT, DX, DY, RAD, Q, C, MASK, RANK, NS };
+  std::vector<double> rows_mine;
+  std::vector<int> del;
+  for (int i = 0; i < nlocal; i++) {
+    std::map<int, int>::const_iterator it = slot.find(mol[i]);
+    if (it == slot.end() || type[i] != solid_type_) continue;
+    double dx = x[i][0] - mo[it->second].x, dy = x[i][1] - mo[it->second].y, dz = 0.0;
+    domain->minimum_image(dx, dy, dz);
+    const double row[NS] = {(double)tag[i], (double)it->second, dx, dy, radius[i], q[i], c ? c[i] : 0.0,
+                            (double)atom->mask[i], (double)me};
+    rows_mine.insert(rows_mine.end(), row, row + NS);
+    del.push_back(i);
+  }
+  n_mine = rows_mine.size();
+  MPI_Allgather(&n_mine, 1, MPI_INT, &counts[0], 1, MPI_INT, world);
+  total = 0;
+  for (int p = 0; p < nprocs; p++) {
+    displs[p] = total;
+    total += counts[p];
+  }
+  std::vector<double> rows(total);
+  MPI_Allgatherv(n_mine ? &rows_mine[0] : NULL, n_mine, MPI_DOUBLE, &rows[0], &counts[0], &displs[0], MPI_DOUBLE,
+                 world);
+  const int ns = total / NS;
+  std::vector<std::vector<int> > sph(nb);       // per body its spheres' rows, by tag
+  std::vector<int> by_tag(ns);
+  for (int r = 0; r < ns; r++) by_tag[r] = r;
+  std::sort(by_tag.begin(), by_tag.end(), [&rows](int a, int b) { return rows[NS * a + TAG] < rows[NS * b + TAG]; });
+  std::vector<char> converting(atom->map_tag_max + 2, 0);
+  for (int k = 0; k < ns; k++) {
+    const int r = by_tag[k];
+    sph[(int)rows[NS * r + SLOT]].push_back(r);
+    converting[(int)rows[NS * r + TAG]] = 1;
+  }
+  // per body: its sites (about the centre), each site's host sphere, the topology
+  const double area0 = sqrt(3.0) / 4.0 * spacing_ * spacing_;
+  std::vector<std::vector<Site> > sites(nb);
+  std::vector<std::vector<int> > host(nb);
+  std::vector<int> first_tag(nb);
+  std::vector<double> spin(nb), heat_q(nb), heat_c(nb);
+  double created = 0.0;
+  for (int b = 0; b < nb; b++) {
+    std::vector<double> discs;
+    for (size_t k = 0; k < sph[b].size(); k++) {
+      const double *r = &rows[NS * sph[b][k]];
+      discs.push_back(r[DX]);
+      discs.push_back(r[DY]);
+      discs.push_back(r[RAD]);
+      heat_q[b] += r[Q];
+      heat_c[b] += r[C];
+    }
+    std::vector<double> xy;
+    std::vector<int> bl, tl;
+    melt_lattice_discs(discs, spacing_, r_sphere_, xy, bl, tl);
+    const int n = xy.size() / 2;
+    if (n == 0) error->one(FLERR, "fix melt/cluster: a clump's outline holds no lattice site (spacing too large)");
+    double cx = 0.0, cy = 0.0;
+    for (int k = 0; k < n; k++) {
+      cx += xy[2 * k];
+      cy += xy[2 * k + 1];
+    }
+    cx /= n;
+    cy /= n;
+    sites[b].resize(n);
+    host[b].assign(n, -1);
+    for (int k = 0; k < n; k++) {
+      sites[b][k] = Site{xy[2 * k] - cx, xy[2 * k + 1] - cy};
+      for (size_t d = 0; d < discs.size() && host[b][k] < 0; d += 3)
+        if (hypot(xy[2 * k] - discs[d], xy[2 * k + 1] - discs[d + 1]) <= discs[d + 2] - r_sphere_ + 1e-12 * spacing_)
+          host[b][k] = sph[b][d / 3];
+    }
+    Cluster cl;
+    cl.grain = mols[b];
+    cl.first_member = members_.size();
+    cl.n_members = n;
+    cl.first_bond = bonds_.size();
+    cl.n_bonds = bl.size() / 2;
+    cl.first_tri = tris_.size();
+    cl.n_tris = tl.size() / 3;
+    first_tag[b] = next_tag_;
+    for (int k = 0; k < n; k++) members_.push_back(next_tag_ + k);
+    next_tag_ += n;
+    double factor = 1.0;
+    if (vft_) {
+      double t = heat_->temperature_of(heat_q[b] + heat_c[b], mo[b].mass, 0);
+      if (t < t_floor_) t = t_floor_;
+      factor = pow(10.0, vft_a_ + vft_b_ / (t - vft_c_)) / eta_ref_;
+    }
+    for (int k = 0; k < cl.n_bonds; k++) {
+      Bond bd = {bl[2 * k], bl[2 * k + 1], spacing_, k_new_, c_new_ * factor, c_new_, -1.0, 1.0};
+      bonds_.push_back(bd);
+    }
+    for (int t = 0; t < cl.n_tris; t++) {
+      Triangle tr = {tl[3 * t], tl[3 * t + 1], tl[3 * t + 2], area0, kappa_new_};
+      tris_.push_back(tr);
+    }
+    add_cluster(cl);
+    const double ms = mo[b].mass / n;
+    double ic = 0.0;
+    for (int k = 0; k < n; k++)
+      ic += ms * (sites[b][k].x * sites[b][k].x + sites[b][k].y * sites[b][k].y + 0.5 * r_sphere_ * r_sphere_);
+    spin[b] = mo[b].lz / ic;
+    if (me == 0) created += 0.5 * mo[b].lz * mo[b].lz * (1.0 / ic - 1.0 / mo[b].izz);
+  }
+  // the contacts' normal elastic energy: each sphere's owner, against every atom that stays,
+  // the sphere's overlaps before, the sites it hosts after
+  for (size_t d = 0; d < del.size(); d++) {
+    const int i = del[d];
+    const int b = slot[mol[i]];
+    std::vector<int> hosted;
+    int r_of_i = -1;
+    for (size_t k = 0; k < sph[b].size(); k++)
+      if ((int)rows[NS * sph[b][k] + TAG] == tag[i]) r_of_i = sph[b][k];
+    for (size_t k = 0; k < sites[b].size(); k++)
+      if (host[b][k] == r_of_i) hosted.push_back(k);
+    for (int j = 0; j < nall; j++) {
+      if (converting[tag[j]] || atom->map(tag[j]) != j) continue;
+      double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = 0.0;
+      domain->minimum_image(dx, dy, dz);
+      created -= pair_energy(solid_type_, type[j], radius[i], radius[j], sqrt(dx * dx + dy * dy));
+      for (size_t h = 0; h < hosted.size(); h++) {
+        const Site &st = sites[b][hosted[h]];
+        double ex = x[j][0] - (mo[b].x + st.x), ey = x[j][1] - (mo[b].y + st.y), ez = 0.0;
+        domain->minimum_image(ex, ey, ez);
+        created += pair_energy(melt_type_, type[j], r_sphere_, radius[j], sqrt(ex * ex + ey * ey));
+      }
+    }
+  }
+  if (me == 0)
+    for (int a = 0; a < nb; a++)
+      for (int b = a + 1; b < nb; b++) {
+        double ox = mo[b].x - mo[a].x, oy = mo[b].y - mo[a].y, oz = 0.0;   // centre a to centre b
+        domain->minimum_image(ox, oy, oz);
+        for (size_t ka = 0; ka < sph[a].size(); ka++)
+          for (size_t kb = 0; kb < sph[b].size(); kb++) {
+            const double *ra = &rows[NS * sph[a][ka]], *rb = &rows[NS * sph[b][kb]];
+            const double ex = ox + rb[DX] - ra[DX], ey = oy + rb[DY] - ra[DY];
+            created -= pair_energy(solid_type_, solid_type_, ra[RAD], rb[RAD], sqrt(ex * ex + ey * ey));
+          }
+        for (size_t ka = 0; ka < sites[a].size(); ka++)
+          for (size_t kb = 0; kb < sites[b].size(); kb++) {
+            const double ex = ox + sites[b][kb].x - sites[a][ka].x, ey = oy + sites[b][kb].y - sites[a][ka].y;
+            created += pair_energy(melt_type_, melt_type_, r_sphere_, r_sphere_, sqrt(ex * ex + ey * ey));
+          }
+      }
+  e_created_local_ += created;
+
+  // the hosts' owners create the sites' spheres, then the owners delete the bodies' spheres
+  // (from the highest index down: they all lie below the new ones)
+  FixPropertyAtom *fix_min = heat_ ? heat_->mineral_property() : NULL;
+  const int strip = rigid_->groupbit;
+  for (int b = 0; b < nb; b++) {
+    const int n = sites[b].size();
+    const double ms = mo[b].mass / n, w1 = spin[b];
+    for (int k = 0; k < n; k++) {
+      const double *hr = &rows[NS * host[b][k]];
+      if ((int)hr[RANK] != me) continue;
+      const Site &st = sites[b][k];
+      double coord[3] = {mo[b].x + st.x, mo[b].y + st.y, 0.0};
+      atom->avec->create_atom(melt_type_, coord);
+      const int m = atom->nlocal - 1;
+      atom->tag[m] = first_tag[b] + k;
+      atom->mask[m] = ((int)hr[MASK] & ~strip) | melt_bit_ | integ_bit_;
+      atom->image[m] = mo[b].image;
+      atom->v[m][0] = mo[b].vx - w1 * st.y;
+      atom->v[m][1] = mo[b].vy + w1 * st.x;
+      atom->v[m][2] = 0.0;
+      atom->omega[m][0] = atom->omega[m][1] = 0.0;
+      atom->omega[m][2] = w1;
+      atom->radius[m] = r_sphere_;
+      atom->rmass[m] = ms;
+      atom->density[m] = ms / (4.0 / 3.0 * M_PI * r_sphere_ * r_sphere_ * r_sphere_);
+      atom->molecule[m] = mols[b];
+      for (int j = 0; j < modify->nfix; j++)
+        if (modify->fix[j]->create_attribute) modify->fix[j]->set_arrays(m);
+      fix_q_->vector_atom[m] = heat_q[b] / n;
+      if (fix_c_) fix_c_->vector_atom[m] = heat_c[b] / n;
+      fix_f_->vector_atom[m] = 1.0;
+      if (fix_min) fix_min->vector_atom[m] = 0.0;
+    }
+  }
+  for (int d = (int)del.size() - 1; d >= 0; d--) {
+    atom->avec->copy(atom->nlocal - 1, del[d], 1);
+    atom->nlocal--;
+  }
+  int added = 0;
+  for (int b = 0; b < nb; b++) added += sites[b].size() - sph[b].size();
+  for (int b = 0; b < nb; b++) rigid_->retire(rigid_->body_of(mols[b]));
+  atom->natoms += added;
+  n_converted_ += nb;
+  atom->nghost = 0;
+  atom->map_init();
+  atom->map_set();
+}
+
 // The topology as it is now (the file's clusters and the converted ones), the next free tag,
 // the grains converted and the energy they created, in the restart file (rank 0 writes it).
 void FixMeltCluster::write_restart(FILE *fp) {
@@ -1066,21 +1334,11 @@ void FixMeltCluster::restart(char *buf) {
   index_.assign(members_.size(), -1);
 }
 
-void LAMMPS_NS::melt_lattice(double radius, double spacing, double inset, std::vector<double> &xy,
-                  std::vector<int> &bonds, std::vector<int> &tris) {
-  const double h = sqrt(3.0) / 2.0;
-  const int n = (int)ceil(radius / spacing) + 1;
-  xy.clear();
+namespace {
+// the bonds (sites at distance s) and counter-clockwise triangles of a lattice's sites
+void lattice_topology(const std::vector<double> &xy, double spacing, std::vector<int> &bonds, std::vector<int> &tris) {
   bonds.clear();
   tris.clear();
-  for (int j = -n; j <= n; j++)                 // rows by y, then x: melt.py's order
-    for (int i = -n - abs(j); i <= n + abs(j); i++) {
-      const double px = (i + 0.5 * j) * spacing, py = j * spacing * h;
-      if (sqrt(px * px + py * py) <= radius - inset + 1e-12 * spacing) {
-        xy.push_back(px);
-        xy.push_back(py);
-      }
-    }
   const int m = xy.size() / 2;
   std::vector<char> near(m * m, 0);
   for (int a = 0; a < m; a++)
@@ -1105,4 +1363,45 @@ void LAMMPS_NS::melt_lattice(double radius, double spacing, double inset, std::v
         tris.push_back(cross > 0 ? k : b);
       }
   }
+}
+}  // namespace
+
+void LAMMPS_NS::melt_lattice(double radius, double spacing, double inset, std::vector<double> &xy,
+                  std::vector<int> &bonds, std::vector<int> &tris) {
+  const double h = sqrt(3.0) / 2.0;
+  const int n = (int)ceil(radius / spacing) + 1;
+  xy.clear();
+  for (int j = -n; j <= n; j++)                 // rows by y, then x: melt.py's order
+    for (int i = -n - abs(j); i <= n + abs(j); i++) {
+      const double px = (i + 0.5 * j) * spacing, py = j * spacing * h;
+      if (sqrt(px * px + py * py) <= radius - inset + 1e-12 * spacing) {
+        xy.push_back(px);
+        xy.push_back(py);
+      }
+    }
+  lattice_topology(xy, spacing, bonds, tris);
+}
+
+void LAMMPS_NS::melt_lattice_discs(const std::vector<double> &discs, double spacing, double inset,
+                                   std::vector<double> &xy, std::vector<int> &bonds, std::vector<int> &tris) {
+  const double h = sqrt(3.0) / 2.0;
+  double extent = 0.0;
+  for (size_t k = 0; k < discs.size(); k += 3) {
+    const double e = hypot(discs[k], discs[k + 1]) + discs[k + 2];
+    if (e > extent) extent = e;
+  }
+  const int n = (int)ceil(extent / spacing) + 1;
+  xy.clear();
+  for (int j = -n; j <= n; j++)                 // rows by y, then x: melt.py's order
+    for (int i = -n - abs(j); i <= n + abs(j); i++) {
+      const double px = (i + 0.5 * j) * spacing, py = j * spacing * h;
+      bool in = false;
+      for (size_t k = 0; k < discs.size() && !in; k += 3)
+        in = hypot(px - discs[k], py - discs[k + 1]) <= discs[k + 2] - inset + 1e-12 * spacing;
+      if (in) {
+        xy.push_back(px);
+        xy.push_back(py);
+      }
+    }
+  lattice_topology(xy, spacing, bonds, tris);
 }

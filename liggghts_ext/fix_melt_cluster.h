@@ -14,6 +14,7 @@ FixStyle(melt/cluster,FixMeltCluster)
 #ifndef GOUGE_FIX_MELT_CLUSTER_H
 #define GOUGE_FIX_MELT_CLUSTER_H
 
+#include <string>
 #include <vector>
 
 #include "fix.h"
@@ -89,6 +90,14 @@ class FixMeltCluster : public Fix {
   double n_converted_;               // grains converted so far (same on every rank)
   double e_created_local_;           // kinetic + contact elastic energy the conversions changed (J)
   class FixPropertyAtom *fix_f_;     // "meltFraction"
+  // 'clumps <fix rigid/clumps id> <group>': the solid grains are that fix's bodies; a body
+  // whose melt fraction reaches 1 becomes one cluster (the lattice in its outline), its
+  // spheres deleted and the body retired; the new spheres leave the fix's group and join
+  // <group> (their integration)
+  std::string rigid_id_;
+  class FixRigidClumps *rigid_;
+  int integ_bit_;
+  void convert_clumps();
   double pair_energy(int ti, int tj, double ri, double rj, double d) const;   // Hertz energy of an overlap
   std::vector<double> young_, poisson_;
 
@@ -140,6 +149,11 @@ class FixMeltCluster : public Fix {
 // triangles, counter-clockwise.
 void melt_lattice(double radius, double spacing, double inset, std::vector<double> &xy,
                   std::vector<int> &bonds, std::vector<int> &tris);
+// The same lattice centred on a clump's centroid within the union of its discs (centre x, y
+// and radius about the centroid, three numbers per disc), each less the inset
+// (lattice_in_disc with discs), before its spheres' mean is put on the centroid.
+void melt_lattice_discs(const std::vector<double> &discs, double spacing, double inset, std::vector<double> &xy,
+                        std::vector<int> &bonds, std::vector<int> &tris);
 
 }  // namespace LAMMPS_NS
 

@@ -13,6 +13,7 @@
 #include "fix_heat_friction.h"
 #include "fix_melt_cluster.h"
 #include "fix_clump_resume.h"
+#include "fix_rigid_clumps.h"
 #include "fix_balance_slabs.h"
 #include "pair_gran_heat.h"
 #include "register_styles.h"
@@ -28,6 +29,7 @@ void gouge::register_styles(LAMMPS *lmp) {
   (*lmp->modify->fix_map)["heat/friction"] = &create_fix<FixHeatFriction>;
   (*lmp->modify->fix_map)["melt/cluster"] = &create_fix<FixMeltCluster>;
   (*lmp->modify->fix_map)["clump/resume"] = &create_fix<FixClumpResume>;
+  (*lmp->modify->fix_map)["rigid/clumps"] = &create_fix<FixRigidClumps>;
   (*lmp->modify->fix_map)["balance/slabs"] = &create_fix<FixBalanceSlabs>;
   gouge::register_pair_variants();   // public factory: no private access needed
 }

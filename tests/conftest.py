@@ -12,7 +12,7 @@ os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
 #: fixtures that run LIGGGHTS: a test that uses one is slow (make test-fast leaves it out)
 SLOW_FIXTURES = {"tiny", "tiny_store", "rock_run", "tiny_melt", "tiny_flash", "tiny_flash_minerals", "tiny_clumps",
-                 "tiny_clumps_melt"}
+                 "tiny_clumps_melt", "tiny_clumps_flash"}
 
 
 def pytest_configure(config):
@@ -111,3 +111,10 @@ def tiny_clumps(tmp_path_factory):
 def tiny_clumps_melt(tmp_path_factory):
     """tiny_clumps with half of its central 3 um molten (each cluster in its clump's place)."""
     return run_mechanics(tmp_path_factory, "tiny_clumps_melt")
+
+
+@pytest.fixture(scope="session")
+def tiny_clumps_flash(tmp_path_factory):
+    """tiny_clumps melting on the fly (tiny_flash's conduction and melting point): each clump
+    that takes its latent heat becomes a cluster in its outline, in the run."""
+    return run_mechanics(tmp_path_factory, "tiny_clumps_flash")

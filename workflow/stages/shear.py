@@ -160,7 +160,7 @@ def run(args):
         grain_minerals = (atoms["id"][grains], index, table)
         v.update(heatopts=(v.get("heatopts", "") + f" minerals {MINERALS_FILE}").strip())
     if flash:
-        v.update(flash_vars(scene, s.slab, v.get("heatopts", "")))
+        v.update(flash_vars(scene, s.slab, v.get("heatopts", ""), clumped=clumped))
     if clumped:
         v.update(clumps.deck_vars("bodies.txt"), atomstyle=dem.MELT_ATOM_STYLE, wallkeep=1,
                  kefactor=repr(clumps.kinetic_energy_factor(bodies["grain"].size)))
@@ -193,6 +193,8 @@ def run(args):
             v.update(resume_vars(work / "restart" / previous[1].name, row))
             if clumped:     # the bodies as the restart left them (fix rigid wrote them beside it)
                 v.update(rigidfile=work / "restart" / (previous[1].name + ".rigid"))
+                if flash:   # the bodies still solid: fix rigid's scalar counts 3 degrees of freedom each
+                    v.update(kefactor=repr(clumps.kinetic_energy_factor(clumps.rigid_file_bodies(v["rigidfile"]))))
             print(f"[shear] resuming the interrupted run at {resume_position(work, previous[2], s)}",
                   file=sys.stderr, flush=True)
         else:
@@ -344,17 +346,21 @@ def chain_text(scene: dict, slab: float, length: float, slip: float) -> str:
             + "".join(f"{c!r} {k!r}\n" for c, k in zip(ops.M, g)))
 
 
-def flash_vars(scene: dict, slab: float, heatopts: str = "") -> dict:
+def flash_vars(scene: dict, slab: float, heatopts: str = "", clumped: bool = False) -> dict:
     """The deck variables of melting on the fly ([flash]): fix melt/cluster's 'thermal convert'
     (the [melt] model's lattice and coefficients, the bond dashpots those of
-    melt.lattice_viscosity_Pa_s) and 'vft' (the dashpots x eta(T) / flash.vft_reference_Pa_s,
-    updated every VFT_EVERY steps) and fix heat/friction's 'melt_at'."""
+    melt.lattice_viscosity_Pa_s; ``clumped``: the bodies of fix rigid/clumps 'integ' melt, each
+    a cluster in its clump's outline, integrated in group meltc) and 'vft' (the dashpots x
+    eta(T) / flash.vft_reference_Pa_s, updated every VFT_EVERY steps) and fix heat/friction's
+    'melt_at'."""
     fl, mt = scene["flash"], scene["melt"]
     coef = melt.scene_coefficients(scene, slab)
     spacing = melt.lattice_spacing(scene)
     opts = (f"thermal convert {atomtypes.GRAIN} {atomtypes.MELT} melt {spacing!r} "
             f"{0.5 * spacing * mt['contact_radius_factor']!r} {coef.k!r} {coef.c!r} {coef.kappa!r} "
             f"every {fl['convert_every_steps']}")
+    if clumped:
+        opts += " clumps integ meltc"
     if fl["viscosity"] == "vft":
         opts += f" vft {fl['vft_A']!r} {fl['vft_B_K']!r} {fl['vft_C_K']!r} {fl['vft_reference_Pa_s']!r} every {VFT_EVERY}"
     return {"flash": 1, "meltopts": opts,
