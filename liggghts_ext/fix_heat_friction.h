@@ -168,7 +168,8 @@ class FixHeatFriction : public Fix {
                                    // 2 = pair gran's rigid-body masses (repair_rigid_ghost_masses)
   double *rigid_mass_;             // pair gran's per-atom rigid-body masses, while mode 2 sends them
   // 'bodies <group>': the group's atoms of one molecule id are one thermal node (a clump):
-  // before each step's temperatures, their heat is shared by mass (one sum over the ranks)
+  // before each step's temperatures, their heat is shared by mass (one sum over the ranks);
+  // with 'melt_at', one melt fraction per body, from its heat and mass (a second sum)
   int bodybit_;
   int maxmol_;
   std::vector<double> body_mass_, body_heat_, body_heat_all_;

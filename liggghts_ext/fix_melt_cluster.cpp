@@ -1,6 +1,9 @@
 /* gouge-melt: fix melt/cluster (see fix_melt_cluster.h).
 
-   Syntax:  fix ID group melt/cluster file <topology file>
+   Syntax:  fix ID group melt/cluster file <topology file> [thermal] [convert <solid type> <melt type>
+            <melt group> <spacing> <sphere radius> <k> <c> <kappa> every <N> [clumps <fix rigid/clumps id>
+            <group>]] [vft <A> <B> <C> <eta_ref> every <N>]
+   (convert: pre_exchange below; with clumps: convert_clumps)
 
    The topology file (written by coupling/melt.py) lists, per cluster, its grain id, its
    member atoms (tags; the first is the cluster's anchor), its bonds (two member indices,

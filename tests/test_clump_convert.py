@@ -150,13 +150,33 @@ def test_a_molten_clump_becomes_one_cluster_with_its_bodys_mass_momentum_angular
     assert series[-1, col["ke_bodies"]] == 0.0
 
 
-def test_a_clump_short_of_its_latent_heat_stays_whole(tmp_path):
-    (cl,) = shapes(5, 1)
-    series, dump = run(tmp_path, [(cl, (10e-6, 0.0), (0.0, 0.0), 0.0)], q0=0.999 * H2, nsteps=10)
-    assert np.all(series[:, 1] == len(cl.offsets)) and series[-1, -1] == 0
+def touching(c1, c2, overlap=0.02e-6):
+    """Centres of two clumps at rest, c2's nearest sphere overlapping c1's by ``overlap``."""
+    e = np.array([1.0, 0.0])
+    i1, i2 = np.argmax(c1.offsets @ e), np.argmin(c2.offsets @ e)
+    x1 = np.array([8e-6, 0.0])
+    x2 = x1 + ((c1.offsets[i1] - c2.offsets[i2]) @ e + 2 * c1.radius - overlap) * e
+    x2[1] += c1.offsets[i1][1] - c2.offsets[i2][1]
+    return x1, x2
+
+
+def test_a_clump_short_of_its_latent_heat_stays_whole_and_melts_as_one(tmp_path):
+    # the heated clump conducts into a cold one through one of its spheres: its spheres' own
+    # heat differs, but the body has one melt fraction, its heat over its mass
+    c1, c2 = shapes(9, 2)
+    x1, x2 = touching(c1, c2)
+    series, dump = run(tmp_path, [(c1, x1, (0.0, 0.0), 0.0), (c2, x2, (0.0, 0.0), 0.0)], q0=0.999 * H2,
+                       nsteps=10, kc=1e-5)
+    assert np.all(series[:, 1] == len(c1.offsets) + len(c2.offsets)) and series[-1, -1] == 0
     a = dump(10)
-    # one fraction for the body, though the heat was given to one of its spheres
-    assert np.all(a["type"] == atomtypes.GRAIN) and np.ptp(a["f"]) == 0.0 and 0.99 < a["f"][0] < 1.0
+    b1 = a["mol"] == 1
+    assert np.all(a["type"] == atomtypes.GRAIN) and a["c"][~b1].sum() > 0          # it conducted
+    h = a["q"][b1] + a["c"][b1]
+    assert np.ptp(h / a["mass"][b1]) > 1e-6 * np.mean(h / a["mass"][b1])           # unequal spheres
+    f = a["f"][b1]
+    assert np.ptp(f) == 0.0 and 0.9 < f[0] < 1.0
+    m = a["mass"][b1].sum()
+    assert f[0] == pytest.approx((h.sum() - m * CP * (TM - T0)) / (m * LAT), rel=1e-12)
 
 
 def hertz(r1, r2, d, y1=70e9, n1=0.25, y2=70e9, n2=0.25):
@@ -170,12 +190,7 @@ def test_the_contacts_elastic_energy_the_conversion_changes_is_counted_and_a_res
     # their overlap over the 3 steps before the conversion moves them by little); a restart after
     # the conversion
     c1, c2 = shapes(9, 2, mass=1e4 * MASS)
-    # body 2 placed so that its nearest sphere overlaps body 1's by 20 nm
-    e = np.array([1.0, 0.0])
-    i1, i2 = np.argmax(c1.offsets @ e), np.argmin(c2.offsets @ e)
-    gap = (c1.offsets[i1] - c2.offsets[i2]) @ e + 2 * c1.radius - 0.02e-6
-    x1, x2 = np.array([8e-6, 0.0]), np.array([8e-6, 0.0]) + gap * e
-    x2[1] += c1.offsets[i1][1] - c2.offsets[i2][1]
+    x1, x2 = touching(c1, c2)              # body 2's nearest sphere overlapping body 1's by 20 nm
     series, dump = run(tmp_path / "whole", [(c1, x1, (0, 0), 0.0), (c2, x2, (0, 0), 0.0)], q0=1.01e4 * H2,
                        nsteps=6, nrestart=4)
     before, a = dump(2), dump(3)
