@@ -23,7 +23,13 @@ of ratio_1rank at equal instructions per cycle: it misses cache effects).
 14): the instrumented shear deck on the clumped packing of dryc_H45 (fix rigid), the same
 steps, interleaved with the rounds above on 1 rank: its particle-steps (spheres) and
 grain-steps per second, and ``clumps_to_round_grain_steps`` = clumped / round grain-steps
-per second."""
+per second.  With ``--instructions`` too, the clumped run's instructions under callgrind on 1
+rank and on 2 (each rank its own count), split by function: ``clumps_instruction_speedup_2ranks``
+(the 1-rank count over the larger rank's), the share of fix rigid's per-body work (its loop over
+every body, done whole on every rank: ``clumps_rigid_bodies_share_1rank``, and that work on each
+rank of 2 over the 1-rank run's, ``clumps_rigid_bodies_per_rank_2ranks``: 1 if every rank does
+all of it) and of the MPI libraries on 2 ranks (their polling included:
+``clumps_mpi_share_2ranks``): what keeps 2 ranks from halving a clumped run."""
 from __future__ import annotations
 
 import argparse
@@ -194,6 +200,11 @@ def main(argv=None) -> int:
                                                               / round_1["instrumented_particle_steps_per_s"], 3)}
         print("np=1 clumps against round (instrumented): " + ", ".join(f"{k} {v}" for k, v in clump_keys.items()),
               flush=True)
+        if args.instructions:
+            prof = clump_profile(args, cbase, cs)
+            clump_keys.update(prof)
+            if prof:
+                print("clumps under callgrind: " + ", ".join(f"{k} {v}" for k, v in prof.items()), flush=True)
     write_json(args.out / "summary.json", {
         **clump_keys,
         **{key(r, "ratio"): r["ratio"] for r in rows},
@@ -204,6 +215,79 @@ def main(argv=None) -> int:
             "instructions_per_particle_step": {k: round(v / (n * args.instructions), 1) for k, v in counts.items()}}
            if counts else {})})
     return 0
+
+
+#: fix rigid's per-body work (the loops over every body of initial_integrate and
+#: final_integrate, and the rotations they call); set_xv and set_v go over the local atoms
+RIGID_BODY_FUNCTIONS = ("LAMMPS_NS::FixRigid::initial_integrate(int)", "MathExtra::richardson(",
+                        "MathExtra::angmom_to_omega(", "MathExtra::mq_to_omega(", "MathExtra::q_to_exyz(",
+                        "MathExtra::quat_to_mat(")
+#: the objects of the MPI libraries (Open MPI's, and its transports)
+MPI_OBJECTS = ("openmpi", "libopen-pal", "libopen-rte", "libmpi")
+
+
+def callgrind_functions(path: Path) -> tuple[int, list[tuple[int, str]]]:
+    """The total and the per-function self counts (count, 'file:function [object]') of a
+    callgrind file, from callgrind_annotate."""
+    res = subprocess.run(["callgrind_annotate", "--threshold=100", str(path)], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise SystemExit(f"bench-dem: callgrind_annotate {path} failed:\n{res.stderr[-1000:]}")
+    rows, total = [], None
+    for line in res.stdout.splitlines():
+        m = re.match(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.*)$", line)
+        if not m:
+            continue
+        count, name = int(m.group(1).replace(",", "")), m.group(2)
+        if "PROGRAM TOTALS" in name:
+            total = count
+        else:
+            rows.append((count, name))
+    if total is None:
+        raise SystemExit(f"bench-dem: {path}: no PROGRAM TOTALS in callgrind_annotate's output")
+    return total, rows
+
+
+def clump_profile(args, cbase: dict, cs) -> dict:
+    """The clumped run's instructions over ``args.instructions`` steps on 1 rank and on 2,
+    by function (the module docstring's keys)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None or shutil.which("callgrind_annotate") is None:
+        print("bench-dem: valgrind or callgrind_annotate not found: no clumped profile", file=sys.stderr)
+        return {}
+    prof = {}
+    for ranks in (1, 2):
+        out = (args.out / f"callgrind_clumps_np{ranks}").resolve()
+        shutil.rmtree(out, ignore_errors=True)
+        (out / "restart").mkdir(parents=True)
+        for name in ("bodies.txt", "clumps.json"):
+            shutil.copy(args.out / "clumps_np1" / name, out / name)
+        v = dict(cbase, nsteps=args.instructions, nthermo=cs.nthermo, nsample=cs.nsample,
+                 nrestart=10 * args.instructions, outdir=out, rigidfile=out / "bodies.txt")
+        inner = liggghts.prepared_command("shear.in", v, out / "log.lammps", out, project=True)
+        cmd = (liggghts.mpirun_prefix(ranks) if ranks > 1 else []) + [
+            valgrind, "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=LAMMPS_NS::Verlet::run(int)",
+            f"--callgrind-out-file={out / 'callgrind.out.%p'}"] + inner
+        print(f"[bench-dem] clumps: {args.instructions} steps under callgrind on {ranks} rank(s)", file=sys.stderr,
+              flush=True)
+        res = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env=liggghts.clean_env())
+        files = sorted(out.glob("callgrind.out.*"))
+        if res.returncode != 0 or len(files) != ranks:
+            raise SystemExit(f"bench-dem: callgrind run of the clumps on {ranks} rank(s) failed:\n{res.stderr[-2000:]}")
+        per_rank = []
+        for f in files:
+            total, rows = callgrind_functions(f)
+            body = sum(c for c, name in rows if any(k in name for k in RIGID_BODY_FUNCTIONS))
+            mpi = sum(c for c, name in rows if any(k in name.rsplit("[", 1)[-1] for k in MPI_OBJECTS))
+            per_rank.append({"total": total, "rigid_bodies": body, "mpi": mpi})
+        prof[ranks] = per_rank
+    one, two = prof[1][0], prof[2]
+    top = max(two, key=lambda r: r["total"])
+    return {"clumps_instructions_1rank": one["total"],
+            "clumps_instructions_2ranks_per_rank": [r["total"] for r in two],
+            "clumps_instruction_speedup_2ranks": round(one["total"] / top["total"], 3),
+            "clumps_rigid_bodies_share_1rank": round(one["rigid_bodies"] / one["total"], 4),
+            "clumps_rigid_bodies_per_rank_2ranks": round(top["rigid_bodies"] / one["rigid_bodies"], 3),
+            "clumps_mpi_share_2ranks": round(top["mpi"] / top["total"], 4)}
 
 
 def instruction_counts(args, base: dict, kinds: dict, s) -> dict:
