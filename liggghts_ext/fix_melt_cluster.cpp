@@ -825,6 +825,66 @@ const int NV = 13;   // per converted grain: tag, x, y, vx, vy, wz, m, R, q, c, 
 struct Site { double x, y; };
 }
 
+// A converted grain's cluster: n members with new tags (returned: the first), the lattice's
+// bonds and triangles, its dashpots at the viscosity of its temperature (heat h, mass m)
+int FixMeltCluster::new_cluster(int grain, int n, const std::vector<int> &bl, const std::vector<int> &tl, double h,
+                                double m, int mineral) {
+  Cluster cl;
+  cl.grain = grain;
+  cl.first_member = members_.size();
+  cl.n_members = n;
+  cl.first_bond = bonds_.size();
+  cl.n_bonds = bl.size() / 2;
+  cl.first_tri = tris_.size();
+  cl.n_tris = tl.size() / 3;
+  const int first = next_tag_;
+  for (int k = 0; k < n; k++) members_.push_back(next_tag_ + k);
+  next_tag_ += n;
+  double factor = 1.0;
+  if (vft_) {
+    double t = heat_->temperature_of(h, m, mineral);
+    if (t < t_floor_) t = t_floor_;
+    factor = pow(10.0, vft_a_ + vft_b_ / (t - vft_c_)) / eta_ref_;
+  }
+  for (int b = 0; b < cl.n_bonds; b++) {
+    Bond bd = {bl[2 * b], bl[2 * b + 1], spacing_, k_new_, c_new_ * factor, c_new_, -1.0, 1.0};
+    bonds_.push_back(bd);
+  }
+  const double area0 = sqrt(3.0) / 4.0 * spacing_ * spacing_;
+  for (int t = 0; t < cl.n_tris; t++) {
+    Triangle tr = {tl[3 * t], tl[3 * t + 1], tl[3 * t + 2], area0, kappa_new_};
+    tris_.push_back(tr);
+  }
+  add_cluster(cl);
+  return first;
+}
+
+// One melt sphere of a converted grain, a local atom of this rank, melt fraction 1
+void FixMeltCluster::create_sphere(const double *coord, int tag, int mask, tagint image, const double *v, double w,
+                                   double ms, int mol, double q, double c, double mineral) {
+  atom->avec->create_atom(melt_type_, const_cast<double *>(coord));
+  const int m = atom->nlocal - 1;
+  atom->tag[m] = tag;
+  atom->mask[m] = mask;
+  atom->image[m] = image;
+  atom->v[m][0] = v[0];
+  atom->v[m][1] = v[1];
+  atom->v[m][2] = 0.0;
+  atom->omega[m][0] = atom->omega[m][1] = 0.0;
+  atom->omega[m][2] = w;
+  atom->radius[m] = r_sphere_;
+  atom->rmass[m] = ms;
+  atom->density[m] = ms / (4.0 / 3.0 * M_PI * r_sphere_ * r_sphere_ * r_sphere_);
+  atom->molecule[m] = mol;
+  for (int j = 0; j < modify->nfix; j++)
+    if (modify->fix[j]->create_attribute) modify->fix[j]->set_arrays(m);
+  fix_q_->vector_atom[m] = q;
+  if (fix_c_) fix_c_->vector_atom[m] = c;
+  fix_f_->vector_atom[m] = 1.0;
+  FixPropertyAtom *fix_min = heat_ ? heat_->mineral_property() : NULL;
+  if (fix_min) fix_min->vector_atom[m] = mineral;
+}
+
 // The grains whose latent heat is paid become clusters, in place: the lattice of spacing s
 // within R - r_s of the grain's centre (centred exactly), each sphere the grain's mass / n,
 // velocity v + w' x r and spin w', with w' = I_grain w / I_cluster (angular momentum about
@@ -884,7 +944,6 @@ void FixMeltCluster::pre_exchange() {
 
   // every cluster's sites and topology, and the energies, before any atom is created (a new
   // atom takes the slot of the first ghost)
-  const double area0 = sqrt(3.0) / 4.0 * spacing_ * spacing_;
   std::vector<std::vector<Site> > sites(ng);
   std::vector<int> first_tag(ng);
   double created = 0.0;
@@ -904,32 +963,7 @@ void FixMeltCluster::pre_exchange() {
     cy /= n;
     sites[g].resize(n);
     for (int k = 0; k < n; k++) sites[g][k] = Site{xy[2 * k] - cx, xy[2 * k + 1] - cy};
-    Cluster cl;
-    cl.grain = (int)r[0];
-    cl.first_member = members_.size();
-    cl.n_members = n;
-    cl.first_bond = bonds_.size();
-    cl.n_bonds = bl.size() / 2;
-    cl.first_tri = tris_.size();
-    cl.n_tris = tl.size() / 3;
-    first_tag[g] = next_tag_;
-    for (int k = 0; k < n; k++) members_.push_back(next_tag_ + k);
-    next_tag_ += n;
-    double factor = 1.0;
-    if (vft_) {
-      double t = heat_->temperature_of(r[8] + r[9], r[6], (int)r[12]);
-      if (t < t_floor_) t = t_floor_;
-      factor = pow(10.0, vft_a_ + vft_b_ / (t - vft_c_)) / eta_ref_;
-    }
-    for (int b = 0; b < cl.n_bonds; b++) {
-      Bond bd = {bl[2 * b], bl[2 * b + 1], spacing_, k_new_, c_new_ * factor, c_new_, -1.0, 1.0};
-      bonds_.push_back(bd);
-    }
-    for (int t = 0; t < cl.n_tris; t++) {
-      Triangle tr = {tl[3 * t], tl[3 * t + 1], tl[3 * t + 2], area0, kappa_new_};
-      tris_.push_back(tr);
-    }
-    add_cluster(cl);
+    first_tag[g] = new_cluster((int)r[0], n, bl, tl, r[8] + r[9], r[6], (int)r[12]);
   }
   // the contacts' elastic energy: each owner its grain against every atom that stays, then
   // its spheres against them; the pairs among converted grains once, on rank 0
@@ -991,27 +1025,10 @@ void FixMeltCluster::pre_exchange() {
     const int n = st.size();
     const double ms = r[6] / n, w1 = spin[d];
     for (int k = 0; k < n; k++) {
-      double coord[3] = {r[1] + st[k].x, r[2] + st[k].y, 0.0};
-      atom->avec->create_atom(melt_type_, coord);
-      const int m = atom->nlocal - 1;
-      atom->tag[m] = first_tag[g] + k;
-      atom->mask[m] = (int)r[11] | melt_bit_;
-      atom->image[m] = (tagint)r[10];
-      atom->v[m][0] = r[3] - w1 * st[k].y;
-      atom->v[m][1] = r[4] + w1 * st[k].x;
-      atom->v[m][2] = 0.0;
-      atom->omega[m][0] = atom->omega[m][1] = 0.0;
-      atom->omega[m][2] = w1;
-      atom->radius[m] = r_sphere_;
-      atom->rmass[m] = ms;
-      atom->density[m] = ms / (4.0 / 3.0 * M_PI * r_sphere_ * r_sphere_ * r_sphere_);
-      atom->molecule[m] = (int)r[0];
-      for (int j = 0; j < modify->nfix; j++)
-        if (modify->fix[j]->create_attribute) modify->fix[j]->set_arrays(m);
-      fix_q_->vector_atom[m] = r[8] / n;
-      if (fix_c_) fix_c_->vector_atom[m] = r[9] / n;
-      fix_f_->vector_atom[m] = 1.0;
-      if (fix_min) fix_min->vector_atom[m] = r[12];     // the grain's mineral
+      const double coord[3] = {r[1] + st[k].x, r[2] + st[k].y, 0.0};
+      const double v[2] = {r[3] - w1 * st[k].y, r[4] + w1 * st[k].x};
+      create_sphere(coord, first_tag[g] + k, (int)r[11] | melt_bit_, (tagint)r[10], v, w1, ms, (int)r[0], r[8] / n,
+                    r[9] / n, r[12]);                  // the grain's mineral
     }
   }
   for (int d = (int)del.size() - 1; d >= 0; d--) {
@@ -1105,7 +1122,6 @@ void FixMeltCluster::convert_clumps() {
     converting[(int)rows[NS * r + TAG]] = 1;
   }
   // per body: its sites (about the centre), each site's host sphere, the topology
-  const double area0 = sqrt(3.0) / 4.0 * spacing_ * spacing_;
   std::vector<std::vector<Site> > sites(nb);
   std::vector<std::vector<int> > host(nb);
   std::vector<int> first_tag(nb);
@@ -1141,32 +1157,7 @@ void FixMeltCluster::convert_clumps() {
         if (hypot(xy[2 * k] - discs[d], xy[2 * k + 1] - discs[d + 1]) <= discs[d + 2] - r_sphere_ + 1e-12 * spacing_)
           host[b][k] = sph[b][d / 3];
     }
-    Cluster cl;
-    cl.grain = mols[b];
-    cl.first_member = members_.size();
-    cl.n_members = n;
-    cl.first_bond = bonds_.size();
-    cl.n_bonds = bl.size() / 2;
-    cl.first_tri = tris_.size();
-    cl.n_tris = tl.size() / 3;
-    first_tag[b] = next_tag_;
-    for (int k = 0; k < n; k++) members_.push_back(next_tag_ + k);
-    next_tag_ += n;
-    double factor = 1.0;
-    if (vft_) {
-      double t = heat_->temperature_of(heat_q[b] + heat_c[b], mo[b].mass, 0);
-      if (t < t_floor_) t = t_floor_;
-      factor = pow(10.0, vft_a_ + vft_b_ / (t - vft_c_)) / eta_ref_;
-    }
-    for (int k = 0; k < cl.n_bonds; k++) {
-      Bond bd = {bl[2 * k], bl[2 * k + 1], spacing_, k_new_, c_new_ * factor, c_new_, -1.0, 1.0};
-      bonds_.push_back(bd);
-    }
-    for (int t = 0; t < cl.n_tris; t++) {
-      Triangle tr = {tl[3 * t], tl[3 * t + 1], tl[3 * t + 2], area0, kappa_new_};
-      tris_.push_back(tr);
-    }
-    add_cluster(cl);
+    first_tag[b] = new_cluster(mols[b], n, bl, tl, heat_q[b] + heat_c[b], mo[b].mass, 0);
     const double ms = mo[b].mass / n;
     double ic = 0.0;
     for (int k = 0; k < n; k++)
@@ -1219,7 +1210,6 @@ void FixMeltCluster::convert_clumps() {
 
   // the hosts' owners create the sites' spheres, then the owners delete the bodies' spheres
   // (from the highest index down: they all lie below the new ones)
-  FixPropertyAtom *fix_min = heat_ ? heat_->mineral_property() : NULL;
   const int strip = rigid_->groupbit;
   for (int b = 0; b < nb; b++) {
     const int n = sites[b].size();
@@ -1228,27 +1218,10 @@ void FixMeltCluster::convert_clumps() {
       const double *hr = &rows[NS * host[b][k]];
       if ((int)hr[RANK] != me) continue;
       const Site &st = sites[b][k];
-      double coord[3] = {mo[b].x + st.x, mo[b].y + st.y, 0.0};
-      atom->avec->create_atom(melt_type_, coord);
-      const int m = atom->nlocal - 1;
-      atom->tag[m] = first_tag[b] + k;
-      atom->mask[m] = ((int)hr[MASK] & ~strip) | melt_bit_ | integ_bit_;
-      atom->image[m] = mo[b].image;
-      atom->v[m][0] = mo[b].vx - w1 * st.y;
-      atom->v[m][1] = mo[b].vy + w1 * st.x;
-      atom->v[m][2] = 0.0;
-      atom->omega[m][0] = atom->omega[m][1] = 0.0;
-      atom->omega[m][2] = w1;
-      atom->radius[m] = r_sphere_;
-      atom->rmass[m] = ms;
-      atom->density[m] = ms / (4.0 / 3.0 * M_PI * r_sphere_ * r_sphere_ * r_sphere_);
-      atom->molecule[m] = mols[b];
-      for (int j = 0; j < modify->nfix; j++)
-        if (modify->fix[j]->create_attribute) modify->fix[j]->set_arrays(m);
-      fix_q_->vector_atom[m] = heat_q[b] / n;
-      if (fix_c_) fix_c_->vector_atom[m] = heat_c[b] / n;
-      fix_f_->vector_atom[m] = 1.0;
-      if (fix_min) fix_min->vector_atom[m] = 0.0;
+      const double coord[3] = {mo[b].x + st.x, mo[b].y + st.y, 0.0};
+      const double v[2] = {mo[b].vx - w1 * st.y, mo[b].vy + w1 * st.x};
+      create_sphere(coord, first_tag[b] + k, ((int)hr[MASK] & ~strip) | melt_bit_ | integ_bit_, mo[b].image, v, w1,
+                    ms, mols[b], heat_q[b] / n, heat_c[b] / n, 0.0);
     }
   }
   for (int d = (int)del.size() - 1; d >= 0; d--) {

@@ -98,6 +98,10 @@ class FixMeltCluster : public Fix {
   class FixRigidClumps *rigid_;
   int integ_bit_;
   void convert_clumps();
+  int new_cluster(int grain, int n, const std::vector<int> &bl, const std::vector<int> &tl, double h, double m,
+                  int mineral);
+  void create_sphere(const double *coord, int tag, int mask, tagint image, const double *v, double w, double ms,
+                     int mol, double q, double c, double mineral);
   double pair_energy(int ti, int tj, double ri, double rj, double d) const;   // Hertz energy of an overlap
   std::vector<double> young_, poisson_;
 
