@@ -41,7 +41,8 @@ STAMPS = "build/stamps"
 
 def stamps_of(scene: dict) -> list[str]:
     """The behaviour stamps a scene's shear depends on: dry always, and melt (placed clusters),
-    inrun (conduction in the run), flash (melting on the fly), clumps (clumped grains) when the scene uses them."""
+    inrun (conduction in the run), flash (melting on the fly), clumps (clumped grains), flashc
+    (both: clumps melting on the fly) when the scene uses them."""
     out = ["dry"]
     if scene.get("melt", {}).get("fraction", 0) > 0:
         out.append("melt")
@@ -51,6 +52,8 @@ def stamps_of(scene: dict) -> list[str]:
         out.append("flash")
     if scene.get("grains", {}).get("model") == "clumps":
         out.append("clumps")
+        if scene.get("flash", {}).get("melting"):
+            out.append("flashc")
     return [f"{STAMPS}/{f}.sha" for f in out]
 
 #: stands for the pack decks in a stage's inputs: replaced by pack_stamps_of(scene)

@@ -18,6 +18,8 @@ def test_a_scene_depends_on_the_stamps_of_the_features_it_uses():
     assert names("melt_phi10") == ["dry.sha", "melt.sha"]
     assert names("inrun_H45_V1") == ["dry.sha", "inrun.sha"]
     assert names("flash_H45_V10") == ["dry.sha", "inrun.sha", "flash.sha"]
+    clumped_flash = [p.split("/")[-1] for p in pipeline.stamps_of(load_scene(ROOT / "tests/scenes/tiny_clumps_flash.toml"))]
+    assert clumped_flash == ["dry.sha", "inrun.sha", "flash.sha", "clumps.sha", "flashc.sha"]
 
 
 def test_the_shear_rule_reads_stamps_not_the_binary_or_decks(tmp_path):

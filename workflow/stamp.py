@@ -13,7 +13,10 @@ on a test scene's packing):
 - ``flash``: tests/scenes/tiny_flash_minerals.toml (the rock chain, minerals, melting on the
   fly through the first conversions), 6000 steps;
 - ``clumps``: tests/scenes/tiny_clumps_inrun.toml (clumped grains under fix rigid, each one
-  thermal node of the conduction in the run), 400 steps, stopped and resumed as ``dry``.
+  thermal node of the conduction in the run), 400 steps, stopped and resumed as ``dry``;
+- ``flashc``: tests/scenes/tiny_clumps_flash.toml (clumps melting on the fly under fix
+  rigid/clumps), 24 000 steps (11 clumps converted, the first before the restart at half
+  way), stopped and resumed as ``dry`` (the restart's rigid file of the bodies still solid).
 
 liggghts_ext/stamps/<feature>.sha is the committed reference (the hash of the sources' own
 binary): the first stamp on a machine that matches it is given the oldest time, so results
@@ -48,7 +51,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the behaviour of the committed sources (the hashes their binary gave), for the first stamp
 REFERENCE = ROOT / "liggghts_ext" / "stamps"
 FEATURES = {"dry": ("tiny", 400), "melt": ("tiny_melt", 400), "inrun": ("tiny_inrun", 400),
-            "flash": ("tiny_flash_minerals", 6000), "clumps": ("tiny_clumps_inrun", 400)}
+            "flash": ("tiny_flash_minerals", 6000), "clumps": ("tiny_clumps_inrun", 400),
+            "flashc": ("tiny_clumps_flash", 24000)}
 
 
 def _stage(module: str, *args, env=None) -> None:
@@ -73,7 +77,7 @@ def behaviour(feature: str, binary: Path, work: Path) -> str:
     (out / "dem.json").write_text(json.dumps(dem))
     _stage("pack", "--scene", out / "dem.json", "--out", out / "packing.h5")
     env = dict(os.environ, GOUGE_LIGGGHTS=str(Path(binary).resolve()))
-    resumed = feature in ("dry", "clumps")
+    resumed = feature in ("dry", "clumps", "flashc")
     if resumed:
         # the resume path too (common.in's restart branch): a restart half way, the run
         # stopped after it and resumed
