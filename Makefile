@@ -13,7 +13,7 @@ DRY_SCENES  := dry_H9 dry_H22 dry_H45 dry_H90
 REFERENCE_SCENES := $(DRY_SCENES) kc_calibration thermal_H45 thermal_rock
 
 .PHONY: help setup demo test test-fast scene dry flash flash-minerals campaign campaign-graph report paraview test-cluster bench-scale inrun-check inrun-check-fine inrun-check-step bench-inrun reference-tables check-reference save-reference verify-rock dry-profiles \
-        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison proxy-gather flash-gather bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
+        numerics numerics-dem numerics-melt extreme calibrate-clumps dry-clumps proxy-comparison proxy-scatter proxy-gather flash-gather bench-dem bench-thermal bench-rock bench-melt calibrate-angularity calibrate-melt melt melt-convergence clean-scene
 .DELETE_ON_ERROR:
 .PRECIOUS: results/%/packing.h5 results/%/shear/manifest.json results/%/store.h5 results/%/analysis.h5
 
@@ -152,12 +152,19 @@ dry-clumps: setup
 	$(MAKE) $(addprefix dry-scene-,dryc_H90 dryc_H45 dryc_H22 dryc_H9)
 PROXY_ROUND  := results/dry_H45 results/dry_H90 results/kc_calibration results/thermal_H45
 PROXY_CLUMPS := results/dryc_H45 results/dryc_H90 results/thermalc_H45
+# the round grains' trajectory scatter: thermal_H45's protocol over dry_H45 of seeds 2 and 3
+PROXY_SCATTER := results/thermal_H45_seed2 results/thermal_H45_seed3
 proxy-comparison: setup
 	$(MAKE) $(addsuffix /summary.json,$(PROXY_ROUND) $(PROXY_CLUMPS)) SCENE=dry_H45 SCENES="dry_H45 dry_H90 kc_calibration thermal_H45 dryc_H45 dryc_H90 thermalc_H45"
-	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison
+	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison \
+	  $(if $(wildcard $(addsuffix /summary.json,$(PROXY_SCATTER))),--scatter $(PROXY_SCATTER),)
+# the scatter's runs (dry_H45_seed2/3 and their thermal passes: about 35 min each on a free core)
+proxy-scatter: setup
+	$(MAKE) $(addsuffix /summary.json,$(PROXY_SCATTER)) SCENE=thermal_H45_seed2 SCENES="dry_H45_seed2 dry_H45_seed3 thermal_H45_seed2 thermal_H45_seed3"
 # the same from what results/ holds, a run not here counting by its saved summary (reference/<run>/)
 proxy-gather: setup
-	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison --saved --partial
+	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison --saved --partial \
+	  --scatter $(PROXY_SCATTER)
 
 # SPEC 6 melt campaign: phi_m = 0..100 % of the central 8 um of dry_H45, 300 um each
 # (make -j 2 melt runs two scenes side by side; each resumes from its restart files)

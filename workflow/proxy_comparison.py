@@ -16,6 +16,14 @@ under the key names of the dry, kc_calibration and thermal summaries, plus:
   over W_c_J_per_m;
 - the thermal pass's T_max_K and T_std_K (slice-corrected) at 0.1 and 10 m/s.
 
+``--scatter`` (thermal_H45_seed2, thermal_H45_seed3: each a k_c calibration and the thermal
+pass over its own dry_H45_seed<n>, the summary's source_scene): more trajectories of the round
+grains' H45 protocol, other grain sizes and positions.  ``round_scatter`` gives, per H45
+figure, its values over the round trajectories (thermal_H45's first), their mean and sample
+standard deviation, and ``clumps_minus_round_in_sd``: the clumps' value less the round one of
+the comparison (the same seed), in those standard deviations: whether a difference the table
+shows is beyond what another packing of the same round grains gives.
+
     python -m workflow.proxy_comparison --round results/dry_H45 results/dry_H90 results/kc_calibration \
         results/thermal_H45 --clumps results/dryc_H45 results/dryc_H90 results/thermalc_H45 --out results/proxy_comparison
 """
@@ -71,7 +79,8 @@ def model_figures(dry45: Path, dry90: Path, kc_dir: Path, thermal_dir: Path, sav
     """One model's figures; with ``missing`` (a list: a partial comparison), a run found
     nowhere leaves its figures None and is listed there."""
     used = [] if used is None else used
-    s45, s90 = summary_of(dry45, saved, used, missing), summary_of(dry90, saved, used, missing)
+    s45 = summary_of(dry45, saved, used, missing)
+    s90 = summary_of(dry90, saved, used, missing) if dry90 is not None else {}
     kc, thermal = summary_of(kc_dir, saved, used, missing), summary_of(thermal_dir, saved, used, missing)
     if s45:
         need(s45, DRY_KEYS + DRY_EXTRA, f"{dry45.name}'s summary")
@@ -91,8 +100,26 @@ def model_figures(dry45: Path, dry90: Path, kc_dir: Path, thermal_dir: Path, sav
         out[f"T_std_K_V{v:g}"] = thermal["T_std_K"][V.index(v)] if thermal else None
     out["wall_clock_s"] = {"dry_H45": s45.get("wall_clock_s", {}), "dry_H90": s90.get("wall_clock_s", {}),
                            "kc_calibration": kc.get("wall_clock_s"), "thermal": thermal.get("wall_clock_s")}
-    out["scenes"] = [s45.get("scene", dry45.name), s90.get("scene", dry90.name), kc.get("scene", kc_dir.name),
-                     thermal.get("scene", thermal_dir.name)]
+    out["scenes"] = [s45.get("scene", dry45.name), s90.get("scene", dry90.name if dry90 else None),
+                     kc.get("scene", kc_dir.name), thermal.get("scene", thermal_dir.name)]
+    return out
+
+
+def scatter(round_: dict, clumps: dict, others: list[dict], names: list[str]) -> dict:
+    """The round trajectories' spread per H45 figure (the module docstring's round_scatter)."""
+    import statistics
+    out = {"runs": names, "n": len(names)}
+    for key, _, _ in ROWS:
+        if key.endswith("_H90"):
+            continue
+        vals = [round_.get(key)] + [o.get(key) for o in others]
+        if any(v is None for v in vals) or len(vals) < 2:
+            continue
+        sd = statistics.stdev(vals)
+        row = {"values": vals, "mean": statistics.fmean(vals), "sd": sd}
+        c = clumps.get(key)
+        row["clumps_minus_round_in_sd"] = round((c - vals[0]) / sd, 2) if c is not None and sd > 0 else None
+        out[key] = row
     return out
 
 
@@ -115,9 +142,18 @@ ROWS = (("mu_peak", "mu_peak", "{:.3f}"), ("mu_steady", "mu_steady", "{:.3f}"),
 def table(summary: dict) -> str:
     """The README's table (markdown)."""
     fmt = lambda f, v: "n/a" if v is None else f.format(v)
-    lines = ["| output | round + rolling resistance | clumps |", "|---|---|---|"]
+    sc = summary.get("round_scatter")
+    if sc:
+        lines = [f"| output | round + rolling resistance | clumps | round: sd over {sc['n']} packings | "
+                 "clumps - round, in sd |", "|---|---|---|---|---|"]
+    else:
+        lines = ["| output | round + rolling resistance | clumps |", "|---|---|---|"]
     for key, label, f in ROWS:
-        lines.append(f"| {label} | {fmt(f, summary['round'].get(key))} | {fmt(f, summary['clumps'].get(key))} |")
+        row = f"| {label} | {fmt(f, summary['round'].get(key))} | {fmt(f, summary['clumps'].get(key))} |"
+        if sc:
+            r = sc.get(key)
+            row += (f" {fmt(f, r['sd'])} | {fmt('{:+.1f}', r['clumps_minus_round_in_sd'])} |" if r else " | |")
+        lines.append(row)
     # the wall-clock of each run: the DEM runs' shear stage, the network stages in all
     clock = {"shear stage of H45 (s)": lambda wc: wc["dry_H45"].get("shear"),
              "shear stage of H90 (s)": lambda wc: wc["dry_H90"].get("shear"),
@@ -125,7 +161,8 @@ def table(summary: dict) -> str:
              "thermal pass (s)": lambda wc: (wc["thermal"] or {}).get("thermal")}
     for label, get in clock.items():
         vals = [get(summary[m]["wall_clock_s"]) for m in ("round", "clumps")]
-        lines.append(f"| {label} | " + " | ".join("n/a" if v is None else f"{v:.0f}" for v in vals) + " |")
+        lines.append(f"| {label} | " + " | ".join("n/a" if v is None else f"{v:.0f}" for v in vals) + " |"
+                     + (" | |" if sc else ""))
     return "\n".join(lines) + "\n"
 
 
@@ -137,6 +174,9 @@ def main(argv=None) -> int:
     p.add_argument("--saved", nargs="?", const=str(REFERENCE), default=None, metavar="DIR",
                    help="a run without results here counts by its saved summary DIR/<run>/summary.json "
                         f"(default {REFERENCE})")
+    p.add_argument("--scatter", nargs="*", type=Path, default=[], metavar="THERMAL",
+                   help="more round trajectories: thermal scenes with their own k_c calibration over a dry_H45 "
+                        "of another seed (its summary's source_scene, beside them)")
     p.add_argument("--partial", action="store_true",
                    help="a run found nowhere leaves its figures n/a (listed under 'missing') instead of an error")
     a = p.parse_args(argv)
@@ -147,6 +187,21 @@ def main(argv=None) -> int:
     missing = [] if a.partial else None
     summary = {"round": model_figures(r45, r90, rkc, rth, saved, used, missing),
                "clumps": model_figures(c45, c90, cth, cth, saved, used, missing)}
+    if a.scatter:
+        others, names = [], [summary["round"]["scenes"][0]]
+        for th in a.scatter:
+            try:
+                src = run_summary(th, saved, names=("summary.json",))
+            except FileNotFoundError:
+                if not a.partial:
+                    raise SystemExit(f"proxy-comparison: no summary for {th} (make proxy-scatter runs it)")
+                missing.append(th.name)
+                continue
+            dry = th.parent / src["source_scene"]
+            others.append(model_figures(dry, None, th, th, saved, used, missing))
+            names.append(src["source_scene"])
+        if others:
+            summary["round_scatter"] = scatter(summary["round"], summary["clumps"], others, names)
     summary["from_saved_summary"] = sorted(set(used))
     if a.partial:
         summary["missing"] = sorted(set(missing))
