@@ -38,3 +38,20 @@ def test_the_table_has_the_spread_columns_only_with_a_scatter():
     row = next(r for r in rows if r.startswith("| T std at 10 m/s"))
     assert row.split("|")[4].strip() == f"{math.sqrt(72.0):.1f}" and row.split("|")[5].strip() == "-2.1"
     assert all(r.count("|") == 6 for r in rows)
+
+
+def test_the_reference_tables_say_the_spread_and_its_runs(tmp_path, monkeypatch):
+    import json
+    from workflow import reference as ref
+    r, c = figures(T_std_K_V10=56.0), figures(T_std_K_V10=38.0)
+    r["scenes"] = ["dry_H45", "dry_H90", "kc_calibration", "thermal_H45"]
+    c["scenes"] = ["dryc_H45", "dryc_H90", "thermalc_H45", "thermalc_H45"]
+    sc = pc.scatter(r, c, [figures(T_std_K_V10=44.0), figures(T_std_K_V10=50.0)],
+                    ["dry_H45", "dry_H45_seed2", "dry_H45_seed3"])
+    (tmp_path / "proxy_comparison").mkdir()
+    (tmp_path / "proxy_comparison" / "summary.json").write_text(json.dumps({"round": r, "clumps": c, "round_scatter": sc}))
+    monkeypatch.setattr(ref, "REFERENCE", tmp_path)
+    text = ref.tables()
+    assert "over 3 packings (dry_H45, dry_H45_seed2, dry_H45_seed3, `make proxy-scatter`)" in text
+    row = next(ln for ln in text.splitlines() if ln.startswith("| T std at 10 m/s"))
+    assert [x.strip() for x in row.split("|")[2:6]] == ["56.0", "38.0", "6.0", "-3.0"]

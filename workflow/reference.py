@@ -192,7 +192,10 @@ def tables() -> str:
                 "`make proxy-gather`, issue 14): the same packing seed, loading and slip; the round runs "
                 + runs("round") + ", the clumped " + runs("clumps")
                 + (f"; taken from their saved summaries (run on an earlier machine): {', '.join(saved)}" if saved else "")
-                + (f"; not yet run: {', '.join(gone)} (n/a)" if gone else "") + ".", "",
+                + (f"; not yet run: {', '.join(gone)} (n/a)" if gone else "")
+                + (f"; the round grains' spread: the sample standard deviation over {pc['round_scatter']['n']} "
+                   f"packings ({', '.join(pc['round_scatter']['runs'])}, `make proxy-scatter`), and the clumps' "
+                   "difference from the round value in it" if pc.get("round_scatter") else "") + ".", "",
                 proxy_table(pc).rstrip("\n"), ""]
     kc = _load("kc_calibration")
     if kc:
