@@ -103,3 +103,32 @@ def test_a_clumped_flash_scene_refuses_minerals(tmp_path):
                                                     "mineral_fractions = [0.5, 0.5]\n"))
     with pytest.raises(SceneError, match="flash.minerals.*clumps"):
         load_scene(tmp_path / "bad.toml")
+
+
+def test_a_clumped_run_begun_at_twice_the_step_goes_on_from_its_bodies(tiny_clumps_flash, tmp_path):
+    """flash.timestep_before_melt_s with clumps: part 2 starts from the restart of the chunk in
+    which a clump took its latent heat, with that restart's bodies (not the packing's), and
+    closes its audit."""
+    from conftest import ROOT, run_stage
+    from coupling.scene import read_json
+    text = (ROOT / "tests/scenes/tiny_clumps_flash.toml").read_text()
+    text = text.replace("timestep_s = 2.5e-11 ", "timestep_s = 2e-11 ").replace("restart_every_um = 6.0",
+                                                                             "restart_every_um = 1.0")
+    text = text.replace("melting = true", "melting = true\ntimestep_before_melt_s = 4e-11")
+    (tmp_path / "twostep.toml").write_text(text)
+    r = tmp_path / "twostep"
+    run_stage("validate", tmp_path / "twostep.toml", "--outdir", r)
+    sc = read_json(r / "dem.json")
+    sc["loading"]["slip_um"] = 6.0                      # past the first melts (2.4 um in the fixture's run)
+    (r / "dem.json").write_text(__import__("json").dumps(sc))
+    proc = run_stage("shear", "--scene", r / "dem.json", "--packing", tiny_clumps_flash / "packing.h5", "--out", r / "shear")
+    assert "the run goes at 2e-11 s" in proc.stderr
+    phase = read_json(r / "shear/phase.json")
+    n1 = phase["part1_steps"]
+    assert phase["part"] == 2 and n1 > 0
+    log = (r / "logs/shear.log").read_text()
+    assert f"shear.{n1}.restart.rigid" in log and "bodies.txt" not in log.split("read_restart")[-1]
+    run_stage("store", "--scene", r / "dem.json", "--shear", r / "shear", "--out", r / "store.h5")
+    run_stage("analyse", "--scene", r / "scene.json", "--store", r / "store.h5", "--out", r / "analysis.h5")
+    s = read_json(r / "analyse.json")
+    assert s["grains_molten_final"] > 0 and abs(s["energy_audit_whole_run"]["rel_error"]) < 1e-3

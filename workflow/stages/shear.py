@@ -285,7 +285,11 @@ def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int, clock=Non
             (work / name).unlink(missing_ok=True)
         v2 = {key: val for key, val in v.items() if key != "restartstep"}
     elif switched:                        # from the restart at the chunk's start
-        v2 = dict(v, **resume_vars(work / "restart" / f"shear.{n1}.restart", row), restartstep=smap(n1))
+        restart = work / "restart" / f"shear.{n1}.restart"
+        v2 = dict(v, **resume_vars(restart, row), restartstep=smap(n1))
+        if v.get("clumps") == 1:          # the bodies as that restart left them (fix rigid wrote them beside it)
+            rigid = Path(f"{restart}.rigid")
+            v2.update(rigidfile=rigid, kefactor=repr(clumps.kinetic_energy_factor(clumps.rigid_file_bodies(rigid))))
     else:                                 # part 2 interrupted: the caller resumed it from its last restart
         v2 = v
     if n1 > 0:
