@@ -160,7 +160,7 @@ proxy-comparison: setup
 	  $(if $(wildcard $(addsuffix /summary.json,$(PROXY_SCATTER))),--scatter $(PROXY_SCATTER),)
 # the scatter's runs (dry_H45_seed2/3 and their thermal passes: about 35 min each on a free core)
 proxy-scatter: setup
-	$(MAKE) $(addsuffix /summary.json,$(PROXY_SCATTER)) SCENE=thermal_H45_seed2 SCENES="dry_H45_seed2 dry_H45_seed3 thermal_H45_seed2 thermal_H45_seed3"
+	$(MAKE) $(addsuffix /summary.json,$(PROXY_SCATTER) results/dry_H45_seed2 results/dry_H45_seed3) SCENE=thermal_H45_seed2 SCENES="dry_H45_seed2 dry_H45_seed3 thermal_H45_seed2 thermal_H45_seed3"
 # the same from what results/ holds, a run not here counting by its saved summary (reference/<run>/)
 proxy-gather: setup
 	$(PY) -m workflow.proxy_comparison --round $(PROXY_ROUND) --clumps $(PROXY_CLUMPS) --out results/proxy_comparison --saved --partial \
