@@ -155,7 +155,8 @@ class FlashClumps:
     sample's grains in two steps, as a clumped run with placed melt is (``ClumpMap``, then
     ``Clusters``): the clumps still solid from their spheres, the molten ones from their melt
     spheres (molecule id: the grain's).  The maps are made again when a sample's atoms change
-    (clumps converted); every grain's unwrapped position is followed through them."""
+    (clumps converted); every grain's unwrapped position is followed through them here
+    (``fields``), not by the maps."""
 
     def __init__(self, table: dict, length: float):
         self.table, self.length = table, length
@@ -176,14 +177,6 @@ class FlashClumps:
                "grain_mass_kg": [t["grain_mass_kg"][body[g]] for g in alive]}
         cm = ClumpMap(sub, gid, kinds, self.length)
         cm.constants(radius, mass)
-        if self.clumps is not None and self.clumps._prev is not None:
-            old = self.clumps
-            where = np.searchsorted(old.node_ids, cm.node_ids)
-            where = np.minimum(where, old.n - 1)
-            same = old.node_ids[where] == cm.node_ids
-            x, xu = np.zeros(cm.n), np.zeros(cm.n)
-            x[same], xu[same] = old._prev[0][where[same]], old._prev[1][where[same]]
-            cm._prev = (x, xu)
         sph = kinds == MELT
         molten = np.unique(mol[sph])
         self.clumps = cm

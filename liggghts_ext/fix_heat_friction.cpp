@@ -331,10 +331,7 @@ void FixHeatFriction::setup_bodies() {
 void FixHeatFriction::share_body_heat() {
   const int *mol = atom->molecule;
   const double *rmass = atom->rmass;
-  for (int m = 0; m <= maxmol_; m++) body_heat_[m] = 0.0;
-  for (int i = 0; i < nlocal_; i++)
-    if (mask_[i] & bodybit_) body_heat_[mol[i]] += q_[i] + c_[i];
-  MPI_Allreduce(body_heat_.data(), body_heat_all_.data(), maxmol_ + 1, MPI_DOUBLE, MPI_SUM, world);
+  sum_body_heat();
   for (int i = 0; i < nlocal_; i++)
     if (mask_[i] & bodybit_) c_[i] = rmass[i] / body_mass_[mol[i]] * body_heat_all_[mol[i]] - q_[i];
 }
@@ -343,17 +340,26 @@ void FixHeatFriction::share_body_heat() {
 // summed over its spheres and the ranks) and its mass, set on every sphere of it
 void FixHeatFriction::body_melt_fraction(double *f) {
   const int *mol = atom->molecule;
+  sum_body_heat();
+  for (int i = 0; i < nlocal_; i++)
+    if (mask_[i] & bodybit_) f[i] = melt_share(body_heat_all_[mol[i]], body_mass_[mol[i]], cp_, t_melt_, latent_);
+}
+
+// 'bodies': each body's heat (created and conducted), summed over its atoms and the ranks,
+// into body_heat_all_ (by molecule id)
+void FixHeatFriction::sum_body_heat() {
+  const int *mol = atom->molecule;
   for (int m = 0; m <= maxmol_; m++) body_heat_[m] = 0.0;
   for (int i = 0; i < nlocal_; i++)
     if (mask_[i] & bodybit_) body_heat_[mol[i]] += q_[i] + c_[i];
   MPI_Allreduce(body_heat_.data(), body_heat_all_.data(), maxmol_ + 1, MPI_DOUBLE, MPI_SUM, world);
-  for (int i = 0; i < nlocal_; i++)
-    if (mask_[i] & bodybit_) {
-      const double m = body_mass_[mol[i]], h1 = m * cp_ * (t_melt_ - t0_);
-      const double x = latent_ > 0.0 ? (body_heat_all_[mol[i]] - h1) / (m * latent_)
-                                     : (body_heat_all_[mol[i]] >= h1 ? 1.0 : 0.0);
-      f[i] = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
-    }
+}
+
+// the share of its latent heat a mass m has taken with the heat h (enthalpy method), in [0, 1]
+double FixHeatFriction::melt_share(double h, double m, double cp, double tm, double lat) const {
+  const double h1 = m * cp * (tm - t0_);
+  const double x = lat > 0.0 ? (h - h1) / (m * lat) : (h >= h1 ? 1.0 : 0.0);
+  return x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
 }
 
 void FixHeatFriction::setup(int) {
@@ -516,12 +522,9 @@ void FixHeatFriction::end_of_step() {
     if (bodybit_) body_melt_fraction(f);
     for (int i = 0; i < nlocal_; i++)
       if ((mask_[i] & cbit_) && !(mask_[i] & bodybit_)) {
-        const double m = rmass[i];
         const Mineral *mn = mineral_ ? mineral_at((int)mineral_[i]) : NULL;
-        const double cp = mn ? mn->cp : cp_, tm = mn ? mn->t_melt : t_melt_, lat = mn ? mn->latent : latent_;
-        const double h1 = m * cp * (tm - t0_);
-        const double x = lat > 0.0 ? (q_[i] + c_[i] - h1) / (m * lat) : (q_[i] + c_[i] >= h1 ? 1.0 : 0.0);
-        f[i] = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
+        f[i] = melt_share(q_[i] + c_[i], rmass[i], mn ? mn->cp : cp_, mn ? mn->t_melt : t_melt_,
+                          mn ? mn->latent : latent_);
       }
   }
   if (conduct_) {

@@ -175,6 +175,8 @@ class FixHeatFriction : public Fix {
   std::vector<double> body_mass_, body_heat_, body_heat_all_;
   void share_body_heat();
   void body_melt_fraction(double *f);
+  void sum_body_heat();
+  double melt_share(double h, double m, double cp, double tm, double lat) const;
   void setup_bodies();
 
   double to_walls_local_;          // heat conducted into atoms outside the group (J)

@@ -823,6 +823,20 @@ double FixMeltCluster::pair_energy(int ti, int tj, double ri, double rj, double 
 namespace {
 const int NV = 13;   // per converted grain: tag, x, y, vx, vy, wz, m, R, q, c, image, mask, mineral
 struct Site { double x, y; };
+// a lattice's sites (x, y pairs) about their mean: the cluster's centre of mass at the grain's
+std::vector<Site> centred_sites(const std::vector<double> &xy) {
+  const int n = xy.size() / 2;
+  double cx = 0.0, cy = 0.0;
+  for (int k = 0; k < n; k++) {
+    cx += xy[2 * k];
+    cy += xy[2 * k + 1];
+  }
+  cx /= n;
+  cy /= n;
+  std::vector<Site> out(n);
+  for (int k = 0; k < n; k++) out[k] = Site{xy[2 * k] - cx, xy[2 * k + 1] - cy};
+  return out;
+}
 }
 
 // A converted grain's cluster: n members with new tags (returned: the first), the lattice's
@@ -954,15 +968,7 @@ void FixMeltCluster::pre_exchange() {
     std::vector<int> bl, tl;
     melt_lattice(r[7], spacing_, r_sphere_, xy, bl, tl);
     const int n = xy.size() / 2;
-    double cx = 0.0, cy = 0.0;
-    for (int k = 0; k < n; k++) {
-      cx += xy[2 * k];
-      cy += xy[2 * k + 1];
-    }
-    cx /= n;
-    cy /= n;
-    sites[g].resize(n);
-    for (int k = 0; k < n; k++) sites[g][k] = Site{xy[2 * k] - cx, xy[2 * k + 1] - cy};
+    sites[g] = centred_sites(xy);
     first_tag[g] = new_cluster((int)r[0], n, bl, tl, r[8] + r[9], r[6], (int)r[12]);
   }
   // the contacts' elastic energy: each owner its grain against every atom that stays, then
@@ -1142,17 +1148,9 @@ void FixMeltCluster::convert_clumps() {
     melt_lattice_discs(discs, spacing_, r_sphere_, xy, bl, tl);
     const int n = xy.size() / 2;
     if (n == 0) error->one(FLERR, "fix melt/cluster: a clump's outline holds no lattice site (spacing too large)");
-    double cx = 0.0, cy = 0.0;
-    for (int k = 0; k < n; k++) {
-      cx += xy[2 * k];
-      cy += xy[2 * k + 1];
-    }
-    cx /= n;
-    cy /= n;
-    sites[b].resize(n);
+    sites[b] = centred_sites(xy);
     host[b].assign(n, -1);
     for (int k = 0; k < n; k++) {
-      sites[b][k] = Site{xy[2 * k] - cx, xy[2 * k + 1] - cy};
       for (size_t d = 0; d < discs.size() && host[b][k] < 0; d += 3)
         if (hypot(xy[2 * k] - discs[d], xy[2 * k + 1] - discs[d + 1]) <= discs[d + 2] - r_sphere_ + 1e-12 * spacing_)
           host[b][k] = sph[b][d / 3];

@@ -34,6 +34,20 @@ def run_stage(module, *args, check=True, env=None):
     return proc
 
 
+def run_deck(exe, deck, variables: dict, cwd, ranks: int = 1):
+    """Run a LIGGGHTS deck (``-var`` per item of ``variables``) in ``cwd`` on ``ranks`` ranks, its
+    log ``cwd/log``; raise with the log's tail if it fails."""
+    from coupling.liggghts import clean_env, mpirun_prefix, tail
+    cmd = (mpirun_prefix(ranks) if ranks > 1 else []) + [str(exe), "-in", str(deck), "-log", str(Path(cwd) / "log"),
+                                                          "-screen", "none"]
+    for k, v in variables.items():
+        cmd += ["-var", k, str(v)]
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=clean_env())
+    if proc.returncode != 0:
+        raise AssertionError(f"LIGGGHTS failed:\n{tail(Path(cwd) / 'log', 8)}\n{proc.stdout[-1500:]}\n{proc.stderr[-1500:]}")
+    return proc
+
+
 def shear_on_ranks(scene_file, packing, tmp_path, *, slip_um, sample_every_um, restart_every_um=None,
                    ranks=(1, 2)) -> dict:
     """The shear stage of a scene (its scene or dem json) from ``packing`` over ``slip_um``, on

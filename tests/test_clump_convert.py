@@ -8,15 +8,13 @@ conversion changes is what the fix reports; a body melts whole, not sphere by sp
 restart lists the live bodies only and resumes; two ranks give the serial run."""
 import math
 import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_deck
 from coupling import atomtypes, clumps, geometry as geo, melt
-from coupling.liggghts import clean_env, mpirun_prefix, tail
 from coupling.scene import load_scene
 
 pytestmark = pytest.mark.slow          # every test here runs LIGGGHTS
@@ -72,13 +70,7 @@ def run(tmp_path, bodies, *, q0, nsteps, every=1, kc=1e-6, ranks=1, nrestart=0, 
         live = int(next(l for l in Path(f"{resume}.rigid").read_text().splitlines() if l and not l.startswith("#")))
         var.update(resume=1, restartfile=resume, infile=f"{resume}.rigid",
                    kefactor=repr(clumps.kinetic_energy_factor(live)))
-    cmd = (mpirun_prefix(ranks) if ranks > 1 else []) + [str(EXE), "-in", str(DECK), "-log", str(tmp_path / "log"),
-                                                          "-screen", "none"]
-    for k, v in var.items():
-        cmd += ["-var", k, str(v)]
-    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=clean_env())
-    if proc.returncode != 0:
-        raise AssertionError(f"LIGGGHTS failed:\n{tail(tmp_path / 'log', 8)}\n{proc.stdout[-1500:]}\n{proc.stderr[-1500:]}")
+    run_deck(EXE, DECK, var, tmp_path, ranks)
     series = np.loadtxt(out, ndmin=2)
     return series, lambda step: dict(zip(COLS, np.loadtxt(f"{out}.{step}.dump", skiprows=9, ndmin=2).T))
 

@@ -6,15 +6,13 @@ grain short of its latent heat stays solid; the viscosity follows the VFT law of
 cluster's temperature; two ranks give the serial run."""
 import math
 import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_deck
 from coupling import atomtypes, geometry as geo, melt
-from coupling.liggghts import clean_env, mpirun_prefix, tail
 from coupling.scene import load_scene
 
 pytestmark = pytest.mark.slow          # every test here runs LIGGGHTS
@@ -49,13 +47,7 @@ def run(tmp_path, *, x, y, vx, vy, w, q0, nsteps, every=1, kc=1e-6, ranks=1, vft
            "kc": repr(kc), "spacing": repr(S), "rs": repr(RS), "k": repr(COEF.k), "c": repr(COEF.c),
            "kappa": repr(COEF.kappa), "nsteps": nsteps, "every": every, "outfile": out, "vft": vft,
            "ghostcut": repr(4 * R)}
-    cmd = (mpirun_prefix(ranks) if ranks > 1 else []) + [str(EXE), "-in", str(DECK), "-log", str(tmp_path / "log"),
-                                                          "-screen", "none"]
-    for k, v in var.items():
-        cmd += ["-var", k, str(v)]
-    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=clean_env())
-    if proc.returncode != 0:
-        raise AssertionError(f"LIGGGHTS failed:\n{tail(tmp_path / 'log', 8)}\n{proc.stdout[-1500:]}\n{proc.stderr[-1500:]}")
+    run_deck(EXE, DECK, var, tmp_path, ranks)
     series = np.loadtxt(out, ndmin=2)
     return series, lambda step: dict(zip(COLS, np.loadtxt(f"{out}.{step}.dump", skiprows=9, ndmin=2).T))
 

@@ -77,13 +77,20 @@ def truncate_after(folder: Path, step: int, smap: dem.StepMap = dem.StepMap()) -
     return wall[keep][-1]
 
 
-def resume_vars(restart: Path, row: np.ndarray) -> dict:
+def resume_vars(restart: Path, row: np.ndarray, clumped: bool = False) -> dict:
     """The deck variables of a run resumed from ``restart``, whose wall row is ``row``: the
-    heat fix's totals restart at zero, so the deck's offsets carry them on."""
+    heat fix's totals restart at zero, so the deck's offsets carry them on.  ``clumped``: the
+    bodies as the restart left them (the .rigid file fix rigid wrote beside it), and the
+    kinetic-energy factor of their count (fix rigid's scalar counts 3 degrees of freedom per
+    body; melting on the fly leaves out the bodies it retired)."""
     col = {name: float(row[i]) if i < len(row) else 0.0 for i, name in enumerate(WALL_COLUMNS)}
-    return {"resume": 1, "restartfile": restart, "wallmode": "append",
-            "wc0": col["W_slide_J"], "wr0": col["W_roll_J"], "wk0": col["W_contacts_J"], "wd0": col["W_damp_J"],
-            "wa0": col["W_dissipated_J"], "wm0": col["W_melt_contacts_J"], "qv0": col["Q_dashpot_J"]}
+    out = {"resume": 1, "restartfile": restart, "wallmode": "append",
+           "wc0": col["W_slide_J"], "wr0": col["W_roll_J"], "wk0": col["W_contacts_J"], "wd0": col["W_damp_J"],
+           "wa0": col["W_dissipated_J"], "wm0": col["W_melt_contacts_J"], "qv0": col["Q_dashpot_J"]}
+    if clumped:
+        rigid = Path(f"{restart}.rigid")
+        out.update(rigidfile=rigid, kefactor=repr(clumps.kinetic_energy_factor(clumps.rigid_file_bodies(rigid))))
+    return out
 
 
 def run(args):
@@ -190,11 +197,7 @@ def run(args):
             write_clumps(work, atoms, bodies, s.length)
         if previous:
             row = truncate_after(work, previous[2], step_map(work))
-            v.update(resume_vars(work / "restart" / previous[1].name, row))
-            if clumped:     # the bodies as the restart left them (fix rigid wrote them beside it)
-                v.update(rigidfile=work / "restart" / (previous[1].name + ".rigid"))
-                if flash:   # the bodies still solid: fix rigid's scalar counts 3 degrees of freedom each
-                    v.update(kefactor=repr(clumps.kinetic_energy_factor(clumps.rigid_file_bodies(v["rigidfile"]))))
+            v.update(resume_vars(work / "restart" / previous[1].name, row, clumped))
             print(f"[shear] resuming the interrupted run at {resume_position(work, previous[2], s)}",
                   file=sys.stderr, flush=True)
         else:
@@ -285,11 +288,8 @@ def run_phases(work: Path, v: dict, s, ranks: int, logs: Path, k: int, clock=Non
             (work / name).unlink(missing_ok=True)
         v2 = {key: val for key, val in v.items() if key != "restartstep"}
     elif switched:                        # from the restart at the chunk's start
-        restart = work / "restart" / f"shear.{n1}.restart"
-        v2 = dict(v, **resume_vars(restart, row), restartstep=smap(n1))
-        if v.get("clumps") == 1:          # the bodies as that restart left them (fix rigid wrote them beside it)
-            rigid = Path(f"{restart}.rigid")
-            v2.update(rigidfile=rigid, kefactor=repr(clumps.kinetic_energy_factor(clumps.rigid_file_bodies(rigid))))
+        v2 = dict(v, **resume_vars(work / "restart" / f"shear.{n1}.restart", row, v.get("clumps") == 1),
+                  restartstep=smap(n1))
     else:                                 # part 2 interrupted: the caller resumed it from its last restart
         v2 = v
     if n1 > 0:
