@@ -188,8 +188,9 @@ def second_pass(ns: NetworkSamples, *, k_c: float, cp: float, velocity: float, s
     or a ``network.CholeskySolver`` of PETSc/CHOLMOD/scipy), with ``sweeps``
     steps of iterative refinement (none by default: on dry_H45 at 1 m/s the pass's energy
     error is 1.5e-14 without, 1.1e-14 with one, which cost 14 % of the pass).  The patterns, their orderings and (``keep_factors``) the
-    factorisations are kept in ``ns.pairs``: the passes of the other velocities only
-    refactorise numerically.  method "lu": the former path (the links
+    symbolic analyses are kept in ``ns.pairs``: the passes of the other velocities only
+    refactorise numerically, into value and factor arrays that every sample of the process
+    shares (``_sample_buffers``).  method "lu": the former path (the links
     rebuilt, a matrix assembled and a sparse LU per sub-step, ``ImplicitNetwork.step``), kept
     as the reference of the tests and the "before" of bench-thermal.  Both solve the same
     systems; the answers agree to round-off.  ``rule``: where each sub-step takes the
@@ -264,6 +265,19 @@ def _petsc_sample(pat, a0, a1, Cp, dt, th, src, ws, sweeps, keep, backend):
     return out
 
 
+_BUFFERS: dict = {}
+
+
+def _sample_buffers(kind: str, count: int, size: int) -> list:
+    """``count`` arrays of at least ``size`` doubles, the same from one call to the next while
+    they are large enough (grown by a quarter more than asked)."""
+    bufs = _BUFFERS.get(kind, [])
+    if len(bufs) < count or any(b.size < size for b in bufs[:count]):
+        bufs = [np.empty(int(1.25 * size)) for _ in range(max(count, len(bufs)))]
+        _BUFFERS[kind] = bufs
+    return bufs[:count]
+
+
 def _native_sample(pat, a0, a1, Cp, dt, th, src, ws, sweeps, keep, threads):
     """The sub-steps of one sample with the native Cholesky: the matrices of all sub-steps
     (a0 (1 - w) + a1 w) factorised together (on ``threads`` threads: they do not depend on
@@ -274,14 +288,10 @@ def _native_sample(pat, a0, a1, Cp, dt, th, src, ws, sweeps, keep, threads):
         chol = Cholesky(pat["indptr"], pat["indices"])          # the analysis: once per pattern
         if keep:
             pat[("solver", "native")] = chol
-    # the values and factors of the sub-steps in arrays kept with the pattern: every velocity's
-    # pass refills them (new arrays of this size per call cost their page faults each time)
-    bufs = pat.get(("buffers", "native"))
-    if bufs is None or len(bufs[0]) != len(ws):
-        bufs = ([np.empty(a0.size) for _ in ws], [np.empty(chol.nnz_factor) for _ in ws])
-        if keep:
-            pat[("buffers", "native")] = bufs
-    values, factors = bufs
+    # the values and factors of the sub-steps in the process's arrays, refilled by every sample
+    # (new arrays per sample would cost their page faults each time: as much as the arithmetic)
+    values = [buf[:a0.size] for buf in _sample_buffers("values", len(ws), a0.size)]
+    factors = [buf[:chol.nnz_factor] for buf in _sample_buffers("factors", len(ws), chol.nnz_factor)]
     for v, w in zip(values, ws):
         np.multiply(a0, 1.0 - w, out=v)
         v += a1 * w

@@ -311,19 +311,24 @@ class CoupledStep:
         cache = getattr(self, "_pattern", None)
         if cache is None or cache["n"] != n or cache["rows"].size != rows.size \
                 or not (np.array_equal(cache["rows"], rows) and np.array_equal(cache["cols"], cols)):
-            key = rows.astype(np.int64) * n + cols
-            uniq, slot = np.unique(key, return_inverse=True)     # sorted by row, then column
-            indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+            from coupling import native
+            if native.available():                            # linear time (a counting sort)
+                indptr, indices, _, _ = native.coo_to_csr(n, rows, cols)
+                slot = native.coo_slots(indptr, indices, rows, cols)
+            else:
+                key = rows.astype(np.int64) * n + cols
+                uniq, slot = np.unique(key, return_inverse=True)     # sorted by row, then column
+                indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+                indices = (uniq % n).astype(np.int32)
             cache = {"n": n, "rows": rows.copy(), "cols": cols.copy(), "slot": slot,
-                     "indptr": indptr, "indices": (uniq % n).astype(np.int32)}
+                     "indptr": indptr, "indices": indices}
             self._pattern = cache
         data = np.bincount(cache["slot"], weights=vals, minlength=cache["indices"].size)
         return sp.csr_matrix((data, cache["indices"], cache["indptr"]), shape=(n, n), copy=False)
 
     def _grain_solver(self, A: sp.csr_matrix):
         """A CholeskySolver for A: the previous one with its values refilled when A has its
-        pattern (its symbolic analysis reused), else a new one (which takes over the former
-        native one's work buffer)."""
+        pattern (its symbolic analysis reused), else a new one."""
         from coupling.network import CholeskySolver
         s = self._solver
         if s is not None and s.indices.size == A.indices.size and np.array_equal(s.indptr, A.indptr) \
@@ -333,8 +338,6 @@ class CoupledStep:
             return s
         new = CholeskySolver(A.indptr, A.indices, A.data, backend=self.backend)
         if s is not None:
-            if self.backend == "native-amd":
-                new._native.adopt_work(s._native)
             s.destroy()
         self._solver = new
         return new

@@ -192,3 +192,58 @@ def test_native_cholesky_refuses_a_matrix_that_is_not_positive_definite():
     b = rng.normal(size=n)
     assert np.allclose(_dense(pat, values) @ ch.solve_with(f, b), b, rtol=0, atol=1e-12)
     ch.close()
+
+
+def test_shared_work_buffer_serves_patterns_of_any_size_bit_for_bit():
+    """Every native factorisation of the process shares one work buffer (native._shared_work):
+    a small pattern, a larger one that grows the buffer, a failed factorisation, then the small
+    one again give each the factors of a fresh process (a fresh buffer) to the last bit."""
+    from coupling import native
+    rng = np.random.default_rng(33)
+
+    def case(n, m):
+        pat = pair_pattern(*_links(rng, n, m), *_links(rng, n, m), n)
+        v = pat["lap0"] + 0.5 * pat["lap1"]
+        v[pat["diag"]] += rng.uniform(0.1, 3.0, n)
+        return native.Cholesky(pat["indptr"], pat["indices"]), v
+
+    small, big = case(80, 200), case(400, 1200)
+    native._WORK[0] = np.zeros(0)                     # a fresh process
+    ref_small = small[0].factor_many([small[1]])[0].copy()
+    native._WORK[0] = np.zeros(0)
+    ref_big = big[0].factor_many([big[1]] * 3, threads=2)[0].copy()
+    for (ch, v), f in ((small, ref_small), (big, ref_big)):           # and they are the factors
+        A = sp.csr_matrix((v, ch.indices, ch.indptr), shape=(ch.n, ch.n))
+        b = rng.normal(size=ch.n)
+        assert np.allclose(A @ ch.solve_with(f, b), b, rtol=0, atol=1e-10)
+    native._WORK[0] = np.zeros(0)
+    assert np.array_equal(small[0].factor_many([small[1]])[0], ref_small)
+    assert np.array_equal(big[0].factor_many([big[1]] * 3, threads=2)[0], ref_big)   # grows the buffer
+    bad = big[1].copy()
+    bad[0] = -1.0
+    with pytest.raises(np.linalg.LinAlgError):
+        big[0].factor_many([bad])
+    assert np.array_equal(small[0].factor_many([small[1]])[0], ref_small)
+    assert np.array_equal(big[0].factor_many([big[1]])[0], ref_big)
+
+
+def test_coo_slots_place_every_entry_where_its_row_and_column_are():
+    """native.coo_slots (CoupledStep's assembly): entry k lands at the position of its own
+    (row, column) in the compressed rows, duplicates at the same place, so that summing the
+    values by slot is the matrix scipy assembles; an entry outside the pattern is refused."""
+    from coupling import native
+    rng = np.random.default_rng(34)
+    n, m = 60, 500
+    rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
+    vals = rng.normal(size=m)
+    indptr, indices, _, _ = native.coo_to_csr(n, rows, cols)
+    slot = native.coo_slots(indptr, indices, rows, cols)
+    row_of = np.repeat(np.arange(n), np.diff(indptr))
+    assert np.array_equal(row_of[slot], rows) and np.array_equal(indices[slot], cols)
+    A = sp.csr_matrix((np.bincount(slot, weights=vals, minlength=indices.size), indices, indptr), shape=(n, n))
+    ref = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).toarray()
+    assert np.allclose(A.toarray(), ref, rtol=0, atol=1e-14)
+    absent = next((r, c) for r in range(n) for c in range(n)
+                  if c not in indices[indptr[r]:indptr[r + 1]])
+    with pytest.raises(ValueError, match="not in the pattern"):
+        native.coo_slots(indptr, indices, [absent[0]], [absent[1]])

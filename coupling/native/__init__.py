@@ -4,6 +4,7 @@ environment variable GOUGE_SPARSE_LIB names another build)."""
 from __future__ import annotations
 
 import ctypes
+import threading
 import os
 from pathlib import Path
 
@@ -56,6 +57,8 @@ def _declare(lib):
     lib.gm_chol_flops.argtypes = [vp]
     lib.gm_coo_to_csr.restype = ctypes.c_long
     lib.gm_coo_to_csr.argtypes = [ctypes.c_int, ctypes.c_long, ip, ip, ctypes.c_void_p, ctypes.c_void_p, ip, ip, dp, dp]
+    lib.gm_coo_slots.restype = ctypes.c_int
+    lib.gm_coo_slots.argtypes = [ctypes.c_long, ip, ip, ip, ip, np.ctypeslib.ndpointer(np.int64, flags="C")]
     lib.gm_chol_nnz.restype = ctypes.c_long
     lib.gm_chol_nnz.argtypes = [vp]
     lib.gm_chol_free.restype = None
@@ -73,6 +76,19 @@ def default_threads() -> int:
     if value < 1:
         raise ValueError(f"GOUGE_THREADS={raw!r}: expected a whole number of threads >= 1")
     return value
+
+
+# One work buffer for every factorisation of the process (the C side keeps it zero): a new
+# pattern (each network sample has its own) then costs no fresh zeroed pages, whose faults
+# cost as much as its factorisations.  The lock keeps two Python threads from sharing it.
+_WORK = [np.zeros(0)]
+_WORK_LOCK = threading.Lock()
+
+
+def _shared_work(need: int) -> np.ndarray:
+    if _WORK[0].size < need:
+        _WORK[0] = np.zeros(int(1.25 * need))
+    return _WORK[0]
 
 
 def available() -> bool:
@@ -107,6 +123,26 @@ def coo_to_csr(n: int, rows, cols, a=None, b=None):
     if nnz < 0:
         raise ValueError(f"coo_to_csr: an index outside [0, {n})")
     return indptr, indices[:nnz].copy(), xa[:nnz].copy(), xb[:nnz].copy()
+
+
+def coo_slots(indptr, indices, rows, cols) -> np.ndarray:
+    """The position in ``indices`` (a compressed-row pattern with sorted columns, as
+    ``coo_to_csr`` makes it) of each entry (rows[k], cols[k]); ValueError if one is missing."""
+    lib = _load()
+    if lib is None:
+        raise RuntimeError(f"the native library is not built: {_error}")
+    rows = np.ascontiguousarray(rows, dtype=np.int32)
+    cols = np.ascontiguousarray(cols, dtype=np.int32)
+    indptr = np.ascontiguousarray(indptr, dtype=np.int32)
+    indices = np.ascontiguousarray(indices, dtype=np.int32)
+    if cols.size != rows.size:
+        raise ValueError("coo_slots: rows and cols differ in length")
+    if rows.size and (rows.min() < 0 or rows.max() >= indptr.size - 1):
+        raise ValueError(f"coo_slots: a row outside [0, {indptr.size - 1})")
+    slot = np.empty(rows.size, np.int64)
+    if lib.gm_coo_slots(rows.size, rows, cols, indptr, indices, slot) != 0:
+        raise ValueError("coo_slots: an entry is not in the pattern")
+    return slot
 
 
 class Cholesky:
@@ -149,26 +185,17 @@ class Cholesky:
             factors = [np.empty(self.nnz_factor) for _ in range(count)]
         threads = max(1, min(int(threads), count))
         need = threads * int(self._lib.gm_chol_batch_work(self._h))
-        if getattr(self, "_work", None) is None or self._work.size < need:
-            self._work = np.zeros(need)            # the C side keeps its work vectors zero
         ptrs = lambda arrs: (ctypes.c_void_p * count)(*[a.ctypes.data for a in arrs])      # noqa: E731
         status = np.zeros(count, np.int32)
-        bad = self._lib.gm_chol_factor_batch(self._h, self.indptr, self.indices, count, ptrs(vals), ptrs(factors),
-                                             self._work, status, threads)
+        with _WORK_LOCK:
+            work = _shared_work(need)
+            bad = self._lib.gm_chol_factor_batch(self._h, self.indptr, self.indices, count, ptrs(vals),
+                                                 ptrs(factors), work, status, threads)
         if bad:
             m = int(np.nonzero(status)[0][0])
             raise np.linalg.LinAlgError(f"native Cholesky: matrix {m} is not positive definite "
                                         f"(pivot of row {status[m] - 1} <= 0)")
         return factors
-
-    def adopt_work(self, other: "Cholesky") -> None:
-        """Take over the work buffer of ``other`` (a Cholesky no longer used; the C side keeps
-        the buffer zero): a new pattern's factorisations then reuse it instead of allocating
-        a zeroed one and faulting its pages in (a few MB: as long as a factorisation here)."""
-        w = getattr(other, "_work", None)
-        if w is not None and (getattr(self, "_work", None) is None or self._work.size < w.size):
-            self._work = w
-            other._work = None
 
     def solve_with(self, factor: np.ndarray, b) -> np.ndarray:
         """(L L^T)^-1 b with a factor of ``factor_many``."""

@@ -353,3 +353,22 @@ long gm_coo_to_csr(int n, long m, const int *ri, const int *ci, const double *va
     Ap[n] = (int)w;
     return w;
 }
+
+/* Where each of the m entries (ri[k], ci[k]) lands in a compressed-row pattern (Ap, Ai: columns
+ * sorted within rows, every entry present, as gm_coo_to_csr makes it): slot[k], by a binary
+ * search in its row.  Returns 0, or -1 when an entry is not in the pattern. */
+int gm_coo_slots(long m, const int *ri, const int *ci, const int *Ap, const int *Ai, long *slot)
+{
+    for (long k = 0; k < m; k++) {
+        int lo = Ap[ri[k]], hi = Ap[ri[k] + 1] - 1;
+        const int c = ci[k];
+        while (lo < hi) {
+            const int mid = lo + (hi - lo) / 2;
+            if (Ai[mid] < c) lo = mid + 1;
+            else hi = mid;
+        }
+        if (lo > hi || Ai[lo] != c) return -1;
+        slot[k] = lo;
+    }
+    return 0;
+}
