@@ -559,5 +559,11 @@ class Store:
         lo, hi = self.offsets[k], self.offsets[k + 1]
         return {key: ds[lo:hi] for key, ds in self.f["contacts"].items() if key != "offsets"}
 
+    def contact_columns(self, keys) -> dict:
+        """Whole columns of the contacts of every sample (rows offsets[k]:offsets[k + 1] are
+        sample k's), one read each: for a loop over all samples that needs a few columns, far
+        cheaper than ``contacts(k)`` per sample (every column, one compressed read each)."""
+        return {key: self.f["contacts"][key][()] for key in keys}
+
     def time_s(self) -> np.ndarray:
         return self.steps * self.attrs["timestep_s"]

@@ -52,14 +52,16 @@ def load_samples(store: Store, points: bool = False) -> NetworkSamples:
     n = int(g.sum())
     ns = store.steps.size
     links, walls, wall_points = [], np.zeros((ns, n)), []
+    cols = store.contact_columns(("id1", "id2", "kind") + (("cx",) if points else ()))
+    off = store.offsets
     for k in range(ns):
-        c = store.contacts(k)
+        c = {key: v[off[k]:off[k + 1]] for key, v in cols.items()}
         lk, wk = grain_links(c["id1"], c["id2"], c["kind"], idx, 1.0)
         links.append((lk.i, lk.j))
         for w in WALLS:
             walls[k] += np.bincount(wk[w], minlength=n)
         if points:
-            wall_points.append({w: (wk[w], np.asarray(c["cx"])[np.asarray(c["kind"]) == w]) for w in WALLS})
+            wall_points.append({w: (wk[w], c["cx"][c["kind"] == w]) for w in WALLS})
     heat = store.field("heat_J")
     w = store.wall()
     slip = np.interp(store.steps, w["step"], w["slip_m"], left=0.0)

@@ -274,13 +274,14 @@ class CoupledStep:
 
     (the grain network plus one dense block on the grains touching each rock: one sparse
     Cholesky, ``coupling.network.CholeskySolver``, its symbolic analysis reused while the
-    pattern stays the same, with one refinement step); then each rock R0 T_r = b_r + phi^T Q
-    (a triangular solve pair, and one of refinement).  The answer is the monolithic system's to round-off; the
-    powers Q the grains lose are those the rocks receive, so the energy is conserved to the
-    round-off of the solves."""
+    pattern stays the same, with ``sweeps`` refinement steps, default one); then each rock
+    R0 T_r = b_r + phi^T Q (a triangular solve pair, and ``rock_sweeps`` of refinement, default
+    ``sweeps``).  The answer is the monolithic system's to round-off; the powers Q the grains
+    lose are those the rocks receive, so the energy is conserved to the round-off of the
+    solves."""
 
     def __init__(self, capacity: np.ndarray, lower: RockOperators, upper: RockOperators | None = None,
-                 backend: str | None = None, sweeps: int = 1):
+                 backend: str | None = None, sweeps: int = 1, rock_sweeps: int | None = None):
         from coupling.network import default_backend
         self.C = np.asarray(capacity, float)
         self.rocks = [r for r in (lower, upper) if r is not None]
@@ -290,6 +291,7 @@ class CoupledStep:
         # the native Cholesky in an AMD order made once per pattern (else PETSc's own, AMD)
         self.backend = backend or {"native": "native-amd", "petsc-natural": "petsc", "mpi": "mpi"}.get(default_backend(), "splu")
         self.sweeps = sweeps
+        self.rock_sweeps = sweeps if rock_sweeps is None else rock_sweeps
         self._factors = {}                                    # dt -> [_RockFactor per rock]
         self._solver = None                                   # the grain system's, while its pattern holds
         self._factor_pool = []                                # arrays for the native factors
@@ -521,7 +523,7 @@ class CoupledStep:
                     Q = H @ (T_g_new[gi] - ycs[r_i])          # W through each contact, into the rock
                     b[f.s] += _spread(lo, hi, wt, Q, f.s.size)
             T = f.lu.solve(b)
-            for _ in range(self.sweeps):                      # the rock's residual is its energy error
+            for _ in range(self.rock_sweeps):                 # the rock's residual is its energy error
                 T += f.lu.solve(b - f.R0 @ T)
             T_r_new.append(T)
         far = [float(np.sum(r.K @ T) + np.sum(r.K_far @ np.full(r.n_far, r.t_far))) for r, T in zip(self.rocks, T_r_new)]

@@ -19,6 +19,11 @@ from .coupled import CoupledStep, RockOperators
 
 
 UM = 1e-6
+# The pass's refinement steps (CoupledStep): none on the grain system, one on each rock.  On
+# thermal_rock at 1 m/s (FEM rocks) the energy error is -1.2e-13 with one on both, -2.3e-13
+# with these, -1.0e-12 with none; the grains' refinement costs 6 % of an FEM sub-step, 12 %
+# of a chain one.
+SWEEPS = {"sweeps": 0, "rock_sweeps": 1}
 
 
 def _frame(x: np.ndarray, slip: float, kind: int) -> np.ndarray:
@@ -127,7 +132,7 @@ def rock_pass(ns: NetworkSamples, lower: RockOperators, upper: RockOperators, *,
     rocks = (lower, upper)
     C = ns.mass * cp
     if method == "schur":
-        step = CoupledStep(C, lower, upper)
+        step = CoupledStep(C, lower, upper, **SWEEPS)
     elif method == "monolithic":
         from .coupled import MonolithicStep
         step = MonolithicStep(C, lower, upper)

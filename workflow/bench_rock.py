@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     from coupling.scene import read_json
     from coupling.store import Store
     from fem.coupled import CoupledStep, MonolithicStep
-    from fem.rock_pass import LOWER, UPPER, build_rocks, rock_size, wall_contacts
+    from fem.rock_pass import LOWER, SWEEPS, UPPER, build_rocks, rock_size, wall_contacts
     scene = read_json(args.scene)
     with Store(args.store) as st:
         slab = st.attrs["slab_thickness_m"]
@@ -150,7 +150,7 @@ def main(argv=None) -> int:
     contacts = [wall_contacts(ns, kk, w, k_c) for w in (LOWER, UPPER)]
     power = np.full(C.size, 1e-6)
     def timed(cls, o, label, profile=False):
-        step = cls(C, o, o)
+        step = cls(C, o, o, **SWEEPS) if cls is CoupledStep else cls(C, o, o)     # as the pass runs it
         T, T_r = np.full(C.size, 300.0), [np.full(o.K.shape[0], 300.0)] * 2
         T, T_r, _ = step.step(T, T_r, 1e-6, links, k_c, contacts, source=power)    # (factorises the rocks)
         t0 = time.perf_counter()
@@ -192,7 +192,7 @@ def main(argv=None) -> int:
     n_int = max(1, args.steps // 4)
     ds_common = common_interval(ns)
     for name, o in ops.items():
-        step = CoupledStep(C, o, o)
+        step = CoupledStep(C, o, o, **SWEEPS)
         T, T_r = np.full(C.size, 300.0), [np.full(o.K.shape[0], 300.0)] * 2
         dt, subs = interval_substeps(ns, kk - 1, k_c=k_c, velocity=1.0, substeps=4, ds_common=ds_common)
         T, T_r, _ = step.steps(T, T_r, dt, subs)[-1]                  # (factorises the rocks)
