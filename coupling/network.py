@@ -325,6 +325,12 @@ class CholeskySolver:
             if self._fresh:
                 self._native.factor(self.data if self._src is None else self.data[self._src])
                 self._fresh = False
+            if b.ndim == 2:                              # several right-hand sides (columns)
+                if self._perm is None:
+                    return self._native.solve_many_with(self._native._factor, b)
+                x = np.empty_like(b)
+                x[self._perm] = self._native.solve_many_with(self._native._factor, b[self._perm])
+                return x
             if self._perm is None:
                 return self._native.solve(b)
             x = np.empty(self.n)

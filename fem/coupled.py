@@ -210,9 +210,7 @@ class SPDFactor:
         b = np.asarray(b, float)
         if self._lu is not None:
             return self._lu.solve(b)
-        if b.ndim == 1:
-            return self._chol.solve(b, sweeps=0)
-        return np.column_stack([self._chol.solve(b[:, c], sweeps=0) for c in range(b.shape[1])])
+        return self._chol.solve(b, sweeps=0)        # one right-hand side or the columns of b, at once
 
 
 class _RockFactor:
@@ -299,7 +297,10 @@ class CoupledStep:
     def factors(self, dt: float) -> list:
         f = self._factors.get(dt)
         if f is None:
-            f = [_RockFactor(r, dt) for r in self.rocks]
+            f = []
+            for r in self.rocks:                              # one factor for a rock given twice
+                same = [g for q, g in zip(self.rocks, f) if q is r]
+                f.append(same[0] if same else _RockFactor(r, dt))
             if len(self._factors) >= 2:                       # keep the last two dt
                 self._factors.pop(next(iter(self._factors)))
             self._factors[dt] = f

@@ -247,3 +247,25 @@ def test_coo_slots_place_every_entry_where_its_row_and_column_are():
                   if c not in indices[indptr[r]:indptr[r + 1]])
     with pytest.raises(ValueError, match="not in the pattern"):
         native.coo_slots(indptr, indices, [absent[0]], [absent[1]])
+
+
+def test_native_solve_of_several_sides_is_each_single_solve_bit_for_bit():
+    """native.Cholesky.solve_many_with (the rock's interface block, SPDFactor on columns): for
+    1 to 7 right-hand sides at once (groups of 4 and the rest), each column is the answer of
+    solve_with to the last bit, and solves its system."""
+    from coupling import native
+    rng = np.random.default_rng(35)
+    n = 200
+    pat = pair_pattern(*_links(rng, n, 500), *_links(rng, n, 500), n)
+    v = pat["lap0"] + 0.7 * pat["lap1"]
+    v[pat["diag"]] += rng.uniform(0.1, 3.0, n)
+    ch = native.Cholesky(pat["indptr"], pat["indices"])
+    f, = ch.factor_many([v])
+    A = _dense(pat, v)
+    for k in (1, 2, 3, 4, 7):
+        B = rng.normal(size=(n, k))
+        X = ch.solve_many_with(f, B)
+        for c in range(k):
+            assert np.array_equal(X[:, c], ch.solve_with(f, B[:, c]))
+        assert np.allclose(A @ X, B, rtol=0, atol=1e-10)
+    ch.close()

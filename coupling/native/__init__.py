@@ -57,6 +57,8 @@ def _declare(lib):
     lib.gm_chol_flops.argtypes = [vp]
     lib.gm_coo_to_csr.restype = ctypes.c_long
     lib.gm_coo_to_csr.argtypes = [ctypes.c_int, ctypes.c_long, ip, ip, ctypes.c_void_p, ctypes.c_void_p, ip, ip, dp, dp]
+    lib.gm_chol_solve_many.restype = None
+    lib.gm_chol_solve_many.argtypes = [vp, dp, dp, ctypes.c_int]
     lib.gm_coo_slots.restype = ctypes.c_int
     lib.gm_coo_slots.argtypes = [ctypes.c_long, ip, ip, ip, ip, np.ctypeslib.ndpointer(np.int64, flags="C")]
     lib.gm_chol_nnz.restype = ctypes.c_long
@@ -204,6 +206,17 @@ class Cholesky:
             raise ValueError("native Cholesky: sizes do not match the pattern")
         self._lib.gm_chol_solve_with(self._h, factor, x)
         return x
+
+    def solve_many_with(self, factor: np.ndarray, B) -> np.ndarray:
+        """(L L^T)^-1 B for the columns of B (n x k) at once, with a factor of ``factor_many``:
+        the factor read once for all of them, each column the answer of ``solve_with`` to the
+        last bit."""
+        X = np.array(B, dtype=float, copy=True, order="C")
+        if X.ndim != 2 or X.shape[0] != self.n or factor.size != self.nnz_factor:
+            raise ValueError("native Cholesky: sizes do not match the pattern")
+        if X.shape[1]:
+            self._lib.gm_chol_solve_many(self._h, factor, X, X.shape[1])
+        return X
 
     def flops(self) -> float:
         """Multiply-adds of one numeric factorisation."""

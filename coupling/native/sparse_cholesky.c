@@ -133,22 +133,55 @@ fail:
 
 long gm_chol_nnz(const gm_chol *c) { return c->nnz_l; }
 
-/* x = (L L^T)^-1 b, in place in xb, with a factor Lx of gm_chol_factor_batch. */
-void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
+/* X = (L L^T)^-1 B for K right-hand sides, in place in xb (entry (i, r) at xb[i * K + r]),
+ * with a factor Lx of gm_chol_factor_batch: L Y = B by columns of L (each entry read once for
+ * the K sides), then L^T X = Y by rows, each row's sum in two partial sums (even and odd
+ * entries: two chains of additions instead of one, whose latency bounds this sweep).  Each
+ * side's arithmetic is the same for any K, so a side's answer does not depend on the sides
+ * solved with it, to the last bit.  K is a constant in each instance (always inlined). */
+static inline __attribute__((always_inline)) void solve_k(const gm_chol *c, const double *Lx, double *restrict xb,
+                                                          const int K)
 {
     const int n = c->n;
     const long *Lp = c->Lp;
     const int *Li = c->Li;
-    for (int j = 0; j < n; j++) {                  /* L y = b */
-        const double yj = xb[j] / Lx[Lp[j]];
-        xb[j] = yj;
-        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) xb[Li[q]] -= Lx[q] * yj;
+    for (int j = 0; j < n; j++) {                  /* L Y = B */
+        const double d = Lx[Lp[j]];
+        double y[4];
+        for (int r = 0; r < K; r++) y[r] = xb[(long)j * K + r] = xb[(long)j * K + r] / d;
+        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) {
+            const double l = Lx[q];
+            double *xi = xb + (long)Li[q] * K;
+            for (int r = 0; r < K; r++) xi[r] -= l * y[r];
+        }
     }
-    for (int j = n - 1; j >= 0; j--) {             /* L^T x = y */
-        double s = xb[j];
-        for (long q = Lp[j] + 1; q < Lp[j + 1]; q++) s -= Lx[q] * xb[Li[q]];
-        xb[j] = s / Lx[Lp[j]];
+    for (int j = n - 1; j >= 0; j--) {             /* L^T X = Y */
+        double s0[4], s1[4];
+        for (int r = 0; r < K; r++) s0[r] = s1[r] = 0.0;
+        long q = Lp[j] + 1;
+        const long end = Lp[j + 1];
+        for (; q + 1 < end; q += 2) {
+            const double l0 = Lx[q], l1 = Lx[q + 1];
+            const double *x0 = xb + (long)Li[q] * K, *x1 = xb + (long)Li[q + 1] * K;
+            for (int r = 0; r < K; r++) {
+                s0[r] += l0 * x0[r];
+                s1[r] += l1 * x1[r];
+            }
+        }
+        if (q < end) {
+            const double l0 = Lx[q];
+            const double *x0 = xb + (long)Li[q] * K;
+            for (int r = 0; r < K; r++) s0[r] += l0 * x0[r];
+        }
+        const double d = Lx[Lp[j]];
+        for (int r = 0; r < K; r++) xb[(long)j * K + r] = (xb[(long)j * K + r] - (s0[r] + s1[r])) / d;
     }
+}
+
+/* x = (L L^T)^-1 b, in place in xb, with a factor Lx of gm_chol_factor_batch. */
+void gm_chol_solve_with(const gm_chol *c, const double *Lx, double *xb)
+{
+    solve_k(c, Lx, xb, 1);
 }
 
 /* Up to GM_LANES numeric factorisations of value sets Ax[m] on the analysed pattern (Ap, Ai as
@@ -371,4 +404,30 @@ int gm_coo_slots(long m, const int *ri, const int *ci, const int *Ap, const int 
         slot[k] = lo;
     }
     return 0;
+}
+
+/* k right-hand sides at once: X = (L L^T)^-1 B in place in xb, entry (i, r) at xb[i * k + r];
+ * each solution that of gm_chol_solve_with to the last bit (solve_k). */
+void gm_chol_solve_many(const gm_chol *c, const double *Lx, double *xb, int k)
+{
+    switch (k) {
+    case 1: solve_k(c, Lx, xb, 1); return;
+    case 2: solve_k(c, Lx, xb, 2); return;
+    case 3: solve_k(c, Lx, xb, 3); return;
+    case 4: solve_k(c, Lx, xb, 4); return;
+    default: break;
+    }
+    /* more: in groups of 4 through a copy (a group's rows contiguous) */
+    const int n = c->n;
+    double *tmp = malloc(sizeof(double) * (size_t)n * 4);
+    if (!tmp) return;
+    for (int r0 = 0; r0 < k; r0 += 4) {
+        const int kk = k - r0 < 4 ? k - r0 : 4;
+        for (int i = 0; i < n; i++)
+            for (int r = 0; r < kk; r++) tmp[(long)i * kk + r] = xb[(long)i * k + r0 + r];
+        gm_chol_solve_many(c, Lx, tmp, kk);
+        for (int i = 0; i < n; i++)
+            for (int r = 0; r < kk; r++) xb[(long)i * k + r0 + r] = tmp[(long)i * kk + r];
+    }
+    free(tmp);
 }
