@@ -68,6 +68,11 @@ def _stage_rules(st: pipeline.Stage, scene: dict, r: str, src: str, kc: str | No
     return _rule(f"{r}/{st.output}", prereqs, ["@mkdir -p " + f"{r}/logs", cmd])
 
 
+# the relative cost of one thermal_rock pass by boundary (measured: FEM rock about 29 s, chain
+# 13 s, walls at 300 K 7 s on dry_H45), for the order make -j starts them in
+PASS_COST = {"fem": 3, "chain": 2, "fixed": 1}
+
+
 def _thermal_rock_rules(scene: dict, r: str, src: str, kc: str | None, prereqs: list[str]) -> str:
     """thermal_rock as independent file targets: one pass per boundary and velocity, the
     verification of the rock operators, then one gather step (so that make -j runs the
@@ -76,9 +81,10 @@ def _thermal_rock_rules(scene: dict, r: str, src: str, kc: str | None, prereqs: 
     sc = f"{r}/scene.json"
     kc_arg = f" --kc {kc}" if kc else ""
     log = f"{r}/logs/thermal_rock"
-    rules, files = [], []
+    rules, files, cost = [], [], []
     for boundary, velocity, rel in pass_files(scene):
         files.append(f"{r}/{rel}")
+        cost.append(PASS_COST.get(boundary, 0))
         rules.append(_rule(files[-1], prereqs, [
             f"@mkdir -p {r}/logs $(@D)",
             f"{_launch(scene)}$(PY) -m workflow.stages.thermal_rock pass --scene {sc} --store {src}/store.h5{kc_arg} "
@@ -87,7 +93,10 @@ def _thermal_rock_rules(scene: dict, r: str, src: str, kc: str | None, prereqs: 
     rules.append(_rule(verify, [sc, "fem/verify.py", "fem/coupled.py", "fem/mesh.py"], [
         f"@mkdir -p {r}/logs $(@D)",
         f"$(PY) -m workflow.stages.thermal_rock verify --scene {sc} --out $@ 2>&1 | tee {log}_verify.txt"]))
-    rules.append(_rule(f"{r}/thermal_rock.h5", [sc, verify] + files, [
+    # the longest passes first (make -j starts the prerequisites in this order: the FEM rocks
+    # then end together instead of one running alone at the end)
+    longest_first = [f for _, f in sorted(zip(cost, files), key=lambda t: -t[0])]
+    rules.append(_rule(f"{r}/thermal_rock.h5", [sc, verify] + longest_first, [
         f"$(PY) -m workflow.stages.thermal_rock gather --scene {sc} --store {src}/store.h5{kc_arg} "
         f"--verify {verify} --passes {' '.join(files)} --out $@ 2>&1 | tee {log}.txt"]))
     return "".join(rules)
