@@ -110,6 +110,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       fix_m_(NULL), mineral_(NULL) {
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
   for (int k = 0; k < 3; k++) wall_mean_[k] = 0.0;
+  mode_ = 15;                      // every option on until pre_force knows better
   int iarg = 3;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "heat") == 0 && iarg + 1 < narg) {
@@ -399,6 +400,15 @@ void FixHeatFriction::pre_force(int) {
   type_ = atom->type;
   dash_ = melt_ ? melt_->dashpot_dv() : NULL;
   q_ = fix_q_->vector_atom;
+  // the options of this step's contacts (contact_t): melt if there are dashpots or melt
+  // contacts, or any atom of melt_type here (local or ghost: give() sends such a contact's
+  // heat to its melt side)
+  bool melt = dash_ != NULL || records_;
+  if (!melt && melt_type_ > 0) {
+    const int nall = atom->nlocal + atom->nghost;
+    for (int i = 0; i < nall && !melt; i++) melt = type_[i] == melt_type_;
+  }
+  mode_ = (all_ ? 1 : 0) | (rolling_ ? 2 : 0) | (conduct_ ? 4 : 0) | (melt ? 8 : 0);
   double **v = atom->v, **omega = atom->omega;
   for (int i = 0; i < nlocal_; i++) {
     double *s = v0_ + 3 * i;
@@ -499,7 +509,7 @@ void FixHeatFriction::end_of_step() {
       kwork += share * kick;
       kstored += share * l[6] * dn;
       kdamp += share * l[7] * dn;
-      if (all_) give(i, j, 0.5 * (l[6] * dn - kick) * dt);
+      if (all_) give<true>(i, j, 0.5 * (l[6] * dn - kick) * dt);
       w_melt_local_ += share * (l[6] * dn - kick) * dt;
       if (mask_[i] & wallbit_) {
         pw -= l[0] * v[i][0] + l[1] * v[i][1];

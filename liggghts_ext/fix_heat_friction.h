@@ -53,6 +53,13 @@ class FixHeatFriction : public Fix {
   inline __attribute__((always_inline)) void contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
                       const LIGGGHTS::ContactModels::ForceData &fi,
                       const LIGGGHTS::ContactModels::ForceData &fj);
+  // contact() for one combination of the run's options, fixed for the step in pre_force
+  // (mode_): heat all, rolling resistance, conduction, melt (dashpots, melt contacts, or any
+  // atom of melt_type): the branches of the others compiled out, the arithmetic the same
+  template <bool ALL, bool ROLL, bool COND, bool MELT>
+  inline __attribute__((always_inline)) void contact_t(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+                        const LIGGGHTS::ContactModels::ForceData &fi,
+                        const LIGGGHTS::ContactModels::ForceData &fj);
 
   // For fix melt/cluster: whether heat is conducted, the temperatures of this step (local
   // and ghost atoms, valid from this fix's pre_force to the next exchange) and the
@@ -124,9 +131,11 @@ class FixHeatFriction : public Fix {
   // heat is every dissipation of its cluster and its contacts; a solid grain's stays the
   // frictional work of its contacts with solids)
   // (inlined into contact(): it reuses the types the contact has read)
+  int mode_;                       // contact_t's options this step: 1 all, 2 rolling, 4 conduct, 8 melt
+  template <bool MELT>
   inline __attribute__((always_inline)) void give(int i, int j, double half) {
     double hi = half, hj = half;
-    if (melt_type_) {
+    if (MELT && melt_type_) {
       const bool mi = type_[i] == melt_type_, mj = type_[j] == melt_type_;
       if (mi != mj) {
         hi = mi ? 2.0 * half : 0.0;
@@ -260,10 +269,23 @@ class FixHeatFriction : public Fix {
   }
 };
 
+inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+                                     const LIGGGHTS::ContactModels::ForceData &fi,
+                                     const LIGGGHTS::ContactModels::ForceData &fj) {
+  switch (mode_) {
+#define GOUGE_MODE(m) case m: contact_t<(m & 1) != 0, (m & 2) != 0, (m & 4) != 0, (m & 8) != 0>(sd, fi, fj); return;
+    GOUGE_MODE(0) GOUGE_MODE(1) GOUGE_MODE(2) GOUGE_MODE(3) GOUGE_MODE(4) GOUGE_MODE(5) GOUGE_MODE(6) GOUGE_MODE(7)
+    GOUGE_MODE(8) GOUGE_MODE(9) GOUGE_MODE(10) GOUGE_MODE(11) GOUGE_MODE(12) GOUGE_MODE(13) GOUGE_MODE(14)
+    GOUGE_MODE(15)
+#undef GOUGE_MODE
+  }
+}
+
 // Work of one contact over the step, at the velocities the pair sees; end_of_step() adds
 // what the step's second half kick changes (exactly: see the .cpp).  Costs matter here:
 // this runs for every contact of every step, inside the pair loop.
-inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
+template <bool ALL, bool ROLL, bool COND, bool MELT>
+inline __attribute__((always_inline)) void FixHeatFriction::contact_t(const LIGGGHTS::ContactModels::SurfacesIntersectData &sd,
                                      const LIGGGHTS::ContactModels::ForceData &fi,
                                      const LIGGGHTS::ContactModels::ForceData &fj) {
   // Every input is read into a local first and every store comes last: a store through a
@@ -284,7 +306,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
   const bool both = j < nlocal_;
   const double share = both ? 1.0 : 0.5;
   double vn_store = vn;
-  if (dash_) {
+  if (MELT && dash_) {
     const double *di = dash_ + 2 * i, *dj = dash_ + 2 * j;
     vn_store -= 0.5 * ((di[0] - dj[0]) * en0 + (di[1] - dj[1]) * en1);
   }
@@ -294,7 +316,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
   // rlimit sign(w_i - w_j) (dw_i - dw_j) dt (exact in 2D unless the relative spin reverses
   // within the kick)
   double roll_half = 0.0, roll_g = 0.0;
-  if (rolling_) {
+  if (ROLL) {
     const double mur = mu_r_[pair];
     if (mur > 0.0) {
       // |M_r| against mu_r R* |F_n|, R* = r_i r_j / (r_i + r_j), without a division per contact
@@ -336,7 +358,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
     n_sliding_step_ += share;
   }
   if (roll_half > 0.0) w_roll_local_ += 2.0 * share * roll_half;
-  const bool melt_c = records_ && melt_contact(i, j);
+  const bool melt_c = MELT && records_ && melt_contact(i, j);
   if (melt_c) {
     // the totals of a melt contact from its own terms (the others' come from the per-atom
     // sums in end_of_step)
@@ -380,8 +402,8 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact(const LIGGGH
       aj[10] -= roll_g;
     }
   }
-  if (all_ || sliding || roll_half > 0.0) give(i, j, all_ ? 0.5 * dissipated : slide_half + roll_half);
-  if (conduct_) conduct(i, j);
+  if (ALL || sliding || roll_half > 0.0) give<MELT>(i, j, ALL ? 0.5 * dissipated : slide_half + roll_half);
+  if (COND) conduct(i, j);
 }
 
 }  // namespace LAMMPS_NS
