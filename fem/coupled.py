@@ -309,11 +309,13 @@ class CoupledStep:
     def _assemble(self, rows, cols, vals, n) -> sp.csr_matrix:
         """The grain system's CSR matrix from COO entries (duplicates summed, columns sorted).
         The pattern of the last call is kept with where each entry lands (``slot``): while the
-        entries keep their rows and columns (the sub-steps of one sample), the values are
+        entries keep their rows and columns (the sub-steps of one sample: the same arrays, which
+        are kept, not copied, and must not change afterwards; or equal ones), the values are
         placed by one weighted bincount, without sorting."""
         cache = getattr(self, "_pattern", None)
-        if cache is None or cache["n"] != n or cache["rows"].size != rows.size \
-                or not (np.array_equal(cache["rows"], rows) and np.array_equal(cache["cols"], cols)):
+        same = cache is not None and cache["n"] == n and cache["rows"] is rows and cache["cols"] is cols
+        if not same and (cache is None or cache["n"] != n or cache["rows"].size != rows.size
+                         or not (np.array_equal(cache["rows"], rows) and np.array_equal(cache["cols"], cols))):
             from coupling import native
             if native.available():                            # linear time (a counting sort)
                 indptr, indices, _, _ = native.coo_to_csr(n, rows, cols)
@@ -323,7 +325,7 @@ class CoupledStep:
                 uniq, slot = np.unique(key, return_inverse=True)     # sorted by row, then column
                 indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
                 indices = (uniq % n).astype(np.int32)
-            cache = {"n": n, "rows": rows.copy(), "cols": cols.copy(), "slot": slot,
+            cache = {"n": n, "rows": rows, "cols": cols, "slot": slot,
                      "indptr": indptr, "indices": indices}
             self._pattern = cache
         data = np.bincount(cache["slot"], weights=vals, minlength=cache["indices"].size)
@@ -444,9 +446,13 @@ class CoupledStep:
                 off = n_tot
                 n_tot += f.s.size
                 w0, w1 = 1.0 - wt, wt
-                ii, jj = f.square
-                rows += [gi, gi, gi, off + lo, off + hi, off + lo, off + lo, off + hi, off + hi, off + ii]
-                cols += [gi, off + lo, off + hi, gi, gi, off + lo, off + hi, off + lo, off + hi, off + jj]
+                if g.get("dof_off") != off:                   # the entries' places, once per geometry
+                    ii, jj = f.square
+                    g["dof_off"] = off
+                    g["dof_rc"] = ([gi, gi, gi, off + lo, off + hi, off + lo, off + lo, off + hi, off + hi, off + ii],
+                                   [gi, off + lo, off + hi, gi, gi, off + lo, off + hi, off + lo, off + hi, off + jj])
+                rows += g["dof_rc"][0]
+                cols += g["dof_rc"][1]
                 vals += [kc, -kc * w0, -kc * w1, -kc * w0, -kc * w1, kc * w0 * w0, kc * w0 * w1, kc * w0 * w1,
                          kc * w1 * w1, f.S.ravel()]
                 couple.append(("dofs", gi, kc, lo, hi, wt, off))
@@ -476,8 +482,14 @@ class CoupledStep:
             couple.append(("contacts", gi[act], H, lo[act], hi[act], wt[act], u, ui[act]))
         li, lj, lk = links.i, links.j, links.k                # the network Laplacian, entry by entry
         ar = np.arange(ng)
-        return {"rows": np.concatenate([li, lj, li, lj, ar] + rows),
-                "cols": np.concatenate([lj, li, li, lj, ar] + cols),
+        # the entries' rows and columns are those of the last step when it had the same link
+        # and geometry arrays (the sub-steps of one interval): kept, with those arrays (so that
+        # their ids stay theirs), and handed to _assemble as the same objects
+        parts = (li, lj, *rows, *cols)
+        last = getattr(self, "_rc", None)
+        if last is None or len(last[0]) != len(parts) or any(a is not b for a, b in zip(last[0], parts)):
+            last = self._rc = (parts, np.concatenate([li, lj, li, lj, ar] + rows), np.concatenate([lj, li, li, lj, ar] + cols))
+        return {"rows": last[1], "cols": last[2],
                 "vals": np.concatenate([-lk, -lk, lk, lk, self.C / dt] + vals),
                 "n": n_tot, "couple": couple}
 

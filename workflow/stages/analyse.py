@@ -95,8 +95,9 @@ def run(args):
         # coordination: distinct grain pairs in contact per sample (one node per grain: a
         # clump's spheres, a cluster's spheres are their grain's); compacted = the first sample
         coord, n_grains = np.empty(ns), int(g.sum())
+        cols, off = st.contact_columns(("id1", "id2", "kind")), st.offsets     # one read per column
         for k in range(ns):
-            c = st.contacts(k)
+            c = {key: v[off[k]:off[k + 1]] for key, v in cols.items()}
             on = c["kind"] == CONTACT_GRAINS
             coord[k] = an.coordination(c["id1"][on], c["id2"][on], n_grains)
             vxp[k] = np.where(gouge[k], an.slice_mean(y[k, g], vx[k, g], st.mass[g], edges), np.nan)
