@@ -399,10 +399,89 @@ class CholeskySolver:
                 self._full.destroy()
 
 
+class OrderCache:
+    """Fill-reducing orders by sparsity pattern (``key``: a hash of its indptr and indices),
+    kept in a file from one process to the next: the passes of a run's other velocities have
+    the same patterns (sample by sample) and skip their orderings.  An order found here is the
+    one ``fill_reducing_order`` made for that very pattern; and any order gives the same
+    solutions (only the fill depends on it), so a stale file can only cost time."""
+
+    def __init__(self):
+        self.orders, self.hits, self.misses = {}, 0, 0
+
+    @staticmethod
+    def key(indptr, indices) -> str:
+        import hashlib
+        h = hashlib.blake2b(digest_size=16)
+        h.update(np.ascontiguousarray(indptr, dtype=np.int32).tobytes())
+        h.update(np.ascontiguousarray(indices, dtype=np.int32).tobytes())
+        return h.hexdigest()
+
+    @classmethod
+    def load(cls, path) -> "OrderCache":
+        """The orders of ``path`` (an empty cache when there is no such file)."""
+        from pathlib import Path
+        cache = cls()
+        if Path(path).exists():
+            try:
+                with np.load(path) as f:
+                    offs, perms = f["offsets"], f["perms"]
+                    for k, key in enumerate(f["keys"]):
+                        cache.orders[str(key)] = perms[offs[k]:offs[k + 1]].astype(np.int64)
+            except (OSError, ValueError, KeyError, IndexError) as e:     # unreadable: made again
+                import sys
+                print(f"[orders] {path}: not an order file ({e}); the orders are made afresh", file=sys.stderr)
+                cache.orders = {}
+        return cache
+
+    def save(self, path) -> None:
+        """All the orders into ``path`` (written under another name, then renamed)."""
+        from pathlib import Path
+        path = Path(path)
+        keys = sorted(self.orders)
+        sizes = [self.orders[k].size for k in keys]
+        import os
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")       # passes side by side: one each
+        np.savez(tmp, keys=np.array(keys, dtype="U32"), offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                 perms=np.concatenate([self.orders[k] for k in keys]).astype(np.int32) if keys else np.zeros(0, np.int32))
+        tmp.rename(path)
+
+
+_ORDERS: list = [None]
+
+
+def use_order_cache(cache: OrderCache | None) -> None:
+    """Let ``fill_reducing_order`` look its orders up in ``cache`` (and add those it makes);
+    None: no cache."""
+    _ORDERS[0] = cache
+
+
 def fill_reducing_order(indptr, indices) -> np.ndarray:
     """An approximate-minimum-degree ordering of a symmetric CSR pattern (PETSc's AMD; the
-    identity without petsc4py): perm[new] = old."""
+    identity without petsc4py): perm[new] = old.  With an ``OrderCache`` in use
+    (``use_order_cache``), a pattern met before takes its order from there."""
     n = len(indptr) - 1
+    cache = _ORDERS[0]
+    if cache is not None:
+        key = cache.key(indptr, indices)
+        perm = cache.orders.get(key)
+        if perm is not None and _is_permutation(perm, n):
+            cache.hits += 1
+            return perm.copy()
+    perm = _amd_order(indptr, indices, n)
+    if cache is not None:
+        cache.orders[key] = perm.copy()
+        cache.misses += 1
+    return perm
+
+
+def _is_permutation(perm: np.ndarray, n: int) -> bool:
+    """perm holds each of 0 .. n-1 once (an order read from a file is checked before use)."""
+    return (perm.size == n and (n == 0 or (perm.min() >= 0 and perm.max() < n))
+            and bool(np.all(np.bincount(perm, minlength=n) == 1)))
+
+
+def _amd_order(indptr, indices, n: int) -> np.ndarray:
     try:
         from petsc4py import PETSc
     except ImportError:

@@ -269,3 +269,60 @@ def test_native_solve_of_several_sides_is_each_single_solve_bit_for_bit():
             assert np.array_equal(X[:, c], ch.solve_with(f, B[:, c]))
         assert np.allclose(A @ X, B, rtol=0, atol=1e-10)
     ch.close()
+
+
+def test_order_cache_reuses_an_order_across_processes_and_refuses_a_bad_file(tmp_path, capsys):
+    """network.OrderCache: an order saved by one pass is the order the next one reuses (the
+    very permutation AMD made, and the same solution), a file that is not an order file or
+    holds a wrong order is ignored (the order made afresh), and a caller changing the order
+    it got cannot change the cache's."""
+    from coupling import network
+    rng = np.random.default_rng(5)
+    n = 80
+    pat = pair_pattern(*_links(rng, n, 200), *_links(rng, n, 200), n)
+    fresh = network._amd_order(pat["indptr"], pat["indices"], n)
+    path = tmp_path / "orders.npz"
+    try:
+        cache = network.OrderCache.load(path)                 # no file yet: empty
+        network.use_order_cache(cache)
+        made = fill_reducing_order(pat["indptr"], pat["indices"])
+        assert (cache.hits, cache.misses) == (0, 1) and np.array_equal(made, fresh)
+        made[:] = 0                                           # the caller's copy only
+        cache.save(path)
+        again = network.OrderCache.load(path)
+        network.use_order_cache(again)
+        reused = fill_reducing_order(pat["indptr"], pat["indices"])
+        assert (again.hits, again.misses) == (1, 0) and np.array_equal(reused, fresh)
+        reused[:] = 0
+        assert np.array_equal(fill_reducing_order(pat["indptr"], pat["indices"]), fresh)
+        # another pattern (one more link) is not taken for this one
+        other = pair_pattern(*_links(np.random.default_rng(6), n, 201), *_links(rng, n, 200), n)
+        fill_reducing_order(other["indptr"], other["indices"])
+        assert again.misses == 1
+        # a wrong order under the right key (two entries the same): made afresh
+        bad = network.OrderCache()
+        bad.orders[bad.key(pat["indptr"], pat["indices"])] = np.r_[fresh[:-1], fresh[0]]
+        network.use_order_cache(bad)
+        assert np.array_equal(fill_reducing_order(pat["indptr"], pat["indices"]), fresh) and bad.misses == 1
+        # a file that is not an order file: a message, an empty cache
+        path.write_bytes(b"not an npz")
+        broken = network.OrderCache.load(path)
+        assert broken.orders == {} and "not an order file" in capsys.readouterr().err
+    finally:
+        network.use_order_cache(None)
+    # a pass using the cache factorises in the order it holds: the same solution to the last bit
+    vals = (pat["lap0"] + 2.0 * pat["lap1"]).astype(float)
+    vals[pat["diag"]] += 1.0
+    b = rng.standard_normal(n)
+    s1 = CholeskySolver(pat["indptr"], pat["indices"], vals, backend="native-amd")
+    x1 = s1.solve(b)
+    try:
+        network.use_order_cache(network.OrderCache.load(tmp_path / "none.npz"))
+        fill_reducing_order(pat["indptr"], pat["indices"])
+        s2 = CholeskySolver(pat["indptr"], pat["indices"], vals, backend="native-amd")
+        assert network._ORDERS[0].hits == 1
+    finally:
+        network.use_order_cache(None)
+    assert np.array_equal(s2.solve(b), x1)
+    A = sp.csr_matrix((vals, pat["indices"], pat["indptr"]), shape=(n, n))
+    assert np.allclose(A @ x1, b, rtol=0, atol=1e-10 * np.abs(b).max())

@@ -137,7 +137,7 @@ def rock_run(tiny_store, tmp_path_factory):
     files = []
     for b, V, name in pass_files(read_json(sc)):
         run_stage("thermal_rock", "pass", "--scene", sc, "--store", tiny_store,       # the scene sets k_c
-                  "--boundary", b, "--velocity", repr(V), "--out", out / name)
+                  "--boundary", b, "--velocity", repr(V), "--orders", out / f"rock/orders_{b}.npz", "--out", out / name)
         files.append(out / name)
     run_stage("thermal_rock", "verify", "--scene", sc, "--out", out / "rock/verify.json")
     run_stage("thermal_rock", "gather", "--scene", sc, "--store", tiny_store, "--kc", out / "none.json",
@@ -152,6 +152,25 @@ def test_pass_files_of_the_tiny_scene(rock_run):
     assert pass_files(read_json(rock_run / "scene.json")) == [
         ("fem", 0.3, "rock/fem_V0.3.h5"), ("fixed", 0.3, "rock/fixed_V0.3.h5"), ("chain", 0.3, "rock/chain_V0.3.h5"),
         ("fem", 10.0, "rock/fem_V10.h5"), ("fixed", 10.0, "rock/fixed_V10.h5"), ("chain", 10.0, "rock/chain_V10.h5")]
+
+
+def test_a_pass_reusing_the_orders_of_another_is_the_pass_without_them(rock_run, tiny_store, tmp_path):
+    """The second velocity's passes took their fill-reducing orders from the first ones'
+    (--orders, as make runs them): the same temperatures to the last bit as a pass that makes
+    its own."""
+    import h5py
+    from coupling.network import OrderCache
+    for b in ("fem", "chain", "fixed"):
+        assert OrderCache.load(rock_run / f"rock/orders_{b}.npz").orders        # written by the first pass
+    alone = tmp_path / "fem_V10.h5"
+    run_stage("thermal_rock", "pass", "--scene", rock_run / "scene.json", "--store", tiny_store,
+              "--boundary", "fem", "--velocity", "10.0", "--out", alone)
+    with h5py.File(rock_run / "rock/fem_V10.h5") as a, h5py.File(alone) as b:
+        names = []
+        a.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+        assert "T_final_K" in names and "T_rock_lower_K" in names
+        for n in names:
+            assert np.array_equal(a[n][()], b[n][()]), n
 
 
 def test_thermal_rock_stage(rock_run):

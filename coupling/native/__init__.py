@@ -124,7 +124,7 @@ def coo_to_csr(n: int, rows, cols, a=None, b=None):
                             None if vals[1] is None else vals[1].ctypes.data, indptr, indices, xa, xb)
     if nnz < 0:
         raise ValueError(f"coo_to_csr: an index outside [0, {n})")
-    return indptr, indices[:nnz].copy(), xa[:nnz].copy(), xb[:nnz].copy()
+    return indptr, indices[:nnz], xa[:nnz], xb[:nnz]          # views: no copy (the rest is little)
 
 
 def coo_slots(indptr, indices, rows, cols) -> np.ndarray:

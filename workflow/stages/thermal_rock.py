@@ -175,8 +175,20 @@ def run_pass(args):
     _check_pass(scene, args.boundary, args.velocity)
     k_c = _k_c(scene, args.kc)
     ns, dims = _load_samples(args.store)
+    cache = None
+    if args.orders is not None:                # the fill-reducing orders of passes done before
+        from coupling.network import OrderCache, use_order_cache
+        cache = OrderCache.load(args.orders)
+        use_order_cache(cache)
     one_pass(scene, ns, dims, k_c=k_c, boundary=args.boundary, velocity=args.velocity, out=args.out,
              t_start=t_start)
+    from coupling.network import mpi_rank
+    if cache is not None and mpi_rank() == 0:
+        print(f"[thermal_rock] orders: {cache.hits} reused, {cache.misses} made ({args.orders})", file=sys.stderr,
+              flush=True)
+        if cache.misses:
+            Path(args.orders).parent.mkdir(parents=True, exist_ok=True)
+            cache.save(args.orders)
 
 
 # -- verification of the rock operators ---------------------------------------------------------
@@ -373,6 +385,8 @@ def run(args):
     t_start = time.time()
     ns, dims = _load_samples(args.store)
     load_s = time.time() - t_start
+    from coupling.network import OrderCache, use_order_cache
+    use_order_cache(OrderCache())              # the later passes reuse the orders of the first ones
     paths = []
     for b, V, name in pass_files(scene):
         one_pass(scene, ns, dims, k_c=k_c, boundary=b, velocity=V, out=out.parent / name,
@@ -500,6 +514,8 @@ def pass_args(p):
     p.add_argument("--boundary", required=True, choices=("fem", "chain", "fixed"))
     p.add_argument("--velocity", required=True, type=float, help="m/s, one of thermal.velocities_m_per_s")
     p.add_argument("--out", required=True, type=Path, help="rock/<boundary>_V<velocity>.h5")
+    p.add_argument("--orders", type=Path, help="a file of fill-reducing orders (network.OrderCache) to reuse "
+                   "and add to: the passes of one boundary at other velocities have the same patterns")
 
 
 def verify_args(p):

@@ -88,7 +88,8 @@ def _thermal_rock_rules(scene: dict, r: str, src: str, kc: str | None, prereqs: 
         rules.append(_rule(files[-1], prereqs, [
             f"@mkdir -p {r}/logs $(@D)",
             f"{_launch(scene)}$(PY) -m workflow.stages.thermal_rock pass --scene {sc} --store {src}/store.h5{kc_arg} "
-            f"--boundary {boundary} --velocity {velocity!r} --out $@ 2>&1 | tee {log}_{boundary}_{velocity!r}.txt"]))
+            f"--boundary {boundary} --velocity {velocity!r} --orders {r}/rock/orders_{boundary}.npz --out $@ 2>&1 "
+            f"| tee {log}_{boundary}_{velocity!r}.txt"]))
     verify = f"{r}/rock/verify.json"
     rules.append(_rule(verify, [sc, "fem/verify.py", "fem/coupled.py", "fem/mesh.py"], [
         f"@mkdir -p {r}/logs $(@D)",
