@@ -15,8 +15,15 @@ KC, V = 1.5e-6, 1.0
 
 
 def _run(tmp, packing, every, scene="tiny_inrun"):
+    # the Coulomb heat (SPEC Eq. 1): sources >= 0, so the explicit conduction's maximum
+    # principle makes T >= T0 exact.  The default heat "all" also credits the tangential
+    # springs' energy when they load and takes it back when they unload: a grain near T0 can
+    # then end below it (seen: -1.3e-3 K, a clump by a wall, with its created heat 0.08 %
+    # under its maximum), which is the sources' sign, not the conduction.
     text = (ROOT / f"tests/scenes/{scene}.toml").read_text().replace("sample_every_um = 1.0",
                                                                        f"sample_every_um = {every}")
+    assert "[material]\n" in text
+    text = text.replace("[material]\n", '[material]\nheat_sources = "coulomb"\n', 1)
     toml = tmp / f"tiny_inrun_{every}.toml"
     toml.write_text(text)
     out = tmp / f"every_{every}"
