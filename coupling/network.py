@@ -408,6 +408,7 @@ class OrderCache:
 
     def __init__(self):
         self.orders, self.hits, self.misses = {}, 0, 0
+        self.used: set = set()                 # the keys this process looked up: what save() keeps
 
     @staticmethod
     def key(indptr, indices) -> str:
@@ -435,10 +436,11 @@ class OrderCache:
         return cache
 
     def save(self, path) -> None:
-        """All the orders into ``path`` (written under another name, then renamed)."""
+        """The orders this process looked up or made into ``path`` (written under another
+        name, then renamed): the orders of a store that is gone do not pile up."""
         from pathlib import Path
         path = Path(path)
-        keys = sorted(self.orders)
+        keys = sorted(self.used)
         sizes = [self.orders[k].size for k in keys]
         import os
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")       # passes side by side: one each
@@ -467,11 +469,13 @@ def fill_reducing_order(indptr, indices) -> np.ndarray:
         perm = cache.orders.get(key)
         if perm is not None and _is_permutation(perm, n):
             cache.hits += 1
+            cache.used.add(key)
             return perm.copy()
     perm = _amd_order(indptr, indices, n)
     if cache is not None:
         cache.orders[key] = perm.copy()
         cache.misses += 1
+        cache.used.add(key)
     return perm
 
 

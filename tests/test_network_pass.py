@@ -288,7 +288,9 @@ def test_order_cache_reuses_an_order_across_processes_and_refuses_a_bad_file(tmp
         made = fill_reducing_order(pat["indptr"], pat["indices"])
         assert (cache.hits, cache.misses) == (0, 1) and np.array_equal(made, fresh)
         made[:] = 0                                           # the caller's copy only
+        cache.orders["0" * 32] = np.arange(3)                 # an order this pass did not use
         cache.save(path)
+        assert list(network.OrderCache.load(path).orders) == [cache.key(pat["indptr"], pat["indices"])]
         again = network.OrderCache.load(path)
         network.use_order_cache(again)
         reused = fill_reducing_order(pat["indptr"], pat["indices"])
