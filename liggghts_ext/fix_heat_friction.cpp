@@ -111,6 +111,8 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
   for (int k = 0; k < 3; k++) wall_mean_[k] = 0.0;
   mode_ = 15;                      // every option on until pre_force knows better
+  forcedbit_ = ~0;                 // every atom keeps its own sums until init() knows better
+  fsum_ = false;
   int iarg = 3;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "heat") == 0 && iarg + 1 < narg) {
@@ -292,6 +294,20 @@ void FixHeatFriction::init() {
   if (melting_) fix_f_ = property("meltFraction", false);
   if (!minerals_.empty()) fix_m_ = property("mineral", false);
   records_ = melt_ != NULL && melt_type_ > 0;
+  // the atoms whose force sums the hook must keep itself (see forcedbit_): the groups of
+  // every other fix that can change f or torque between the pair and end_of_step, or before
+  // the pair (enforce2d only zeroes f_z and torque x, y, which are not read); a rigid-body fix
+  // whatever its mask
+  forcedbit_ = 0;
+  for (int k = 0; k < modify->nfix; k++) {
+    Fix *fx = modify->fix[k];
+    if (fx == this || strcmp(fx->style, "enforce2d") == 0) continue;
+    const int acts = FixConst::PRE_FORCE | FixConst::POST_FORCE | FixConst::PRE_FINAL_INTEGRATE;
+    if ((modify->fmask[k] & acts) || strncmp(fx->style, "rigid", 5) == 0) forcedbit_ |= fx->groupbit;
+  }
+  // GOUGE_HEAT_KEEP_SUMS set: the hook keeps every atom's sums (the path before atom->f was
+  // read), for the test that both paths give the same run to the last digit
+  if (getenv("GOUGE_HEAT_KEEP_SUMS") != NULL) forcedbit_ = ~0;
   // the pair style's coefficients per type pair
   const int nt = atom->ntypes;
   stride_ = nt + 1;
@@ -409,6 +425,7 @@ void FixHeatFriction::pre_force(int) {
     for (int i = 0; i < nall && !melt; i++) melt = type_[i] == melt_type_;
   }
   mode_ = (all_ ? 1 : 0) | (rolling_ ? 2 : 0) | (conduct_ ? 4 : 0) | (melt ? 8 : 0);
+  fsum_ = !melt;
   double **v = atom->v, **omega = atom->omega;
   for (int i = 0; i < nlocal_; i++) {
     double *s = v0_ + 3 * i;
@@ -464,6 +481,7 @@ void FixHeatFriction::pre_force(int) {
 // melt side, with the ghost atoms' d from their owners.
 void FixHeatFriction::end_of_step() {
   double **v = atom->v, **omega = atom->omega;
+  double **f = atom->f, **torque = atom->torque;
   const double dt = update->dt;
   double work = 0.0, stored = 0.0, damp = 0.0, slide = 0.0, roll = 0.0;
   double kwork = 0.0, kstored = 0.0, kdamp = 0.0;
@@ -475,21 +493,24 @@ void FixHeatFriction::end_of_step() {
     d[1] = v[i][1] - s[1];
     d[2] = omega[i][2] - s[2];
     double *a = acc_ + ACC * i;
-    const double kick = a[0] * d[0] + a[1] * d[1] + a[2] * d[2];
+    // the contact force and torque sums: atom->f's and atom->torque's, unless the hook kept them
+    const bool own = fsum_ && !(mask_[i] & forcedbit_);
+    const double a0 = own ? f[i][0] : a[0], a1 = own ? f[i][1] : a[1], a2 = own ? torque[i][2] : a[2];
+    const double kick = a0 * d[0] + a1 * d[1] + a2 * d[2];
     const double st = a[3] * d[0] + a[4] * d[1];
     const double sl = a[7] * d[0] + a[8] * d[1] + a[9] * d[2];
     const double ro = a[10] * d[2];
     // totals at full-step velocities straight from the sums (per-atom-path contacts)
-    work += a[0] * v[i][0] + a[1] * v[i][1] + a[2] * omega[i][2];
+    work += a0 * v[i][0] + a1 * v[i][1] + a2 * omega[i][2];
     stored += a[3] * v[i][0] + a[4] * v[i][1];
     damp += a[5] * v[i][0] + a[6] * v[i][1];
     slide += sl;
     roll += ro;
     if (mask_[i] & groupbit_) q_[i] += (all_ ? st - kick : sl + ro) * dt;
     if (mask_[i] & wallbit_) {
-      pw -= a[0] * v[i][0] + a[1] * v[i][1];
-      fx += a[0];
-      fy += a[1];
+      pw -= a0 * v[i][0] + a1 * v[i][1];
+      fx += a0;
+      fy += a1;
     }
     for (int k = 0; k < ACC; k++) a[k] = 0.0;
   }

@@ -132,6 +132,13 @@ class FixHeatFriction : public Fix {
   // frictional work of its contacts with solids)
   // (inlined into contact(): it reuses the types the contact has read)
   int mode_;                       // contact_t's options this step: 1 all, 2 rolling, 4 conduct, 8 melt
+  // atoms whose force and torque can hold more than this step's pair contacts when
+  // end_of_step reads them: the groups of the other fixes that act on forces (init()).  In a
+  // step without melt, the hook sums the contact forces and torques only for these atoms;
+  // for the others, end_of_step takes atom->f and atom->torque, which hold exactly those sums
+  // (the same additions in the same order: pair gran's force_update, relax 1)
+  int forcedbit_;
+  bool fsum_;                      // this step: the others' force sums are atom->f's
   template <bool MELT>
   inline __attribute__((always_inline)) void give(int i, int j, double half) {
     double hi = half, hj = half;
@@ -370,18 +377,22 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact_t(const LIGG
   } else {
     const double fd = fn - fel;
     double *ai = acc_ + ACC * i;
-    ai[0] += F0;
-    ai[1] += F1;
-    ai[2] += Ti;
+    if (MELT || (mask_[i] & forcedbit_)) {
+      ai[0] += F0;
+      ai[1] += F1;
+      ai[2] += Ti;
+    }
     ai[3] += fel * en0;
     ai[4] += fel * en1;
     ai[5] += fd * en0;
     ai[6] += fd * en1;
     if (both) {
       double *aj = acc_ + ACC * j;
-      aj[0] -= F0;
-      aj[1] -= F1;
-      aj[2] += Tj;
+      if (MELT || (mask_[j] & forcedbit_)) {
+        aj[0] -= F0;
+        aj[1] -= F1;
+        aj[2] += Tj;
+      }
       aj[3] -= fel * en0;
       aj[4] -= fel * en1;
       aj[5] -= fd * en0;

@@ -320,3 +320,18 @@ def test_a_grain_heated_at_a_known_rate_melts_when_the_enthalpy_method_says(tmp_
     assert np.abs(f1 - expected).max() < 1e-9 and np.abs(f2 - expected).max() < 1e-9
     assert step[f1 > 0][0] == onset + 1000         # the first step past T_m
     assert step[f1 >= 1.0 - 1e-9][0] == onset - 1 + 2500      # molten: 1500 steps of latent heat later
+
+
+@pytest.mark.parametrize("feature", ["dry", "inrun"])
+def test_force_sums_read_from_atom_f_are_the_sums_the_hook_kept(tmp_path, monkeypatch, feature):
+    """In a step without melt the hook keeps the contact force and torque sums only for the
+    atoms other fixes act on (the walls); end_of_step reads the others' from atom->f and
+    atom->torque.  GOUGE_HEAT_KEEP_SUMS makes it keep every atom's, as before: the canonical
+    runs of workflow.stamp (wall series, the last grain and contact dumps, every digit
+    printed) are the same either way."""
+    from workflow.stamp import behaviour
+    monkeypatch.delenv("GOUGE_HEAT_KEEP_SUMS", raising=False)
+    read = behaviour(feature, EXE, tmp_path / "read")
+    monkeypatch.setenv("GOUGE_HEAT_KEEP_SUMS", "1")
+    kept = behaviour(feature, EXE, tmp_path / "kept")
+    assert read == kept
