@@ -100,7 +100,7 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       melt_(NULL),
       dash_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
-      v0_(NULL), dv_(NULL), acc_(NULL), records_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
+      v0_(NULL), dv_(NULL), acc_(NULL), accx_(NULL), records_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
       capacity_(0), wallbit_(0), wall_every_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
@@ -211,6 +211,7 @@ FixHeatFriction::~FixHeatFriction() {
   memory->destroy(v0_);
   memory->destroy(dv_);
   memory->destroy(acc_);
+  memory->destroy(accx_);
   memory->destroy(pairs_);
   memory->destroy(loads_);
   memory->destroy(temp_);
@@ -404,11 +405,14 @@ void FixHeatFriction::pre_force(int) {
     memory->destroy(v0_);
     memory->destroy(dv_);
     memory->destroy(acc_);
+    memory->destroy(accx_);
     memory->create(v0_, 3 * nmax_, "heat/friction:v0");
     memory->create(dv_, 3 * nmax_, "heat/friction:dv");
     memory->create(acc_, ACC * nmax_, "heat/friction:acc");
+    memory->create(accx_, ACCX * nmax_, "heat/friction:accx");
     // zero once: end_of_step sets every row it reads back to zero for the next step
     memset(acc_, 0, sizeof(double) * ACC * nmax_);
+    memset(accx_, 0, sizeof(double) * ACCX * nmax_);
   }
   dt_ = update->dt;
   groupbit_ = groupbit;
@@ -475,7 +479,7 @@ void FixHeatFriction::pre_force(int) {
 // d = v(n+1) - v(n+1/2) (and likewise for omega) of an atom, the forces and torques of its
 // contacts did (F.d + T.dw) dt more work on it than at v(n+1/2), their normal springs stored
 // f_el e_n.d dt more, their damping did f_d e_n.d dt more (F, T, f_el e_n, f_d e_n: the
-// sums over its contacts of what acts on it, acc_).  The atom's heat gets its own side of
+// sums over its contacts of what acts on it: acc_, accx_ or atom->f, torque).  The atom's heat gets its own side of
 // the difference, stored less work, so every term is known on the atom's rank.  The
 // contacts with a melt sphere (records_) are taken one by one instead, their heat to the
 // melt side, with the ghost atoms' d from their owners.
@@ -492,18 +496,18 @@ void FixHeatFriction::end_of_step() {
     d[0] = v[i][0] - s[0];
     d[1] = v[i][1] - s[1];
     d[2] = omega[i][2] - s[2];
-    double *a = acc_ + ACC * i;
+    double *a = acc_ + ACC * i, *x = accx_ + ACCX * i;
     // the contact force and torque sums: atom->f's and atom->torque's, unless the hook kept them
     const bool own = fsum_ && !(mask_[i] & forcedbit_);
-    const double a0 = own ? f[i][0] : a[0], a1 = own ? f[i][1] : a[1], a2 = own ? torque[i][2] : a[2];
+    const double a0 = own ? f[i][0] : x[0], a1 = own ? f[i][1] : x[1], a2 = own ? torque[i][2] : x[2];
     const double kick = a0 * d[0] + a1 * d[1] + a2 * d[2];
-    const double st = a[3] * d[0] + a[4] * d[1];
-    const double sl = a[7] * d[0] + a[8] * d[1] + a[9] * d[2];
-    const double ro = a[10] * d[2];
+    const double st = a[0] * d[0] + a[1] * d[1];
+    const double sl = x[3] * d[0] + x[4] * d[1] + x[5] * d[2];
+    const double ro = x[6] * d[2];
     // totals at full-step velocities straight from the sums (per-atom-path contacts)
     work += a0 * v[i][0] + a1 * v[i][1] + a2 * omega[i][2];
-    stored += a[3] * v[i][0] + a[4] * v[i][1];
-    damp += a[5] * v[i][0] + a[6] * v[i][1];
+    stored += a[0] * v[i][0] + a[1] * v[i][1];
+    damp += a[2] * v[i][0] + a[3] * v[i][1];
     slide += sl;
     roll += ro;
     if (mask_[i] & groupbit_) q_[i] += (all_ ? st - kick : sl + ro) * dt;
@@ -513,6 +517,7 @@ void FixHeatFriction::end_of_step() {
       fy += a1;
     }
     for (int k = 0; k < ACC; k++) a[k] = 0.0;
+    for (int k = 0; k < ACCX; k++) x[k] = 0.0;
   }
   // (no cluster yet, on any rank, in a run melting on the fly: no melt contact to take)
   if (records_ && melt_->cluster_count() > 0) {
@@ -676,7 +681,7 @@ double FixHeatFriction::compute_vector(int n) {
 }
 
 double FixHeatFriction::memory_usage() {
-  return (6.0 + ACC) * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
+  return (6.0 + ACC + ACCX) * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
 }
 
 // A chain file (workflow/stages/shear.py, from fem.coupled.chain_operators):

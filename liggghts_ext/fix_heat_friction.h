@@ -106,8 +106,12 @@ class FixHeatFriction : public Fix {
   // direction (x, y) and its torque arm (the derivative of the slip speed by the atom's
   // spin), the rolling limit times the sign of the relative spin.  Each atom's own side
   // of a contact is added where the atom is local, so no ghost values are needed.
-  static const int ACC = 11;
-  double *acc_;
+  // Two arrays: acc_ the normal forces, which every contact adds to (4 doubles an atom:
+  // f_el e_n, the damping normal force), and accx_ the rest (7: F, T z, the Coulomb and
+  // rolling terms), which only sliding or rolling contacts and the atoms of forcedbit_ add
+  // to; so the pair loop's per-atom traffic is one half cache line.
+  static const int ACC = 4, ACCX = 7;
+  double *acc_, *accx_;
   // Melt runs (fix melt/cluster exists): a contact with a melt sphere gives all its heat
   // to the melt side (give()), so its kick term is taken per contact: its two atoms and
   // F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces, with the
@@ -378,39 +382,41 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact_t(const LIGG
     const double fd = fn - fel;
     double *ai = acc_ + ACC * i;
     if (MELT || (mask_[i] & forcedbit_)) {
-      ai[0] += F0;
-      ai[1] += F1;
-      ai[2] += Ti;
+      double *xi = accx_ + ACCX * i;
+      xi[0] += F0;
+      xi[1] += F1;
+      xi[2] += Ti;
     }
-    ai[3] += fel * en0;
-    ai[4] += fel * en1;
-    ai[5] += fd * en0;
-    ai[6] += fd * en1;
+    ai[0] += fel * en0;
+    ai[1] += fel * en1;
+    ai[2] += fd * en0;
+    ai[3] += fd * en1;
     if (both) {
       double *aj = acc_ + ACC * j;
       if (MELT || (mask_[j] & forcedbit_)) {
-        aj[0] -= F0;
-        aj[1] -= F1;
-        aj[2] += Tj;
+        double *xj = accx_ + ACCX * j;
+        xj[0] -= F0;
+        xj[1] -= F1;
+        xj[2] += Tj;
       }
-      aj[3] -= fel * en0;
-      aj[4] -= fel * en1;
-      aj[5] -= fd * en0;
-      aj[6] -= fd * en1;
+      aj[0] -= fel * en0;
+      aj[1] -= fel * en1;
+      aj[2] -= fd * en0;
+      aj[3] -= fd * en1;
     }
   }
   if (sliding || roll_g != 0.0) {
-    double *ai = acc_ + ACC * i;
-    ai[7] += s0;
-    ai[8] += s1;
-    ai[9] -= cri * sg;
-    ai[10] += roll_g;
+    double *xi = accx_ + ACCX * i;
+    xi[3] += s0;
+    xi[4] += s1;
+    xi[5] -= cri * sg;
+    xi[6] += roll_g;
     if (both) {
-      double *aj = acc_ + ACC * j;
-      aj[7] -= s0;
-      aj[8] -= s1;
-      aj[9] -= crj * sg;
-      aj[10] -= roll_g;
+      double *xj = accx_ + ACCX * j;
+      xj[3] -= s0;
+      xj[4] -= s1;
+      xj[5] -= crj * sg;
+      xj[6] -= roll_g;
     }
   }
   if (ALL || sliding || roll_half > 0.0) give<MELT>(i, j, ALL ? 0.5 * dissipated : slide_half + roll_half);
