@@ -121,13 +121,20 @@ def subsampled(ns: NetworkSamples, stride: int) -> NetworkSamples:
                           wall_x=pick(ns.wall_x), wall_heat=pick(ns.wall_heat))
 
 
-def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float) -> Links:
+def interpolation_nodes(ns: NetworkSamples, k: int) -> tuple:
+    """The node arrays of the links between samples k and k+1 (sample k's links, then sample
+    k+1's) and the count of sample k's: for ``interpolated_links`` at several weights, made once."""
+    (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, len(ns.links) - 1)]
+    return np.concatenate([i0, i1]), np.concatenate([j0, j1]), i0.size
+
+
+def interpolated_links(ns: NetworkSamples, k: int, w: float, k_c: float, nodes: tuple | None = None) -> Links:
     """Links between samples k and k+1: each link of sample k weighs (1 - w) k_c and each of
     sample k+1 weighs w k_c (a link present in both keeps k_c): linear interpolation of
-    the conductance matrix, which keeps it an M-matrix."""
-    (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, len(ns.links) - 1)]
-    return Links(np.concatenate([i0, i1]), np.concatenate([j0, j1]),
-                 np.concatenate([np.full(i0.size, (1 - w) * k_c), np.full(i1.size, w * k_c)]))
+    the conductance matrix, which keeps it an M-matrix.  ``nodes``: ``interpolation_nodes(ns,
+    k)``, when made before (the links then hold those very arrays)."""
+    li, lj, n0 = interpolation_nodes(ns, k) if nodes is None else nodes
+    return Links(li, lj, np.concatenate([np.full(n0, (1 - w) * k_c), np.full(li.size - n0, w * k_c)]))
 
 
 def pair_pattern_of(ns: NetworkSamples, k: int, ordered: bool = False) -> dict:

@@ -14,8 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from coupling.geometry import WALL_BOTTOM as LOWER, WALL_TOP as UPPER, WALLS   # wall kinds of the store
-from coupling.network import Links
-from coupling.thermal import NetworkSamples, substep_weight
+from coupling.thermal import NetworkSamples, interpolated_links, interpolation_nodes, substep_weight
 from .coupled import CoupledStep, RockOperators
 
 
@@ -89,10 +88,10 @@ def interval_substeps(ns: NetworkSamples, k: int, *, k_c: float, velocity: float
     """The sub-steps of sample interval k (k to k + 1) at ``velocity``: (dt, a list of
     CoupledStep.steps dicts, each with ``created_W``, the heat power of the DEM run that the
     sub-step receives).  Links and wall contacts are those of both samples, weighted by
-    interpolation ((1 - w) k_c and w k_c at sub-step weight w, as thermal.interpolated_links); the
-    links' node arrays and the contact grain and point arrays are the same objects in every
-    sub-step (only the conductances change), so that
-    CoupledStep.steps makes their geometry once and factorises the sub-steps together.
+    interpolation ((1 - w) k_c and w k_c at sub-step weight w); the links' node arrays and
+    the contact grain and point arrays are the same objects in every sub-step (only the
+    conductances change), so that CoupledStep.steps makes their geometry once and factorises
+    the sub-steps together.
     ``ds_common``: a slip interval that one within 1e-9 of it is taken to be (one dt per pass)."""
     ds = ns.slip[k + 1] - ns.slip[k]
     if ds_common and abs(ds - ds_common) <= 1e-9 * ds_common:
@@ -107,13 +106,11 @@ def interval_substeps(ns: NetworkSamples, k: int, *, k_c: float, velocity: float
         pts.append((np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]), a[0].size))
         sources.append((_frame(ns.wall_x[w][k], ns.slip[k], w), wall_power[w]))
     subs = []
-    (i0, j0), (i1, j1) = ns.links[k], ns.links[min(k + 1, len(ns.links) - 1)]
-    li, lj = np.concatenate([i0, i1]), np.concatenate([j0, j1])     # interpolated_links' union, made once
+    nodes = interpolation_nodes(ns, k)                                 # made once for the sub-steps
     for m in range(substeps):
         wgt = substep_weight(m, substeps)
         contacts = [(g, x, np.where(np.arange(g.size) < na, (1 - wgt) * k_c, wgt * k_c)) for g, x, na in pts]
-        links = Links(li, lj, np.concatenate([np.full(i0.size, (1 - wgt) * k_c), np.full(i1.size, wgt * k_c)]))
-        subs.append({"links": links, "k_c": k_c, "contacts": contacts,
+        subs.append({"links": interpolated_links(ns, k, wgt, k_c, nodes), "k_c": k_c, "contacts": contacts,
                      "source": power, "rock_sources": sources, "created_W": created})
     return dt, subs
 

@@ -57,7 +57,7 @@ def _declare(lib):
     lib.gm_chol_flops.argtypes = [vp]
     lib.gm_coo_to_csr.restype = ctypes.c_long
     lib.gm_coo_to_csr.argtypes = [ctypes.c_int, ctypes.c_long, ip, ip, ctypes.c_void_p, ctypes.c_void_p, ip, ip, dp, dp]
-    lib.gm_chol_solve_many.restype = None
+    lib.gm_chol_solve_many.restype = ctypes.c_int
     lib.gm_chol_solve_many.argtypes = [vp, dp, dp, ctypes.c_int]
     lib.gm_coo_slots.restype = ctypes.c_int
     lib.gm_coo_slots.argtypes = [ctypes.c_long, ip, ip, ip, ip, np.ctypeslib.ndpointer(np.int64, flags="C")]
@@ -214,8 +214,8 @@ class Cholesky:
         X = np.array(B, dtype=float, copy=True, order="C")
         if X.ndim != 2 or X.shape[0] != self.n or factor.size != self.nnz_factor:
             raise ValueError("native Cholesky: sizes do not match the pattern")
-        if X.shape[1]:
-            self._lib.gm_chol_solve_many(self._h, factor, X, X.shape[1])
+        if X.shape[1] and self._lib.gm_chol_solve_many(self._h, factor, X, X.shape[1]) != 0:
+            raise MemoryError(f"native Cholesky: no memory for {X.shape[1]} right-hand sides of {self.n}")
         return X
 
     def flops(self) -> float:

@@ -412,20 +412,21 @@ int gm_coo_slots(long m, const int *ri, const int *ci, const int *Ap, const int 
 }
 
 /* k right-hand sides at once: X = (L L^T)^-1 B in place in xb, entry (i, r) at xb[i * k + r];
- * each solution that of gm_chol_solve_with to the last bit (solve_k). */
-void gm_chol_solve_many(const gm_chol *c, const double *Lx, double *xb, int k)
+ * each solution that of gm_chol_solve_with to the last bit (solve_k).  Returns 0, or -1 when
+ * the copy buffer of k > 4 cannot be allocated (xb then unchanged). */
+int gm_chol_solve_many(const gm_chol *c, const double *Lx, double *xb, int k)
 {
     switch (k) {
-    case 1: solve_k(c, Lx, xb, 1); return;
-    case 2: solve_k(c, Lx, xb, 2); return;
-    case 3: solve_k(c, Lx, xb, 3); return;
-    case 4: solve_k(c, Lx, xb, 4); return;
+    case 1: solve_k(c, Lx, xb, 1); return 0;
+    case 2: solve_k(c, Lx, xb, 2); return 0;
+    case 3: solve_k(c, Lx, xb, 3); return 0;
+    case 4: solve_k(c, Lx, xb, 4); return 0;
     default: break;
     }
     /* more: in groups of 4 through a copy (a group's rows contiguous) */
     const int n = c->n;
     double *tmp = malloc(sizeof(double) * (size_t)n * 4);
-    if (!tmp) return;
+    if (!tmp) return -1;
     for (int r0 = 0; r0 < k; r0 += 4) {
         const int kk = k - r0 < 4 ? k - r0 : 4;
         for (int i = 0; i < n; i++)
@@ -435,4 +436,5 @@ void gm_chol_solve_many(const gm_chol *c, const double *Lx, double *xb, int k)
             for (int r = 0; r < kk; r++) xb[(long)i * k + r0 + r] = tmp[(long)i * kk + r];
     }
     free(tmp);
+    return 0;
 }
