@@ -66,9 +66,10 @@ build/libgouge_sparse.so: coupling/native/sparse_cholesky.c | .venv/.setup-done
 	@mkdir -p build
 	gcc -O3 -std=c99 -Wall -Wextra -fPIC -shared -pthread $< -o $@.tmp -lm && mv -f $@.tmp $@
 
-# LIGGGHTS with the project's fix styles (liggghts_ext/), linked to Debian's libliggghts
+# LIGGGHTS with the project's fix styles (liggghts_ext/), linked to Debian's libliggghts;
+# profile-guided, trained on the behaviour stamps' canonical runs (liggghts_ext/Makefile)
 build/gouge-liggghts: $(wildcard liggghts_ext/*.cpp liggghts_ext/*.h liggghts_ext/styles/*.h) liggghts_ext/Makefile | .venv/.setup-done
-	$(MAKE) -C liggghts_ext
+	$(MAKE) -C liggghts_ext TRAIN="cd $(CURDIR) && $(CURDIR)/$(PY) -m workflow.stamp --train --binary"
 
 # its behaviour stamps (workflow/stamp.py): rewritten only when a canonical run of the feature
 # (dry, melt, inrun, flash, clumps) gives other digits, so a rebuild or a deck edit that changes

@@ -71,6 +71,7 @@
    torque of the tangential force is taken out: M_r = T_i + (r_i - delta/2) en x F_t. */
 #include "fix_heat_friction.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <cstdlib>
@@ -100,11 +101,11 @@ FixHeatFriction::FixHeatFriction(LAMMPS *lmp, int narg, char **arg)
       melt_(NULL),
       dash_(NULL), tol_(1e-9), all_(false),
       fix_q_(NULL), dt_(0.0), nlocal_(0), groupbit_(0), q_(NULL), mask_(NULL), nmax_(0),
-      v0_(NULL), dv_(NULL), acc_(NULL), accx_(NULL), records_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
+      v0_(NULL), dv_(NULL), acc_(NULL), accx_(NULL), rare_mark_(NULL), records_(false), pairs_(NULL), loads_(NULL), ncontacts_(0),
       capacity_(0), wallbit_(0), wall_every_(0),
       slide_lo_(0.0), slide_hi_(0.0), roll_lo_(0.0), roll_hi_(0.0), w_slide_local_(0.0), w_roll_local_(0.0), w_contact_local_(0.0),
       n_sliding_local_(0.0), n_sliding_step_(0.0), w_damp_local_(0.0), w_all_local_(0.0),
-      melt_type_(0), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
+      melt_type_(0), melt_here_(false), melt_scanned_(false), w_melt_local_(0.0), conduct_(false), k_c_(0.0), cp_(0.0), t0_(0.0), tscale_(1.0),
       kdt_(0.0), fix_c_(NULL), c_(NULL), temp_(NULL), links_(NULL), kmax_(NULL), tmax_(0), comm_mode_(0), rigid_mass_(NULL), bodybit_(0), maxmol_(0),
       to_walls_local_(0.0), cbit_(0), melting_(false), t_melt_(0.0), latent_(0.0), fix_f_(NULL),
       fix_m_(NULL), mineral_(NULL) {
@@ -212,6 +213,7 @@ FixHeatFriction::~FixHeatFriction() {
   memory->destroy(dv_);
   memory->destroy(acc_);
   memory->destroy(accx_);
+  memory->destroy(rare_mark_);
   memory->destroy(pairs_);
   memory->destroy(loads_);
   memory->destroy(temp_);
@@ -386,6 +388,7 @@ void FixHeatFriction::setup(int) {
   // style does not call contact() then: shearupdate is off).  A run starts its wall window
   // afresh (like fix ave/time).
   for (int k = 0; k < 4; k++) wall_sum_[k] = 0.0;
+  melt_scanned_ = false;               // (types may have been set between the runs)
   // each atom's mineral from the file, the first time (a resumed run has them already)
   if (fix_m_ && !mineral_of_.empty()) {
     double *mk = fix_m_->vector_atom;
@@ -406,10 +409,14 @@ void FixHeatFriction::pre_force(int) {
     memory->destroy(dv_);
     memory->destroy(acc_);
     memory->destroy(accx_);
+  memory->destroy(rare_mark_);
     memory->create(v0_, 3 * nmax_, "heat/friction:v0");
     memory->create(dv_, 3 * nmax_, "heat/friction:dv");
     memory->create(acc_, ACC * nmax_, "heat/friction:acc");
     memory->create(accx_, ACCX * nmax_, "heat/friction:accx");
+    memory->create(rare_mark_, nmax_, "heat/friction:rare");
+    memset(rare_mark_, 0, nmax_);
+    rare_.reserve(nmax_);
     // zero once: end_of_step sets every row it reads back to zero for the next step
     memset(acc_, 0, sizeof(double) * ACC * nmax_);
     memset(accx_, 0, sizeof(double) * ACCX * nmax_);
@@ -425,8 +432,16 @@ void FixHeatFriction::pre_force(int) {
   // heat to its melt side)
   bool melt = dash_ != NULL || records_;
   if (!melt && melt_type_ > 0) {
-    const int nall = atom->nlocal + atom->nghost;
-    for (int i = 0; i < nall && !melt; i++) melt = type_[i] == melt_type_;
+    // the atoms here (local and ghost) change only when the neighbour lists are rebuilt, and
+    // no style of a run changes an atom's type: looked for again only then (and at a run's set-up)
+    if (neighbor->ago == 0 || !melt_scanned_) {
+      const int nall = atom->nlocal + atom->nghost;
+      bool any = false;
+      for (int i = 0; i < nall && !any; i++) any = type_[i] == melt_type_;
+      melt_here_ = any;
+      melt_scanned_ = true;
+    }
+    melt = melt_here_;
   }
   mode_ = (all_ ? 1 : 0) | (rolling_ ? 2 : 0) | (conduct_ ? 4 : 0) | (melt ? 8 : 0);
   fsum_ = !melt;
@@ -502,23 +517,36 @@ void FixHeatFriction::end_of_step() {
     const double a0 = own ? f[i][0] : x[0], a1 = own ? f[i][1] : x[1], a2 = own ? torque[i][2] : x[2];
     const double kick = a0 * d[0] + a1 * d[1] + a2 * d[2];
     const double st = a[0] * d[0] + a[1] * d[1];
-    const double sl = x[3] * d[0] + x[4] * d[1] + x[5] * d[2];
-    const double ro = x[6] * d[2];
     // totals at full-step velocities straight from the sums (per-atom-path contacts)
     work += a0 * v[i][0] + a1 * v[i][1] + a2 * omega[i][2];
     stored += a[0] * v[i][0] + a[1] * v[i][1];
     damp += a[2] * v[i][0] + a[3] * v[i][1];
-    slide += sl;
-    roll += ro;
-    if (mask_[i] & groupbit_) q_[i] += (all_ ? st - kick : sl + ro) * dt;
+    if (all_ && (mask_[i] & groupbit_)) q_[i] += (st - kick) * dt;
     if (mask_[i] & wallbit_) {
       pw -= a0 * v[i][0] + a1 * v[i][1];
       fx += a0;
       fy += a1;
     }
     for (int k = 0; k < ACC; k++) a[k] = 0.0;
-    for (int k = 0; k < ACCX; k++) x[k] = 0.0;
+    if (!own)
+      for (int k = 0; k < 3; k++) x[k] = 0.0;
   }
+  // the Coulomb and rolling terms of the atoms that have some, in the order of their indices
+  // (the sums and heats of a loop over every atom, whose other terms are zero)
+  std::sort(rare_.begin(), rare_.end());
+  for (size_t n = 0; n < rare_.size(); n++) {
+    const int i = rare_[n];
+    const double *d = dv_ + 3 * i;
+    double *x = accx_ + ACCX * i;
+    const double sl = x[3] * d[0] + x[4] * d[1] + x[5] * d[2];
+    const double ro = x[6] * d[2];
+    slide += sl;
+    roll += ro;
+    if (!all_ && (mask_[i] & groupbit_)) q_[i] += (sl + ro) * dt;
+    for (int k = 3; k < ACCX; k++) x[k] = 0.0;
+    rare_mark_[i] = 0;
+  }
+  rare_.clear();
   // (no cluster yet, on any rank, in a run melting on the fly: no melt contact to take)
   if (records_ && melt_->cluster_count() > 0) {
     comm->forward_comm_fix(this);
@@ -681,7 +709,8 @@ double FixHeatFriction::compute_vector(int n) {
 }
 
 double FixHeatFriction::memory_usage() {
-  return (6.0 + ACC + ACCX) * sizeof(double) * nmax_ + (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
+  return (6.0 + ACC + ACCX) * sizeof(double) * nmax_ + (sizeof(char) + sizeof(int)) * (double)nmax_ +
+         (2.0 * sizeof(int) + LOAD * sizeof(double)) * capacity_;
 }
 
 // A chain file (workflow/stages/shear.py, from fem.coupled.chain_operators):

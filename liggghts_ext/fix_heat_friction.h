@@ -112,6 +112,17 @@ class FixHeatFriction : public Fix {
   // to; so the pair loop's per-atom traffic is one half cache line.
   static const int ACC = 4, ACCX = 7;
   double *acc_, *accx_;
+  // the local atoms whose Coulomb and rolling terms (accx_ 3..6) a sliding or rolling
+  // contact wrote to this step (0.16 % of dry_H45's contact-steps), each once (rare_mark_):
+  // end_of_step reads and clears only their terms, in the order of their indices
+  std::vector<int> rare_;
+  char *rare_mark_;
+  inline void mark_rare(int i) {
+    if (!rare_mark_[i]) {
+      rare_mark_[i] = 1;
+      rare_.push_back(i);
+    }
+  }
   // Melt runs (fix melt/cluster exists): a contact with a melt sphere gives all its heat
   // to the melt side (give()), so its kick term is taken per contact: its two atoms and
   // F_i (x, y), e_n (x, y), T_i z, T_j z, elastic and damping normal forces, with the
@@ -166,6 +177,7 @@ class FixHeatFriction : public Fix {
   double w_damp_local_;            // dissipation of the normal damping (J)
   double w_all_local_;             // every dissipation of the contacts (J)
   int melt_type_;                  // atom type of the melt spheres (0: none)
+  bool melt_here_, melt_scanned_;  // an atom of melt_type_ among this rank's local and ghost atoms
   double w_melt_local_;            // the part of w_all at contacts with a melt sphere (J)
   // Conduction (keyword 'conduct <group> <k_c> <c_p> <T0> <time_scale>', SPEC Eq. 2 inside the run):
   // each contact and step moves k_c (T_j - T_i) dt s into atom i (s = time_scale: a run at
@@ -407,12 +419,14 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact_t(const LIGG
   }
   if (sliding || roll_g != 0.0) {
     double *xi = accx_ + ACCX * i;
+    mark_rare(i);
     xi[3] += s0;
     xi[4] += s1;
     xi[5] -= cri * sg;
     xi[6] += roll_g;
     if (both) {
       double *xj = accx_ + ACCX * j;
+      mark_rare(j);
       xj[3] -= s0;
       xj[4] -= s1;
       xj[5] -= crj * sg;

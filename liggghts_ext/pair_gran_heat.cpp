@@ -45,7 +45,7 @@ class HeatContactModel : public ContactModel<Style> {
     heat_ = (sd.computeflag && sd.shearupdate) ? fix : NULL;
   }
 
-  inline void endSurfacesIntersect(SurfacesIntersectData &sd, LAMMPS_NS::TriMesh *mesh, ForceData &fi,
+  inline __attribute__((always_inline)) void endSurfacesIntersect(SurfacesIntersectData &sd, LAMMPS_NS::TriMesh *mesh, ForceData &fi,
                                    ForceData &fj) {
     Base::endSurfacesIntersect(sd, mesh, fi, fj);
     if (heat_) heat_->contact(sd, fi, fj);

@@ -177,6 +177,20 @@ def read_steps(path):
     return steps
 
 
+def run_collision_steps(tmp_path, mu, mu_r, w, heat="coulomb", nsteps=3000):
+    """Two free grains colliding obliquely, grain 1 spinning at w (two_grains_collision_steps.in):
+    the fix's series and every step's dumped state ({step: rows sorted by id})."""
+    (tmp_path / "two.data").write_text(DATA.format(gap=1.3e-6).replace("1 1 1e-6 3600 0 0 0",
+                                                                      "1 1 1e-6 3600 -0.6e-6 0 0"))
+    out = tmp_path / "out.txt"
+    subprocess.run([str(EXE), "-in", str(DECKS / "two_grains_collision_steps.in"), "-log", str(tmp_path / "log"),
+                    "-screen", "none", "-var", "decks", str(DECKS), "-var", "datafile", str(tmp_path / "two.data"),
+                    "-var", "e_n", "0.9", "-var", "mu", str(mu), "-var", "mu_r", str(mu_r), "-var", "vx", "0.0",
+                    "-var", "vy", "20.0", "-var", "w", str(w), "-var", "nsteps", str(nsteps), "-var", "outfile", str(out),
+                    "-var", "heatmode", heat], check=True, cwd=tmp_path)
+    return np.loadtxt(out), read_steps(str(out) + ".steps")
+
+
 @pytest.mark.parametrize("mu, mu_r, w", [(0.8, 0.3, 2e6), (0.3, 0.0, -1e6)])
 def test_sliding_and_rolling_heat_of_free_grains_at_full_step_velocities(tmp_path, mu, mu_r, w):
     """Eq. 1 and the rolling heat of two free colliding grains, recomputed step by step from
@@ -184,16 +198,7 @@ def test_sliding_and_rolling_heat_of_free_grains_at_full_step_velocities(tmp_pat
     force and torque on grain 1): mu |F_n| |v_t| dt at the steps where |F_t| = mu |F_n|, and
     mu_r R* |F_n| |w_1 - w_2| dt where the rolling torque is at its limit.  The fix takes
     these at v(n+1/2) in the pair loop and adds the second half kick's change per atom."""
-    (tmp_path / "two.data").write_text(DATA.format(gap=1.3e-6).replace("1 1 1e-6 3600 0 0 0",
-                                                                      "1 1 1e-6 3600 -0.6e-6 0 0"))
-    out = tmp_path / "out.txt"
-    subprocess.run([str(EXE), "-in", str(DECKS / "two_grains_collision_steps.in"), "-log", str(tmp_path / "log"),
-                    "-screen", "none", "-var", "decks", str(DECKS), "-var", "datafile", str(tmp_path / "two.data"),
-                    "-var", "e_n", "0.9", "-var", "mu", str(mu), "-var", "mu_r", str(mu_r), "-var", "vx", "0.0",
-                    "-var", "vy", "20.0", "-var", "w", str(w), "-var", "nsteps", "3000", "-var", "outfile", str(out)],
-                   check=True, cwd=tmp_path)
-    series = np.loadtxt(out)
-    steps = read_steps(str(out) + ".steps")
+    series, steps = run_collision_steps(tmp_path, mu, mu_r, w)
     slide = roll = 0.0
     n_slide = n_roll = 0
     for step in range(1, 3001):
@@ -228,6 +233,21 @@ def test_sliding_and_rolling_heat_of_free_grains_at_full_step_velocities(tmp_pat
     else:
         assert series[-1, 3] == 0.0
     assert series[-1, 1] == pytest.approx(slide + roll, rel=1e-9, abs=0)
+
+
+@pytest.mark.parametrize("heat", ["coulomb", "all"])
+def test_each_grains_heat_adds_up_to_the_fixs_total_at_every_step(tmp_path, heat):
+    """The heat the two colliding grains hold (per-atom frictionHeat: each its half of the
+    contact's heat at v(n+1/2) and its own side of the second half kick's change, the
+    Coulomb and rolling terms among them) adds up to the fix's total at every step: the
+    per-atom and the total paths of the fix are the same heat.  (Sums of up to 6000 terms in
+    two orders: rel 1e-11.)"""
+    series, steps = run_collision_steps(tmp_path, 0.8, 0.3, 2e6, heat=heat)
+    assert series[-1, 2] > 0.0 and series[-1, 3] > 0.0          # it slid and rolled
+    for row in series:
+        a, b = steps[int(row[0])]
+        assert a[10] + b[10] == pytest.approx(row[1], rel=1e-11, abs=1e-300)
+    assert series[-1, 1] > 0.0
 
 
 def test_heat_all_converges_in_dt(tmp_path):

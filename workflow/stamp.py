@@ -103,12 +103,37 @@ def behaviour(feature: str, binary: Path, work: Path) -> str:
     return h.hexdigest()
 
 
+def train(binary: Path) -> int:
+    """Every feature's canonical run on ``binary`` (a build with -fprofile-generate: each run
+    adds its counts to the profile), nothing written but the profile; 1 if a run failed."""
+    t0 = time.time()
+    work = Path(tempfile.mkdtemp(prefix="stamp_train_", dir=ROOT / "build"))
+    try:
+        for feature in FEATURES:
+            behaviour(feature, binary, work)
+    except RuntimeError as e:
+        print(f"[stamp] training FAILED: {e}", file=sys.stderr)
+        return 1
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    print(f"[stamp] training: the canonical runs of {', '.join(FEATURES)} on {binary} ({time.time() - t0:.1f} s)",
+          file=sys.stderr)
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--feature", required=True, choices=sorted(FEATURES))
+    p.add_argument("--feature", choices=sorted(FEATURES))
     p.add_argument("--binary", required=True)
-    p.add_argument("--out", required=True)
+    p.add_argument("--out")
+    p.add_argument("--train", action="store_true",
+                   help="run every feature's canonical run on the binary and write no stamp: the "
+                        "training of the profile-guided build (liggghts_ext/Makefile)")
     a = p.parse_args(argv)
+    if a.train:
+        return train(Path(a.binary))
+    if a.feature is None or a.out is None:
+        p.error("--feature and --out are required (or --train)")
     t0 = time.time()
     out = Path(a.out)
     work = Path(tempfile.mkdtemp(prefix=f"stamp_{a.feature}_", dir=ROOT / "build"))
