@@ -505,12 +505,16 @@ void FixHeatFriction::end_of_step() {
   double work = 0.0, stored = 0.0, damp = 0.0, slide = 0.0, roll = 0.0;
   double kwork = 0.0, kstored = 0.0, kdamp = 0.0;
   double pw = 0.0, fx = 0.0, fy = 0.0;
+  // d is kept (dv_) only for the melt contacts' loop below, which needs the ghosts' too
+  const bool keep_d = records_ && melt_->cluster_count() > 0;
   for (int i = 0; i < nlocal_; i++) {
     const double *s = v0_ + 3 * i;
-    double *d = dv_ + 3 * i;
+    double d[3];
     d[0] = v[i][0] - s[0];
     d[1] = v[i][1] - s[1];
     d[2] = omega[i][2] - s[2];
+    if (keep_d)
+      for (int c = 0; c < 3; c++) dv_[3 * i + c] = d[c];
     double *a = acc_ + ACC * i, *x = accx_ + ACCX * i;
     // the contact force and torque sums: atom->f's and atom->torque's, unless the hook kept them
     const bool own = fsum_ && !(mask_[i] & forcedbit_);
@@ -536,7 +540,8 @@ void FixHeatFriction::end_of_step() {
   std::sort(rare_.begin(), rare_.end());
   for (size_t n = 0; n < rare_.size(); n++) {
     const int i = rare_[n];
-    const double *d = dv_ + 3 * i;
+    const double *s = v0_ + 3 * i;
+    const double d[3] = {v[i][0] - s[0], v[i][1] - s[1], omega[i][2] - s[2]};   // (as above)
     double *x = accx_ + ACCX * i;
     const double sl = x[3] * d[0] + x[4] * d[1] + x[5] * d[2];
     const double ro = x[6] * d[2];
@@ -548,7 +553,7 @@ void FixHeatFriction::end_of_step() {
   }
   rare_.clear();
   // (no cluster yet, on any rank, in a run melting on the fly: no melt contact to take)
-  if (records_ && melt_->cluster_count() > 0) {
+  if (keep_d) {
     comm->forward_comm_fix(this);
     for (int c = 0; c < ncontacts_; c++) {
       const int i = pairs_[2 * c], j = pairs_[2 * c + 1];

@@ -99,7 +99,7 @@ class FixHeatFriction : public Fix {
   // per local atom, this step: v (x, y) and omega z the pair sees (3)
   int nmax_;
   double *v0_;
-  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega (3; ghost atoms too in melt runs)
+  double *dv_;        // v(n+1) - v(n+1/2) and likewise omega (3; kept in steps with melt contacts, ghosts too)
   // Per local atom, the sums over this step's contacts of what the second half kick's work
   // needs (forces and torques on the atom): F (x, y), T z, the elastic normal force
   // f_el e_n (x, y), the normal damping force (x, y), the Coulomb limit times the slip
@@ -314,7 +314,7 @@ inline __attribute__((always_inline)) void FixHeatFriction::contact_t(const LIGG
   // Every input is read into a local first and every store comes last: a store through a
   // double pointer could alias any of them, and the compiler would read them all again.
   const int i = sd.i, j = sd.j;
-  const int pair = type_[i] * stride_ + type_[j];
+  const int pair = sd.itype * stride_ + sd.jtype;     // (the pair's type[i], type[j])
   const double dt = dt_;
   const double en0 = sd.en[0], en1 = sd.en[1];
   const double vi0 = sd.v_i[0], vi1 = sd.v_i[1], vj0 = sd.v_j[0], vj1 = sd.v_j[1];
