@@ -409,7 +409,7 @@ void FixHeatFriction::pre_force(int) {
     memory->destroy(dv_);
     memory->destroy(acc_);
     memory->destroy(accx_);
-  memory->destroy(rare_mark_);
+    memory->destroy(rare_mark_);
     memory->create(v0_, 3 * nmax_, "heat/friction:v0");
     memory->create(dv_, 3 * nmax_, "heat/friction:dv");
     memory->create(acc_, ACC * nmax_, "heat/friction:acc");
@@ -433,7 +433,8 @@ void FixHeatFriction::pre_force(int) {
   bool melt = dash_ != NULL || records_;
   if (!melt && melt_type_ > 0) {
     // the atoms here (local and ghost) change only when the neighbour lists are rebuilt, and
-    // no style of a run changes an atom's type: looked for again only then (and at a run's set-up)
+    // without fix melt/cluster (records_) nothing in a run changes an atom's type: looked
+    // for again only then (and at a run's set-up)
     if (neighbor->ago == 0 || !melt_scanned_) {
       const int nall = atom->nlocal + atom->nghost;
       bool any = false;

@@ -33,6 +33,7 @@ differently for it.  A shear depends on ``dry`` and on the stamps of the feature
 uses (coupling.pipeline.stamps_of).
 
     python -m workflow.stamp --feature dry --binary build/gouge-liggghts --out build/stamps/dry.sha
+    python -m workflow.stamp --train --binary <a -fprofile-generate build>   (liggghts_ext/Makefile)
 """
 from __future__ import annotations
 
