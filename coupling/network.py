@@ -8,7 +8,11 @@ solve.
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -412,7 +416,6 @@ class OrderCache:
 
     @staticmethod
     def key(indptr, indices) -> str:
-        import hashlib
         h = hashlib.blake2b(digest_size=16)
         h.update(np.ascontiguousarray(indptr, dtype=np.int32).tobytes())
         h.update(np.ascontiguousarray(indices, dtype=np.int32).tobytes())
@@ -421,7 +424,6 @@ class OrderCache:
     @classmethod
     def load(cls, path) -> "OrderCache":
         """The orders of ``path`` (an empty cache when there is no such file)."""
-        from pathlib import Path
         cache = cls()
         if Path(path).exists():
             try:
@@ -430,7 +432,6 @@ class OrderCache:
                     for k, key in enumerate(f["keys"]):
                         cache.orders[str(key)] = perms[offs[k]:offs[k + 1]].astype(np.int64)
             except (OSError, ValueError, KeyError, IndexError) as e:     # unreadable: made again
-                import sys
                 print(f"[orders] {path}: not an order file ({e}); the orders are made afresh", file=sys.stderr)
                 cache.orders = {}
         return cache
@@ -438,24 +439,23 @@ class OrderCache:
     def save(self, path) -> None:
         """The orders this process looked up or made into ``path`` (written under another
         name, then renamed): the orders of a store that is gone do not pile up."""
-        from pathlib import Path
         path = Path(path)
         keys = sorted(self.used)
         sizes = [self.orders[k].size for k in keys]
-        import os
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")       # passes side by side: one each
         np.savez(tmp, keys=np.array(keys, dtype="U32"), offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
                  perms=np.concatenate([self.orders[k] for k in keys]).astype(np.int32) if keys else np.zeros(0, np.int32))
         tmp.rename(path)
 
 
-_ORDERS: list = [None]
+_order_cache: OrderCache | None = None
 
 
 def use_order_cache(cache: OrderCache | None) -> None:
     """Let ``fill_reducing_order`` look its orders up in ``cache`` (and add those it makes);
     None: no cache."""
-    _ORDERS[0] = cache
+    global _order_cache
+    _order_cache = cache
 
 
 def fill_reducing_order(indptr, indices) -> np.ndarray:
@@ -463,7 +463,7 @@ def fill_reducing_order(indptr, indices) -> np.ndarray:
     identity without petsc4py): perm[new] = old.  With an ``OrderCache`` in use
     (``use_order_cache``), a pattern met before takes its order from there."""
     n = len(indptr) - 1
-    cache = _ORDERS[0]
+    cache = _order_cache
     if cache is not None:
         key = cache.key(indptr, indices)
         perm = cache.orders.get(key)
@@ -551,7 +551,6 @@ def permute_pattern(pat: dict, perm: np.ndarray) -> dict:
 def mpi_size() -> int:
     """The ranks this process runs among (1 unless started by an MPI launcher); read from the
     launcher's environment, so that a serial run never initialises MPI for it."""
-    import os
     for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_STEP_NUM_TASKS"):
         if os.environ.get(key, "").isdigit():
             return int(os.environ[key])
@@ -560,7 +559,6 @@ def mpi_size() -> int:
 
 def mpi_rank() -> int:
     """This process's rank (0 when serial): the rank that writes a stage's files."""
-    import os
     for key in ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK", "SLURM_PROCID"):
         if os.environ.get(key, "").isdigit():
             return int(os.environ[key])

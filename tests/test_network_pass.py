@@ -319,10 +319,11 @@ def test_order_cache_reuses_an_order_across_processes_and_refuses_a_bad_file(tmp
     s1 = CholeskySolver(pat["indptr"], pat["indices"], vals, backend="native-amd")
     x1 = s1.solve(b)
     try:
-        network.use_order_cache(network.OrderCache.load(tmp_path / "none.npz"))
+        reused = network.OrderCache.load(tmp_path / "none.npz")
+        network.use_order_cache(reused)
         fill_reducing_order(pat["indptr"], pat["indices"])
         s2 = CholeskySolver(pat["indptr"], pat["indices"], vals, backend="native-amd")
-        assert network._ORDERS[0].hits == 1
+        assert reused.hits == 1
     finally:
         network.use_order_cache(None)
     assert np.array_equal(s2.solve(b), x1)
